@@ -1,0 +1,193 @@
+//! The user-facing frozen model: a validated model file plus its resolved networks.
+
+use super::net::Networks;
+use crate::model::{Dims, Manifest, ModelError, ModelFile};
+use crate::skeleton::Skeleton;
+
+/// A frozen DFN: immutable after loading, `Send + Sync`, shared by any number of characters
+/// (wrap it in an `Arc`).
+#[derive(Clone, Debug)]
+pub struct Model {
+    file: ModelFile,
+    net: Networks,
+    fingerprint: u64,
+    seeds: Vec<usize>,
+}
+
+impl Model {
+    /// Load and fully validate a `.dfn` file.
+    pub fn load(path: impl AsRef<std::path::Path>) -> Result<Model, ModelError> {
+        let path = path.as_ref();
+        let bytes =
+            std::fs::read(path).map_err(|e| ModelError::Io(format!("{}: {e}", path.display())))?;
+        Self::from_bytes(&bytes)
+    }
+
+    /// Parse and fully validate a model held in memory: container (magic, version, sizes,
+    /// checksum, manifest, tensor table, finite values), dims, skeleton, every network's shapes,
+    /// normalisation statistics and seed states. Never panics.
+    pub fn from_bytes(bytes: &[u8]) -> Result<Model, ModelError> {
+        let file = ModelFile::from_bytes(bytes)?;
+        let fingerprint = crate::model::checksum(bytes);
+        Self::from_file(file, fingerprint)
+    }
+
+    fn from_file(file: ModelFile, fingerprint: u64) -> Result<Model, ModelError> {
+        let m = &file.manifest;
+        let net = Networks::resolve(&file)?;
+        let d = m.dims;
+        m.skeleton
+            .validate()
+            .map_err(|e| ModelError::Skeleton(e.0))?;
+        if m.skeleton.len() != d.joints {
+            return Err(ModelError::Skeleton(format!(
+                "skeleton has {} joints, dims say {}",
+                m.skeleton.len(),
+                d.joints
+            )));
+        }
+        let fj = m.facing;
+        let idx = [fj.left_hip, fj.right_hip, fj.left_shoulder, fj.right_shoulder];
+        if idx.iter().any(|&i| i >= d.joints) || fj.left_hip == fj.right_hip {
+            return Err(ModelError::Invalid(format!(
+                "facing joints {idx:?} are out of range or degenerate"
+            )));
+        }
+        if !(m.rate_hz.is_finite() && (1.0..=1000.0).contains(&m.rate_hz)) {
+            return Err(ModelError::Invalid(format!(
+                "rate_hz {} is outside 1..=1000",
+                m.rate_hz
+            )));
+        }
+        if !(m.leaky_slope.is_finite() && (0.0..1.0).contains(&m.leaky_slope)) {
+            return Err(ModelError::Invalid(format!(
+                "leaky_slope {} is outside [0, 1)",
+                m.leaky_slope
+            )));
+        }
+        let [lo, hi] = m.log_sigma_clamp;
+        if !(lo.is_finite() && hi.is_finite() && -20.0 <= lo && lo < hi && hi <= 10.0) {
+            return Err(ModelError::Invalid(format!(
+                "log_sigma_clamp [{lo}, {hi}] must satisfy -20 <= min < max <= 10"
+            )));
+        }
+        let mut seeds = Vec::with_capacity(m.seed_states.len());
+        for (i, s) in m.seed_states.iter().enumerate() {
+            if s.name.is_empty() || m.seed_states[..i].iter().any(|o| o.name == s.name) {
+                return Err(ModelError::Invalid(format!(
+                    "seed state name {:?} is empty or used twice",
+                    s.name
+                )));
+            }
+            let e = file
+                .entry(&s.tensor)
+                .ok_or_else(|| ModelError::MissingTensor(s.tensor.clone()))?;
+            if e.shape != [d.h_layers, d.h] {
+                return Err(ModelError::ShapeMismatch {
+                    tensor: s.tensor.clone(),
+                    expected: vec![d.h_layers, d.h],
+                    found: e.shape.clone(),
+                });
+            }
+            seeds.push(e.offset);
+        }
+        Ok(Model {
+            file,
+            net,
+            fingerprint,
+            seeds,
+        })
+    }
+
+    /// The manifest (dims, skeleton, provenance, tensor table...).
+    pub fn manifest(&self) -> &Manifest {
+        &self.file.manifest
+    }
+
+    /// Architecture dimensions.
+    pub fn dims(&self) -> &Dims {
+        &self.file.manifest.dims
+    }
+
+    /// The canonical skeleton the model animates.
+    pub fn skeleton(&self) -> &Skeleton {
+        &self.file.manifest.skeleton
+    }
+
+    /// Number of joints of the canonical skeleton.
+    pub fn joint_count(&self) -> usize {
+        self.file.manifest.dims.joints
+    }
+
+    /// Ticks per second.
+    pub fn rate_hz(&self) -> f32 {
+        self.file.manifest.rate_hz
+    }
+
+    /// Names of the seed states, in file order (their index is the seed-state index).
+    pub fn seed_state_names(&self) -> impl ExactSizeIterator<Item = &str> {
+        self.file.manifest.seed_states.iter().map(|s| s.name.as_str())
+    }
+
+    /// Number of seed states.
+    pub fn seed_state_count(&self) -> usize {
+        self.seeds.len()
+    }
+
+    /// Index of the seed state called `name`.
+    pub fn seed_state_index(&self, name: &str) -> Option<usize> {
+        self.file
+            .manifest
+            .seed_states
+            .iter()
+            .position(|s| s.name == name)
+    }
+
+    /// The GRU state of seed state `index` (`h_layers * h` values, layer-major).
+    pub fn seed_state(&self, index: usize) -> Option<&[f32]> {
+        let off = *self.seeds.get(index)?;
+        let n = self.dims().h_layers * self.dims().h;
+        self.file.data.get(off..off + n)
+    }
+
+    /// Total number of parameters.
+    pub fn parameter_count(&self) -> usize {
+        self.file.parameter_count()
+    }
+
+    /// FLOPs of one generation tick (dense layers and GRU).
+    pub fn flops_per_tick(&self) -> u64 {
+        self.net.flops_per_tick()
+    }
+
+    /// A checksum identifying this exact model file (used to match snapshots to models).
+    pub fn fingerprint(&self) -> u64 {
+        self.fingerprint
+    }
+
+    /// The resolved networks.
+    pub fn networks(&self) -> &Networks {
+        &self.net
+    }
+
+    /// All parameters (the tensor blob).
+    pub fn params(&self) -> &[f32] {
+        &self.file.data
+    }
+
+    /// The underlying container.
+    pub fn file(&self) -> &ModelFile {
+        &self.file
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn model_is_send_sync() {
+        fn assert_send_sync<T: Send + Sync>() {}
+        assert_send_sync::<Model>();
+    }
+}

@@ -1,0 +1,252 @@
+//! One DFN step: the generation path (per tick) and the inference path (priming).
+//!
+//! Generation, dfn-model.md §4, with `h` the top layer of the dynamics GRU:
+//! 1. `[mu_f, log_sigma_f] = prior_f(h)`, `f = mu_f + T * exp(clamp(log_sigma_f)) * eps`
+//! 2. `m = m_net([f, h])`
+//! 3. `[mu_s, log_sigma_s] = prior_s([h, m])`, `s = mu_s + T * exp(clamp(log_sigma_s)) * eps`
+//! 4. `z = z_net([s, h])`
+//! 5. `quats = normalise(dec_quat(z_pose))`, `root = dec_vel(z_vel) * std + mean`
+//! 6. `h' = GRU_stack(h, [s, f])`
+//!
+//! `T` is the temperature; eps are standard normals drawn f first, then s. The mean of
+//! p(m | f, h) and p(z | s, h) is used (their networks output the mean directly).
+//!
+//! Priming (inference): per prefix frame t, `z_t = pose_enc(normalised X_t)`,
+//! `m_t = traj_enc(z_t, ..., z_{min(t + H, T - 1)})` (GRU from a zero state, final hidden),
+//! `f_t = mean q(f | h, m_t)`, `s_t = mean q(s | h, z_t, m_t)`, `h' = GRU_stack(h, [s_t, f_t])`.
+//! Priming starts from a zero GRU state; the posterior means (not samples) are used, so priming
+//! consumes no randomness.
+
+use super::gaussian::fill_normal;
+use super::model::Model;
+use rand_pcg::Pcg32;
+
+/// Scratch buffers for stepping one character, sized for one model at creation.
+#[derive(Clone, Debug)]
+pub struct StepScratch {
+    eps: Vec<f32>,
+    stats_f: Vec<f32>,
+    f: Vec<f32>,
+    in_m: Vec<f32>,
+    m: Vec<f32>,
+    in_s: Vec<f32>,
+    stats_s: Vec<f32>,
+    s: Vec<f32>,
+    in_z: Vec<f32>,
+    z: Vec<f32>,
+    in_post_s: Vec<f32>,
+    gru_in: Vec<f32>,
+    h_new: Vec<f32>,
+    mlp: Vec<f32>,
+    gru: Vec<f32>,
+    traj_a: Vec<f32>,
+    traj_b: Vec<f32>,
+    /// Decoded raw quaternions (4 per joint), normalised in [`decode`](Self) order.
+    pub quat: Vec<f32>,
+    /// Decoded root values (vx, vz, yaw rate, height), de-normalised.
+    pub root: [f32; 4],
+}
+
+impl StepScratch {
+    /// Buffers for `model`.
+    pub fn new(model: &Model) -> StepScratch {
+        let d = *model.dims();
+        let net = model.networks();
+        let z = d.z();
+        let mlp = net
+            .all_mlps()
+            .iter()
+            .map(|m| m.scratch_len(1))
+            .max()
+            .unwrap_or(0);
+        let gru = net
+            .dyn_gru
+            .iter()
+            .chain(std::iter::once(&net.traj_enc))
+            .map(|g| g.scratch_len(1))
+            .max()
+            .unwrap_or(0);
+        StepScratch {
+            eps: vec![0.0; d.f + d.s],
+            stats_f: vec![0.0; 2 * d.f],
+            f: vec![0.0; d.f],
+            in_m: vec![0.0; d.f + d.h],
+            m: vec![0.0; d.m],
+            in_s: vec![0.0; d.h + d.m],
+            stats_s: vec![0.0; 2 * d.s],
+            s: vec![0.0; d.s],
+            in_z: vec![0.0; d.s + d.h],
+            z: vec![0.0; z],
+            in_post_s: vec![0.0; d.h + z + d.m],
+            gru_in: vec![0.0; d.s + d.f],
+            h_new: vec![0.0; d.h_layers * d.h],
+            mlp: vec![0.0; mlp],
+            gru: vec![0.0; gru],
+            traj_a: vec![0.0; d.m],
+            traj_b: vec![0.0; d.m],
+            quat: vec![0.0; 4 * d.joints],
+            root: [0.0; 4],
+        }
+    }
+
+    /// The latent pose feature z of the last step.
+    pub fn z(&self) -> &[f32] {
+        &self.z
+    }
+
+    /// The current latent s of the last step.
+    pub fn s(&self) -> &[f32] {
+        &self.s
+    }
+
+    /// The future latent f of the last step.
+    pub fn f(&self) -> &[f32] {
+        &self.f
+    }
+}
+
+fn cat(out: &mut [f32], a: &[f32], b: &[f32]) {
+    out[..a.len()].copy_from_slice(a);
+    out[a.len()..a.len() + b.len()].copy_from_slice(b);
+}
+
+fn sample(stats: &[f32], eps: &[f32], temperature: f32, clamp: [f32; 2], out: &mut [f32]) {
+    let n = out.len();
+    for i in 0..n {
+        let ls = stats[n + i].clamp(clamp[0], clamp[1]);
+        out[i] = stats[i] + temperature * ls.exp() * eps[i];
+    }
+}
+
+/// Run the dynamics GRU stack on input `sc.gru_in`, updating `h` (layer-major) in place.
+fn gru_update(model: &Model, h: &mut [f32], sc: &mut StepScratch) {
+    let p = model.params();
+    let net = model.networks();
+    let hs = model.dims().h;
+    for (l, cell) in net.dyn_gru.iter().enumerate() {
+        let (done, rest) = sc.h_new.split_at_mut(l * hs);
+        let x: &[f32] = if l == 0 {
+            &sc.gru_in
+        } else {
+            &done[(l - 1) * hs..]
+        };
+        cell.forward(p, x, &h[l * hs..(l + 1) * hs], &mut rest[..hs], &mut sc.gru);
+    }
+    h.copy_from_slice(&sc.h_new);
+}
+
+/// Decode `sc.z` into `sc.quat` (unit quaternions, `[x, y, z, w]` per joint) and `sc.root`.
+/// A quaternion whose raw norm is not finite or below 1e-12 is written as NaN so the caller
+/// can substitute a fallback.
+pub fn decode(model: &Model, sc: &mut StepScratch) {
+    let p = model.params();
+    let net = model.networks();
+    let d = model.dims();
+    net.dec_quat
+        .forward(p, &sc.z[..d.z_pose], &mut sc.quat, &mut sc.mlp);
+    for q in sc.quat.chunks_exact_mut(4) {
+        let n2 = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3];
+        let inv = if n2.is_finite() && n2 > 1e-12 {
+            1.0 / n2.sqrt()
+        } else {
+            f32::NAN
+        };
+        q.iter_mut().for_each(|v| *v *= inv);
+    }
+    net.dec_vel
+        .forward(p, &sc.z[d.z_pose..], &mut sc.root, &mut sc.mlp);
+    let base = 3 * d.joints;
+    let mean = &p[net.norm_mean.clone()];
+    let std = &p[net.norm_std.clone()];
+    for i in 0..4 {
+        sc.root[i] = sc.root[i] * std[base + i] + mean[base + i];
+    }
+}
+
+/// One generation tick: sample f and s, compute z, decode it into `sc.quat`/`sc.root`, and
+/// advance the GRU state `h`. Allocation-free.
+pub fn generate(model: &Model, h: &mut [f32], sc: &mut StepScratch, rng: &mut Pcg32, temperature: f32) {
+    let p = model.params();
+    let net = model.networks();
+    let d = *model.dims();
+    let clamp = model.manifest().log_sigma_clamp;
+    let top = (d.h_layers - 1) * d.h;
+    fill_normal(rng, &mut sc.eps);
+    {
+        let ht = &h[top..];
+        net.prior_f.forward(p, ht, &mut sc.stats_f, &mut sc.mlp);
+        sample(&sc.stats_f, &sc.eps[..d.f], temperature, clamp, &mut sc.f);
+        cat(&mut sc.in_m, &sc.f, ht);
+        net.m_net.forward(p, &sc.in_m, &mut sc.m, &mut sc.mlp);
+        cat(&mut sc.in_s, ht, &sc.m);
+        net.prior_s.forward(p, &sc.in_s, &mut sc.stats_s, &mut sc.mlp);
+        sample(&sc.stats_s, &sc.eps[d.f..], temperature, clamp, &mut sc.s);
+        cat(&mut sc.in_z, &sc.s, ht);
+        net.z_net.forward(p, &sc.in_z, &mut sc.z, &mut sc.mlp);
+    }
+    decode(model, sc);
+    cat(&mut sc.gru_in, &sc.s, &sc.f);
+    gru_update(model, h, sc);
+}
+
+/// Encode one normalised frame feature vector into `z_out` with PoseEnc.
+pub fn encode_pose(model: &Model, feature_norm: &[f32], z_out: &mut [f32], sc: &mut StepScratch) {
+    model
+        .networks()
+        .pose_enc
+        .forward(model.params(), feature_norm, z_out, &mut sc.mlp);
+}
+
+/// Normalise a raw feature vector in place with the model's statistics.
+pub fn normalise(model: &Model, feature: &mut [f32]) {
+    let p = model.params();
+    let net = model.networks();
+    let mean = &p[net.norm_mean.clone()];
+    let std = &p[net.norm_std.clone()];
+    for ((x, m), s) in feature.iter_mut().zip(mean).zip(std) {
+        *x = (*x - m) / s;
+    }
+}
+
+/// The trajectory encoder: `m_out` = final hidden state of `traj_enc` over the latent frames
+/// yielded by `zs` (in time order), from a zero state.
+pub fn encode_future<'a>(
+    model: &Model,
+    zs: impl Iterator<Item = &'a [f32]>,
+    m_out: &mut [f32],
+    sc: &mut StepScratch,
+) {
+    let p = model.params();
+    let cell = &model.networks().traj_enc;
+    sc.traj_a.fill(0.0);
+    for z in zs {
+        cell.forward(p, z, &sc.traj_a, &mut sc.traj_b, &mut sc.gru);
+        std::mem::swap(&mut sc.traj_a, &mut sc.traj_b);
+    }
+    m_out.copy_from_slice(&sc.traj_a);
+}
+
+/// One inference (posterior-mean) step during priming: given the frame's latent `z` and future
+/// summary `m`, set f and s to their posterior means and advance `h`. Allocation-free.
+pub fn posterior_step(model: &Model, h: &mut [f32], z: &[f32], m: &[f32], sc: &mut StepScratch) {
+    let p = model.params();
+    let net = model.networks();
+    let d = *model.dims();
+    let top = (d.h_layers - 1) * d.h;
+    {
+        let ht = &h[top..];
+        cat(&mut sc.in_s, ht, m);
+        net.post_f.forward(p, &sc.in_s, &mut sc.stats_f, &mut sc.mlp);
+        sc.f.copy_from_slice(&sc.stats_f[..d.f]);
+        let n = ht.len() + z.len();
+        sc.in_post_s[..ht.len()].copy_from_slice(ht);
+        sc.in_post_s[ht.len()..n].copy_from_slice(z);
+        sc.in_post_s[n..].copy_from_slice(m);
+        net.post_s.forward(p, &sc.in_post_s, &mut sc.stats_s, &mut sc.mlp);
+        sc.s.copy_from_slice(&sc.stats_s[..d.s]);
+        sc.z.copy_from_slice(z);
+        sc.m.copy_from_slice(m);
+    }
+    cat(&mut sc.gru_in, &sc.s, &sc.f);
+    gru_update(model, h, sc);
+}

@@ -1,0 +1,112 @@
+//! The RON manifest stored in a model file.
+
+use crate::skeleton::Skeleton;
+use serde::{Deserialize, Serialize};
+
+/// Architecture dimensions (see `docs/model-format.md` and the DFN model description).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Dims {
+    /// Joints of the canonical skeleton (J).
+    pub joints: usize,
+    /// Frame feature size; must be `3 * joints + 4`.
+    pub feature: usize,
+    /// Pose part of the latent pose feature z.
+    pub z_pose: usize,
+    /// Velocity part of z.
+    pub z_vel: usize,
+    /// Future summary m.
+    pub m: usize,
+    /// Hidden size of the dynamics GRU (h).
+    pub h: usize,
+    /// Layers of the dynamics GRU.
+    pub h_layers: usize,
+    /// Current latent s.
+    pub s: usize,
+    /// Future latent f.
+    pub f: usize,
+    /// Trajectory horizon H in frames (the encoder reads H + 1 latent frames).
+    pub horizon: usize,
+}
+
+impl Dims {
+    /// Size of z (pose + velocity codes).
+    pub fn z(&self) -> usize {
+        self.z_pose + self.z_vel
+    }
+}
+
+/// One tensor in the blob.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct TensorEntry {
+    /// Unique name, e.g. `prior_f.0.weight`.
+    pub name: String,
+    /// Shape, row-major; a linear weight is `[out, in]`.
+    pub shape: Vec<usize>,
+    /// Offset from the start of the blob, in f32 elements (a multiple of 16: 64 bytes).
+    pub offset: usize,
+}
+
+/// A named starting state: the dynamics GRU state after priming on a training clip.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct SeedStateEntry {
+    /// Name used to select it (e.g. `walk`).
+    pub name: String,
+    /// Motion class it was primed on.
+    pub class: String,
+    /// Tensor holding the state, shape `[h_layers, h]`.
+    pub tensor: String,
+    /// Where it came from (clip and frames), for humans.
+    pub source: String,
+}
+
+/// Joints whose positions define the facing direction (Holden et al. 2016): forward is
+/// `cross(across, up)` with `across = (left_hip - right_hip) + (left_shoulder - right_shoulder)`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct FacingJoints {
+    /// Left hip (upper leg) joint index.
+    pub left_hip: usize,
+    /// Right hip joint index.
+    pub right_hip: usize,
+    /// Left shoulder (upper arm) joint index.
+    pub left_shoulder: usize,
+    /// Right shoulder joint index.
+    pub right_shoulder: usize,
+}
+
+/// How the model was made.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Provenance {
+    /// Exact command that produced the file.
+    pub command: String,
+    /// Training data (clip list or description).
+    pub data: Vec<String>,
+    /// Date (ISO 8601).
+    pub date: String,
+    /// Free-form notes (e.g. "test fixture, random weights").
+    pub notes: String,
+}
+
+/// Everything in a model file besides the tensor values.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Manifest {
+    /// Human-readable model name.
+    pub name: String,
+    /// Model rate: ticks per second.
+    pub rate_hz: f32,
+    /// Architecture dimensions.
+    pub dims: Dims,
+    /// LeakyReLU slope of every MLP hidden layer.
+    pub leaky_slope: f32,
+    /// Clamp applied to every predicted log standard deviation: `[min, max]`.
+    pub log_sigma_clamp: [f32; 2],
+    /// The canonical skeleton.
+    pub skeleton: Skeleton,
+    /// Joints defining the facing direction.
+    pub facing: FacingJoints,
+    /// Named seed states.
+    pub seed_states: Vec<SeedStateEntry>,
+    /// Provenance.
+    pub provenance: Provenance,
+    /// Tensor table (filled in by the writer).
+    pub tensors: Vec<TensorEntry>,
+}

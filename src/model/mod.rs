@@ -1,0 +1,230 @@
+//! The frozen model file (`.dfn`): versioned binary container, validation, loading and writing.
+//!
+//! Layout (all integers little-endian; see `docs/model-format.md`):
+//!
+//! | offset | size | content |
+//! |---|---|---|
+//! | 0 | 8 | magic `DFNMODEL` |
+//! | 8 | 4 | format version (`u32`, currently [`FORMAT_VERSION`]) |
+//! | 12 | 4 | reserved, zero |
+//! | 16 | 8 | manifest length in bytes (`u64`) |
+//! | 24 | 8 | blob offset (`u64`, multiple of 64) |
+//! | 32 | 8 | blob length in bytes (`u64`, multiple of 4) |
+//! | 40 | manifest length | RON [`Manifest`] (UTF-8) |
+//! | ... | | zero padding up to the blob offset |
+//! | blob offset | blob length | f32 little-endian tensor data |
+//! | end - 8 | 8 | FNV-1a 64 checksum of every preceding byte |
+//!
+//! This module is a container: it checks the header, checksum, manifest syntax, tensor table
+//! and finiteness. The DFN architecture check (which tensors, which shapes) lives in
+//! [`crate::dfn`], which builds the user-facing [`crate::Model`] on top of a [`ModelFile`].
+
+mod error;
+mod manifest;
+mod writer;
+
+pub use error::ModelError;
+pub use manifest::{Dims, FacingJoints, Manifest, Provenance, SeedStateEntry, TensorEntry};
+pub use writer::ModelWriter;
+
+/// First 8 bytes of every model file.
+pub const MAGIC: [u8; 8] = *b"DFNMODEL";
+/// The format version this runtime reads and writes.
+pub const FORMAT_VERSION: u32 = 1;
+/// Size of the fixed header.
+pub const HEADER_LEN: usize = 40;
+/// Alignment of the blob in the file, in bytes.
+pub const BLOB_ALIGN: usize = 64;
+/// Largest manifest accepted (bytes); a sanity cap against hostile headers.
+pub const MAX_MANIFEST_LEN: u64 = 64 << 20;
+/// Largest tensor blob accepted (bytes).
+pub const MAX_BLOB_LEN: u64 = 1 << 31;
+
+/// FNV-1a 64-bit hash: the file checksum. Any single changed byte changes it.
+pub fn checksum(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in bytes {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
+}
+
+/// A parsed and container-validated model file: manifest plus tensor values.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ModelFile {
+    /// The manifest.
+    pub manifest: Manifest,
+    /// All tensor values (the blob), in file order.
+    pub data: Vec<f32>,
+}
+
+fn read_u32(b: &[u8], at: usize) -> u32 {
+    let mut a = [0u8; 4];
+    a.copy_from_slice(&b[at..at + 4]);
+    u32::from_le_bytes(a)
+}
+
+fn read_u64(b: &[u8], at: usize) -> u64 {
+    let mut a = [0u8; 8];
+    a.copy_from_slice(&b[at..at + 8]);
+    u64::from_le_bytes(a)
+}
+
+impl ModelFile {
+    /// Read and validate a model file from disk.
+    pub fn load(path: &std::path::Path) -> Result<ModelFile, ModelError> {
+        let bytes =
+            std::fs::read(path).map_err(|e| ModelError::Io(format!("{}: {e}", path.display())))?;
+        Self::from_bytes(&bytes)
+    }
+
+    /// Parse and validate a model file held in memory. Never panics.
+    pub fn from_bytes(bytes: &[u8]) -> Result<ModelFile, ModelError> {
+        let got = bytes.len() as u64;
+        if bytes.len() < 12 {
+            if bytes.len() >= 8 && bytes[..8] != MAGIC {
+                return Err(ModelError::BadMagic);
+            }
+            return Err(ModelError::Truncated {
+                needed: (HEADER_LEN + 8) as u64,
+                got,
+            });
+        }
+        if bytes[..8] != MAGIC {
+            return Err(ModelError::BadMagic);
+        }
+        let version = read_u32(bytes, 8);
+        if version != FORMAT_VERSION {
+            return Err(ModelError::UnsupportedVersion {
+                found: version,
+                supported: FORMAT_VERSION,
+            });
+        }
+        if bytes.len() < HEADER_LEN + 8 {
+            return Err(ModelError::Truncated {
+                needed: (HEADER_LEN + 8) as u64,
+                got,
+            });
+        }
+        let manifest_len = read_u64(bytes, 16);
+        let blob_offset = read_u64(bytes, 24);
+        let blob_len = read_u64(bytes, 32);
+        if read_u32(bytes, 12) != 0 {
+            return Err(ModelError::Layout("reserved header field is not zero".into()));
+        }
+        if manifest_len > MAX_MANIFEST_LEN || blob_len > MAX_BLOB_LEN {
+            return Err(ModelError::Layout(format!(
+                "manifest ({manifest_len} B) or blob ({blob_len} B) larger than the limits"
+            )));
+        }
+        if blob_offset % BLOB_ALIGN as u64 != 0 || blob_len % 4 != 0 {
+            return Err(ModelError::Layout(format!(
+                "blob offset {blob_offset} is not 64-byte aligned or blob length {blob_len} is not a multiple of 4"
+            )));
+        }
+        if blob_offset < HEADER_LEN as u64 + manifest_len {
+            return Err(ModelError::Layout(format!(
+                "blob offset {blob_offset} overlaps the manifest (ends at {})",
+                HEADER_LEN as u64 + manifest_len
+            )));
+        }
+        let needed = blob_offset + blob_len + 8;
+        if got < needed {
+            return Err(ModelError::Truncated { needed, got });
+        }
+        if got > needed {
+            return Err(ModelError::Layout(format!(
+                "{} trailing bytes after the checksum",
+                got - needed
+            )));
+        }
+        let body = &bytes[..bytes.len() - 8];
+        let stored = read_u64(bytes, bytes.len() - 8);
+        let computed = checksum(body);
+        if stored != computed {
+            return Err(ModelError::ChecksumMismatch { stored, computed });
+        }
+        let m_end = HEADER_LEN + manifest_len as usize;
+        let text = std::str::from_utf8(&bytes[HEADER_LEN..m_end])
+            .map_err(|e| ModelError::Manifest(format!("not UTF-8: {e}")))?;
+        let manifest: Manifest = ron::from_str(text).map_err(|e| ModelError::Manifest(e.to_string()))?;
+        let blob = &bytes[blob_offset as usize..(blob_offset + blob_len) as usize];
+        // The blob is little-endian f32; on little-endian hosts bytemuck copies it as is (into an
+        // aligned Vec, since the input slice need not be 4-byte aligned).
+        #[cfg(target_endian = "little")]
+        let data: Vec<f32> = bytemuck::pod_collect_to_vec(blob);
+        #[cfg(not(target_endian = "little"))]
+        let data: Vec<f32> = blob
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .collect();
+        let file = ModelFile { manifest, data };
+        file.validate_tensor_table()?;
+        Ok(file)
+    }
+
+    fn validate_tensor_table(&self) -> Result<(), ModelError> {
+        let total = self.data.len();
+        let mut spans: Vec<(usize, usize, &str)> = Vec::with_capacity(self.manifest.tensors.len());
+        for (i, t) in self.manifest.tensors.iter().enumerate() {
+            if t.name.is_empty() || self.manifest.tensors[..i].iter().any(|o| o.name == t.name) {
+                return Err(ModelError::Layout(format!(
+                    "tensor name {:?} is empty or used twice",
+                    t.name
+                )));
+            }
+            let numel = t
+                .shape
+                .iter()
+                .try_fold(1usize, |a, &d| a.checked_mul(d))
+                .ok_or_else(|| ModelError::Layout(format!("tensor {:?} shape overflows", t.name)))?;
+            let end = t.offset.checked_add(numel).filter(|&e| e <= total).ok_or_else(|| {
+                ModelError::Layout(format!(
+                    "tensor {:?} (offset {}, {} values) runs past the blob ({} values)",
+                    t.name, t.offset, numel, total
+                ))
+            })?;
+            spans.push((t.offset, end, &t.name));
+        }
+        spans.sort_unstable();
+        for w in spans.windows(2) {
+            if w[1].0 < w[0].1 {
+                return Err(ModelError::Layout(format!(
+                    "tensors {:?} and {:?} overlap",
+                    w[0].2, w[1].2
+                )));
+            }
+        }
+        for (start, end, name) in spans {
+            if let Some(i) = self.data[start..end].iter().position(|v| !v.is_finite()) {
+                return Err(ModelError::NonFinite {
+                    tensor: name.to_string(),
+                    index: i,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// The table entry of tensor `name`.
+    pub fn entry(&self, name: &str) -> Option<&TensorEntry> {
+        self.manifest.tensors.iter().find(|t| t.name == name)
+    }
+
+    /// The values of tensor `name` (validated to lie inside the blob).
+    pub fn tensor(&self, name: &str) -> Option<&[f32]> {
+        let e = self.entry(name)?;
+        let n: usize = e.shape.iter().product();
+        self.data.get(e.offset..e.offset + n)
+    }
+
+    /// Total number of parameters (floats) in the tensor table.
+    pub fn parameter_count(&self) -> usize {
+        self.manifest
+            .tensors
+            .iter()
+            .map(|t| t.shape.iter().product::<usize>())
+            .sum()
+    }
+}

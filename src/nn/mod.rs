@@ -1,0 +1,56 @@
+//! Dense neural-network kernels: [`dot`], [`Linear`], [`Mlp`], [`GruCell`] and activations.
+//!
+//! # Parameters and layouts
+//!
+//! A model owns one flat `&[f32]` of parameters; layers own no numbers and are described by float
+//! offsets into it (no alignment required). Every forward function takes that slice as `params`.
+//!
+//! * [`Linear`] `y = W x + b`: `W` is row-major `[output][input]` (PyTorch `nn.Linear.weight`),
+//!   so `W[o][i] = params[weight + o * input + i]`; `b[o] = params[bias + o]`.
+//! * [`Mlp`]: `Linear -> LeakyReLU(slope) -> … -> Linear`, no activation after the last layer;
+//!   the slope is usually [`LEAKY_SLOPE`].
+//! * [`GruCell`]: PyTorch `nn.GRUCell`. `weight_ih` is `[3 * hidden][input]`, `weight_hh` is
+//!   `[3 * hidden][hidden]`, `bias_ih` and `bias_hh` are `[3 * hidden]`, each with its rows in
+//!   gate order r, z, n:
+//!
+//!   ```text
+//!   r  = sigmoid(W_ir x + b_ir + W_hr h + b_hr)
+//!   z  = sigmoid(W_iz x + b_iz + W_hz h + b_hz)
+//!   n  = tanh(W_in x + b_in + r * (W_hn h + b_hn))
+//!   h' = (1 - z) * n + z * h
+//!   ```
+//!
+//! Batched forms take `batch` rows row-major: row `r` of an `n`-wide buffer is
+//! `buf[r * n..(r + 1) * n]`.
+//!
+//! # Contracts
+//!
+//! * **No allocation** in any forward call: callers pass outputs and scratch
+//!   ([`Mlp::scratch_len`], [`GruCell::scratch_len`]). No `unsafe`, no threads, no locks.
+//! * **Shapes are validated once** by the model loader (`fits_in` on each type, plus buffer
+//!   lengths); the kernels re-check them only with `debug_assert!`. With valid shapes nothing
+//!   panics.
+//! * **Deterministic**: every reduction has a fixed order (see [`dot`]), so the same inputs give
+//!   the same bits on every call. [`tanh`] and [`sigmoid`] use only `+ - * /` (no libm), so the
+//!   bits do not depend on the platform's math library either.
+//! * **Single and batched forms agree bit for bit**: `forward_batch` evaluates each row with the
+//!   same summation order as `forward` (it only shares weight loads between rows), so a row's
+//!   result does not depend on the batch size or on its position in the batch. The tests
+//!   enforce this; both forms are also checked against a naive f64 reference within `1e-4`.
+//!   The results differ from an f64 (or differently ordered f32) computation by normal rounding.
+//! * [`tanh`] and [`sigmoid`] are rational approximations (absolute error < 4e-7), saturating to
+//!   exactly `±1` / `0`, `1` for large `|x|` and never NaN for non-NaN input.
+
+mod activation;
+mod dot;
+mod gru;
+mod linear;
+mod mlp;
+#[cfg(test)]
+mod reference;
+
+pub use activation::{LEAKY_SLOPE, leaky_relu, sigmoid, tanh};
+pub use dot::{LANES, dot};
+pub use gru::GruCell;
+pub use linear::Linear;
+pub use mlp::Mlp;

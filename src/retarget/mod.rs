@@ -1,0 +1,1 @@
+//! Retargeting (rest-pose-corrected rotation transfer); filled in by a later issue.

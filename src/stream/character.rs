@@ -1,0 +1,508 @@
+//! [`Character`]: one stream of generated motion.
+
+use super::pose::Transform;
+use crate::Error;
+use crate::dfn::Model;
+use crate::dfn::features::{facing_relative, facing_yaw, frame_features};
+use crate::dfn::step::{self, StepScratch};
+use crate::skeleton::{RootMotion, forward_kinematics};
+use glam::{Quat, Vec3};
+use rand_core::SeedableRng;
+use rand_pcg::Pcg32;
+use std::sync::Arc;
+
+/// Default cap on ticks run by one [`Character::advance`] call (one second at 30 Hz). Time
+/// beyond it is dropped, so a long hitch cannot make the game spiral.
+pub const DEFAULT_MAX_TICKS_PER_ADVANCE: u32 = 30;
+
+/// One character's stream of generated motion.
+///
+/// Owns all of its state and scratch memory, sized at creation; shares the immutable [`Model`].
+/// After [`Character::new`], every method except [`Character::clone`]-like construction runs
+/// without allocating. A character is `Send` but used by one thread at a time (`&mut self`).
+///
+/// Time model: the stream runs whole ticks at the model rate ([`Model::rate_hz`]).
+/// [`advance`](Self::advance) accumulates wall time and runs the ticks that became due. The
+/// *current* pose is the latest tick's; [`interpolated_pose`](Self::interpolated_pose) blends
+/// from the previous tick's pose to the current one, so rendering with
+/// `alpha = `[`alpha()`](Self::alpha) shows a smooth pose one tick behind.
+#[derive(Clone, Debug)]
+pub struct Character {
+    pub(super) model: Arc<Model>,
+    pub(super) h: Vec<f32>,
+    pub(super) rng: Pcg32,
+    sc: StepScratch,
+    pub(super) temperature: f32,
+    pub(super) max_ticks: u32,
+    pub(super) accumulator: f64,
+    tick_dt: f64,
+    pub(super) ticks: u64,
+    pub(super) faults: u64,
+    /// Root transform at which the next tick's pose will stand.
+    pub(super) root: RootMotion,
+    pub(super) cur_root: RootMotion,
+    pub(super) prev_root: RootMotion,
+    pub(super) cur: Vec<Transform>,
+    pub(super) prev: Vec<Transform>,
+    pub(super) world: Vec<[f32; 3]>,
+    local: Vec<Quat>,
+    fk_pos: Vec<Vec3>,
+    fk_rot: Vec<Quat>,
+    prime_pos: Vec<[f32; 3]>,
+    feat: Vec<f32>,
+    zring: Vec<f32>,
+    m_buf: Vec<f32>,
+}
+
+impl Character {
+    /// A character starting from seed state `seed_state` (an index into
+    /// [`Model::seed_state_names`]) with RNG seed `rng_seed`, temperature 1. Runs the first tick,
+    /// so [`pose`](Self::pose) is a generated pose from the start.
+    pub fn new(model: Arc<Model>, seed_state: usize, rng_seed: u64) -> Result<Character, Error> {
+        if seed_state >= model.seed_state_count() {
+            return Err(Error::UnknownSeedState);
+        }
+        let mut c = Self::blank(model);
+        c.reset(seed_state, rng_seed)?;
+        Ok(c)
+    }
+
+    /// Like [`new`](Self::new), selecting the seed state by name.
+    pub fn with_seed_state(
+        model: Arc<Model>,
+        seed_state: &str,
+        rng_seed: u64,
+    ) -> Result<Character, Error> {
+        let i = model
+            .seed_state_index(seed_state)
+            .ok_or(Error::UnknownSeedState)?;
+        Self::new(model, i, rng_seed)
+    }
+
+    /// A character primed from a prefix of frames (see [`prime`](Self::prime)).
+    pub fn from_prefix(
+        model: Arc<Model>,
+        rotations: &[[f32; 4]],
+        hips: &[[f32; 3]],
+        rng_seed: u64,
+    ) -> Result<Character, Error> {
+        let mut c = Self::blank(model);
+        c.prime(rotations, hips, rng_seed)?;
+        Ok(c)
+    }
+
+    fn blank(model: Arc<Model>) -> Character {
+        let d = *model.dims();
+        let j = d.joints;
+        let sc = StepScratch::new(&model);
+        let tick_dt = 1.0 / model.rate_hz() as f64;
+        let mut cur = vec![Transform::IDENTITY; j];
+        for (k, t) in cur.iter_mut().enumerate() {
+            t.translation = model.skeleton().offsets[k];
+        }
+        Character {
+            h: vec![0.0; d.h_layers * d.h],
+            rng: Pcg32::seed_from_u64(0),
+            sc,
+            temperature: 1.0,
+            max_ticks: DEFAULT_MAX_TICKS_PER_ADVANCE,
+            accumulator: 0.0,
+            tick_dt,
+            ticks: 0,
+            faults: 0,
+            root: RootMotion::default(),
+            cur_root: RootMotion::default(),
+            prev_root: RootMotion::default(),
+            prev: cur.clone(),
+            cur,
+            world: vec![[0.0; 3]; j],
+            local: vec![Quat::IDENTITY; j],
+            fk_pos: vec![Vec3::ZERO; j],
+            fk_rot: vec![Quat::IDENTITY; j],
+            prime_pos: vec![[0.0; 3]; 2 * j],
+            feat: vec![0.0; d.feature],
+            zring: vec![0.0; (d.horizon + 1) * d.z()],
+            m_buf: vec![0.0; d.m],
+            model,
+        }
+    }
+
+    /// Restart from seed state `seed_state` with RNG seed `rng_seed`: GRU state from the model,
+    /// root at the origin facing +Z, tick counter 0, then run the first tick. Keeps temperature
+    /// and the tick cap. Allocation-free.
+    pub fn reset(&mut self, seed_state: usize, rng_seed: u64) -> Result<(), Error> {
+        let seed = self
+            .model
+            .seed_state(seed_state)
+            .ok_or(Error::UnknownSeedState)?;
+        self.h.copy_from_slice(seed);
+        self.restart(RootMotion::default(), rng_seed);
+        self.tick();
+        self.prev.copy_from_slice(&self.cur);
+        self.prev_root = self.cur_root;
+        Ok(())
+    }
+
+    fn restart(&mut self, root: RootMotion, rng_seed: u64) {
+        self.rng = Pcg32::seed_from_u64(rng_seed);
+        self.root = root;
+        self.cur_root = root;
+        self.prev_root = root;
+        self.accumulator = 0.0;
+        self.ticks = 0;
+        self.faults = 0;
+    }
+
+    /// The shared model.
+    pub fn model(&self) -> &Arc<Model> {
+        &self.model
+    }
+
+    /// Scale on the sampled noise (1 = the model's distribution, 0 = its mean path).
+    pub fn temperature(&self) -> f32 {
+        self.temperature
+    }
+
+    /// Set the temperature; must be finite and within `0..=10`.
+    pub fn set_temperature(&mut self, t: f32) -> Result<(), Error> {
+        if !(t.is_finite() && (0.0..=10.0).contains(&t)) {
+            return Err(Error::InvalidArgument(
+                "temperature must be finite and within 0..=10",
+            ));
+        }
+        self.temperature = t;
+        Ok(())
+    }
+
+    /// Most ticks one [`advance`](Self::advance) call runs.
+    pub fn max_ticks_per_advance(&self) -> u32 {
+        self.max_ticks
+    }
+
+    /// Set the tick cap of [`advance`](Self::advance) (`1..=100000`).
+    pub fn set_max_ticks_per_advance(&mut self, n: u32) -> Result<(), Error> {
+        if !(1..=100_000).contains(&n) {
+            return Err(Error::InvalidArgument(
+                "max ticks per advance must be within 1..=100000",
+            ));
+        }
+        self.max_ticks = n;
+        Ok(())
+    }
+
+    /// Seconds per tick (1 / model rate).
+    pub fn tick_seconds(&self) -> f64 {
+        self.tick_dt
+    }
+
+    /// Add `dt` seconds of wall time and run every tick that became due (at most
+    /// [`max_ticks_per_advance`](Self::max_ticks_per_advance); time beyond the cap is dropped,
+    /// keeping the fractional part). Returns the number of ticks run. `dt` must be finite and
+    /// `>= 0`. Allocation-free.
+    pub fn advance(&mut self, dt: f64) -> Result<u32, Error> {
+        if !(dt.is_finite() && dt >= 0.0) {
+            return Err(Error::InvalidArgument("dt must be finite and >= 0"));
+        }
+        self.accumulator += dt;
+        let mut n = 0;
+        while self.accumulator >= self.tick_dt && n < self.max_ticks {
+            self.tick();
+            self.accumulator -= self.tick_dt;
+            n += 1;
+        }
+        if self.accumulator >= self.tick_dt {
+            self.accumulator %= self.tick_dt;
+        }
+        Ok(n)
+    }
+
+    /// Run exactly one tick now (independent of the accumulator). Allocation-free.
+    pub fn tick(&mut self) {
+        let model = &*self.model;
+        step::generate(
+            model,
+            &mut self.h,
+            &mut self.sc,
+            &mut self.rng,
+            self.temperature,
+        );
+        std::mem::swap(&mut self.prev, &mut self.cur);
+        self.prev_root = self.cur_root;
+        self.cur_root = self.root;
+        let mut fault = false;
+        for (j, q) in self.sc.quat.chunks_exact(4).enumerate() {
+            self.cur[j].rotation = if q[3].is_finite() {
+                [q[0], q[1], q[2], q[3]]
+            } else {
+                fault = true;
+                self.prev[j].rotation
+            };
+        }
+        let mut r = self.sc.root;
+        if r.iter().any(|v| !v.is_finite()) {
+            fault = true;
+            r = [0.0, 0.0, 0.0, self.prev[0].translation[1]];
+        }
+        self.cur[0].translation = [0.0, r[3], 0.0];
+        self.faults += fault as u64;
+        self.update_world();
+        self.root.integrate(r[0], r[1], r[2]);
+        self.ticks += 1;
+    }
+
+    /// World joint positions of the current pose from `cur` and `cur_root`.
+    fn update_world(&mut self) {
+        let skel = self.model.skeleton();
+        for (l, t) in self.local.iter_mut().zip(&self.cur) {
+            *l = Quat::from_array(t.rotation);
+        }
+        let yaw = Quat::from_rotation_y(self.cur_root.yaw);
+        self.local[0] = yaw * self.local[0];
+        let hips = Vec3::from_array(self.cur_root.position) + Vec3::from_array(self.cur[0].translation);
+        forward_kinematics(skel, &self.local, hips, &mut self.fk_pos, &mut self.fk_rot);
+        for (w, p) in self.world.iter_mut().zip(&self.fk_pos) {
+            *w = p.to_array();
+        }
+    }
+
+    /// Ticks run since the last reset or priming.
+    pub fn ticks(&self) -> u64 {
+        self.ticks
+    }
+
+    /// Ticks whose decoded output was not finite and was replaced by the previous pose (a
+    /// health counter; 0 for a sound model).
+    pub fn fault_ticks(&self) -> u64 {
+        self.faults
+    }
+
+    /// Render-time interpolation factor: the accumulated time since the last tick as a fraction
+    /// of a tick, in `[0, 1)`.
+    pub fn alpha(&self) -> f32 {
+        ((self.accumulator / self.tick_dt) as f32).clamp(0.0, 1.0)
+    }
+
+    /// The current tick's local joint transforms (canonical joint order). Joint 0 (hips) is
+    /// relative to [`root_transform`](Self::root_transform); every other joint to its parent
+    /// (translation = bone offset).
+    pub fn pose(&self) -> &[Transform] {
+        &self.cur
+    }
+
+    /// The previous tick's local joint transforms.
+    pub fn previous_pose(&self) -> &[Transform] {
+        &self.prev
+    }
+
+    /// The current tick's root transform in the world (ground point under the hips, yaw only).
+    pub fn root_transform(&self) -> Transform {
+        Transform {
+            rotation: self.cur_root.rotation(),
+            translation: self.cur_root.position,
+        }
+    }
+
+    /// The current tick's root motion state.
+    pub fn root(&self) -> RootMotion {
+        self.cur_root
+    }
+
+    /// World-space joint positions of the current tick.
+    pub fn world_positions(&self) -> &[[f32; 3]] {
+        &self.world
+    }
+
+    /// Write the pose interpolated between the previous and current tick (`alpha` 0 = previous,
+    /// 1 = current; clamped) into `out` (at least [`Model::joint_count`] entries) and return the
+    /// interpolated root transform. Allocation-free.
+    pub fn interpolated_pose(&self, alpha: f32, out: &mut [Transform]) -> Result<Transform, Error> {
+        if !alpha.is_finite() {
+            return Err(Error::InvalidArgument("alpha must be finite"));
+        }
+        let j = self.cur.len();
+        if out.len() < j {
+            return Err(Error::BufferTooSmall {
+                needed: j,
+                got: out.len(),
+            });
+        }
+        for ((o, a), b) in out.iter_mut().zip(&self.prev).zip(&self.cur) {
+            *o = a.lerp(b, alpha);
+        }
+        let r = self.prev_root.lerp(&self.cur_root, alpha);
+        Ok(Transform {
+            rotation: r.rotation(),
+            translation: r.position,
+        })
+    }
+
+    /// Prime the stream from a prefix of `T` frames of motion on the model's canonical skeleton
+    /// and restart the RNG with `rng_seed`.
+    ///
+    /// `rotations` holds `T * joint_count` local joint rotations `[x, y, z, w]` (frame-major;
+    /// joint 0's is the hips' *world* rotation), `hips` the `T` world hips positions (metres,
+    /// Y up). Frames are at the model rate. The GRU state is rebuilt from zero by running the
+    /// inference path over the prefix (PoseEnc, trajectory encoder, posterior means); the
+    /// current pose becomes the prefix's last frame and the root continues from it.
+    ///
+    /// Rejected without changing the character: an empty prefix, mismatched lengths, and NaN,
+    /// infinite or zero-length quaternions or positions. Allocation-free.
+    pub fn prime(
+        &mut self,
+        rotations: &[[f32; 4]],
+        hips: &[[f32; 3]],
+        rng_seed: u64,
+    ) -> Result<(), Error> {
+        let model = self.model.clone();
+        let d = *model.dims();
+        let j = d.joints;
+        let t_len = hips.len();
+        if t_len == 0 {
+            return Err(Error::InvalidArgument("prefix must hold at least one frame"));
+        }
+        if rotations.len() != t_len * j {
+            return Err(Error::InvalidArgument(
+                "prefix rotations must hold joint_count quaternions per hips position",
+            ));
+        }
+        if let Some(i) = hips.iter().position(|p| p.iter().any(|v| !v.is_finite())) {
+            return Err(Error::NonFinite {
+                what: "prefix hips positions",
+                index: i,
+            });
+        }
+        if let Some(i) = rotations.iter().position(|q| {
+            let n2: f32 = q.iter().map(|v| v * v).sum();
+            !(n2.is_finite() && n2 > 1e-12)
+        }) {
+            return Err(Error::NonFinite {
+                what: "prefix rotations",
+                index: i / j,
+            });
+        }
+        self.h.fill(0.0);
+        self.restart(RootMotion::default(), rng_seed);
+        let mut yaw = [0.0f32; 2];
+        let mut done = 0;
+        for i in 0..t_len {
+            let yaw_i = self.prime_fk(i, rotations, hips);
+            yaw[i % 2] = yaw_i;
+            if i >= 1 {
+                let k = i - 1;
+                self.prime_encode(k, (k, i), yaw);
+                while i - done > d.horizon {
+                    self.prime_posterior(done, i);
+                    done += 1;
+                }
+            }
+        }
+        let last = t_len - 1;
+        let from = last.saturating_sub(1);
+        self.prime_encode(last, (from, last), yaw);
+        let root_vel = [self.feat[3 * j], self.feat[3 * j + 1], self.feat[3 * j + 2]];
+        while done < t_len {
+            self.prime_posterior(done, t_len);
+            done += 1;
+        }
+        // The current pose is the prefix's last frame.
+        let yl = yaw[last % 2];
+        let hp = hips[last];
+        for k in 0..j {
+            let q = Quat::from_array(rotations[last * j + k]).normalize().to_array();
+            self.cur[k].rotation = if k == 0 { facing_relative(q, yl) } else { q };
+            self.cur[k].translation = model.skeleton().offsets[k];
+        }
+        self.cur[0].translation = [0.0, hp[1], 0.0];
+        self.cur_root = RootMotion {
+            position: [hp[0], 0.0, hp[2]],
+            yaw: crate::skeleton::wrap_angle(yl),
+        };
+        self.prev_root = self.cur_root;
+        self.root = self.cur_root;
+        self.root.integrate(root_vel[0], root_vel[1], root_vel[2]);
+        self.prev.copy_from_slice(&self.cur);
+        self.update_world();
+        Ok(())
+    }
+
+    /// FK of prefix frame `i` into `prime_pos[(i % 2) * J ..]`; returns its facing yaw.
+    fn prime_fk(&mut self, i: usize, rotations: &[[f32; 4]], hips: &[[f32; 3]]) -> f32 {
+        let j = self.cur.len();
+        for (l, q) in self.local.iter_mut().zip(&rotations[i * j..(i + 1) * j]) {
+            *l = Quat::from_array(*q).normalize();
+        }
+        forward_kinematics(
+            self.model.skeleton(),
+            &self.local,
+            Vec3::from_array(hips[i]),
+            &mut self.fk_pos,
+            &mut self.fk_rot,
+        );
+        let slot = &mut self.prime_pos[(i % 2) * j..(i % 2 + 1) * j];
+        for (s, p) in slot.iter_mut().zip(&self.fk_pos) {
+            *s = p.to_array();
+        }
+        facing_yaw(slot, &self.model.manifest().facing)
+    }
+
+    /// Features of prefix frame `k` (positions from slot `k % 2`, velocity from frame `vel.0`
+    /// to `vel.1`), normalised and encoded into the z ring.
+    fn prime_encode(&mut self, k: usize, vel: (usize, usize), yaw: [f32; 2]) {
+        let model = self.model.clone();
+        let j = self.cur.len();
+        let zd = model.dims().z();
+        let win = model.dims().horizon + 1;
+        let slot = |f: usize| (f % 2) * j..(f % 2 + 1) * j;
+        frame_features(
+            &self.prime_pos[slot(k)],
+            yaw[k % 2],
+            (&self.prime_pos[slot(vel.0)], yaw[vel.0 % 2]),
+            (&self.prime_pos[slot(vel.1)], yaw[vel.1 % 2]),
+            &mut self.feat,
+        );
+        let raw_root = [
+            self.feat[3 * j],
+            self.feat[3 * j + 1],
+            self.feat[3 * j + 2],
+            self.feat[3 * j + 3],
+        ];
+        step::normalise(&model, &mut self.feat);
+        let r = (k % win) * zd;
+        step::encode_pose(&model, &self.feat, &mut self.zring[r..r + zd], &mut self.sc);
+        // Keep the raw root values of the latest frame for the caller.
+        self.feat[3 * j..3 * j + 4].copy_from_slice(&raw_root);
+    }
+
+    /// Posterior step for prefix frame `k`, with the future window `k .. min(k + H, encoded - 1)`.
+    fn prime_posterior(&mut self, k: usize, encoded: usize) {
+        let model = self.model.clone();
+        let d = *model.dims();
+        let zd = d.z();
+        let win = d.horizon + 1;
+        let end = (k + d.horizon).min(encoded - 1);
+        let ring = &self.zring;
+        step::encode_future(
+            &model,
+            (k..=end).map(|t| &ring[(t % win) * zd..(t % win + 1) * zd]),
+            &mut self.m_buf,
+            &mut self.sc,
+        );
+        let r = (k % win) * zd;
+        step::posterior_step(&model, &mut self.h, &ring[r..r + zd], &self.m_buf, &mut self.sc);
+    }
+
+    /// The dynamics GRU state (`h_layers * h`, layer-major).
+    pub fn gru_state(&self) -> &[f32] {
+        &self.h
+    }
+
+    /// The latent pose feature z of the last step.
+    pub fn latent_z(&self) -> &[f32] {
+        self.sc.z()
+    }
+
+    /// The current latent s of the last step.
+    pub fn latent_s(&self) -> &[f32] {
+        self.sc.s()
+    }
+}

@@ -1,0 +1,193 @@
+//! Snapshot and restore of a character's complete state into caller bytes.
+//!
+//! Layout (little-endian): magic `DFNSNAP1`, the model fingerprint (`u64`), joint count and GRU
+//! state size (`u32` each), RNG state and stream (`u64`), tick and fault counters (`u64`),
+//! accumulator (`f64`), temperature (`f32`), tick cap (`u32`), three root transforms (next,
+//! current, previous: x, y, z, yaw as `f32`), the GRU state, the current and previous poses
+//! (7 `f32` per joint), the world positions (3 `f32` per joint), then an FNV-1a 64 checksum of
+//! everything before it. Restoring checks all of it before changing the character.
+
+use super::character::Character;
+use super::pose::Transform;
+use crate::Error;
+use crate::skeleton::RootMotion;
+use rand_pcg::Pcg32;
+
+const MAGIC: [u8; 8] = *b"DFNSNAP1";
+const FIXED: usize = 8 + 8 + 4 + 4 + 8 + 8 + 8 + 8 + 8 + 4 + 4 + 3 * 16;
+
+struct Writer<'a> {
+    buf: &'a mut [u8],
+    at: usize,
+}
+
+impl Writer<'_> {
+    fn put(&mut self, b: &[u8]) {
+        self.buf[self.at..self.at + b.len()].copy_from_slice(b);
+        self.at += b.len();
+    }
+    fn f32s(&mut self, v: &[f32]) {
+        for x in v {
+            self.put(&x.to_le_bytes());
+        }
+    }
+    fn root(&mut self, r: &RootMotion) {
+        self.f32s(&r.position);
+        self.f32s(&[r.yaw]);
+    }
+}
+
+struct Reader<'a> {
+    buf: &'a [u8],
+    at: usize,
+}
+
+impl Reader<'_> {
+    fn take<const N: usize>(&mut self) -> [u8; N] {
+        let mut a = [0u8; N];
+        a.copy_from_slice(&self.buf[self.at..self.at + N]);
+        self.at += N;
+        a
+    }
+    fn u32(&mut self) -> u32 {
+        u32::from_le_bytes(self.take())
+    }
+    fn u64(&mut self) -> u64 {
+        u64::from_le_bytes(self.take())
+    }
+    fn f32(&mut self) -> f32 {
+        f32::from_le_bytes(self.take())
+    }
+    fn f32s(&mut self, out: &mut [f32]) {
+        for x in out {
+            *x = self.f32();
+        }
+    }
+    fn root(&mut self) -> RootMotion {
+        RootMotion {
+            position: [self.f32(), self.f32(), self.f32()],
+            yaw: self.f32(),
+        }
+    }
+    fn pose(&mut self, out: &mut [Transform]) {
+        for t in out {
+            self.f32s(&mut t.rotation);
+            self.f32s(&mut t.translation);
+        }
+    }
+    fn skip_f32s(&mut self, n: usize) {
+        self.at += 4 * n;
+    }
+}
+
+impl Character {
+    /// Bytes needed by [`snapshot`](Self::snapshot) (fixed for a model).
+    pub fn snapshot_len(&self) -> usize {
+        let j = self.cur.len();
+        FIXED + 4 * (self.h.len() + 2 * 7 * j + 3 * j) + 8
+    }
+
+    /// Copy the complete state (GRU state, RNG, accumulator, counters, roots, poses, settings)
+    /// into `out`, returning the bytes written ([`snapshot_len`](Self::snapshot_len)).
+    /// Allocation-free.
+    pub fn snapshot(&self, out: &mut [u8]) -> Result<usize, Error> {
+        let n = self.snapshot_len();
+        if out.len() < n {
+            return Err(Error::BufferTooSmall {
+                needed: n,
+                got: out.len(),
+            });
+        }
+        let mut w = Writer { buf: out, at: 0 };
+        w.put(&MAGIC);
+        w.put(&self.model.fingerprint().to_le_bytes());
+        w.put(&(self.cur.len() as u32).to_le_bytes());
+        w.put(&(self.h.len() as u32).to_le_bytes());
+        w.put(&self.rng.state().to_le_bytes());
+        w.put(&self.rng.stream().to_le_bytes());
+        w.put(&self.ticks.to_le_bytes());
+        w.put(&self.faults.to_le_bytes());
+        w.put(&self.accumulator.to_le_bytes());
+        w.put(&self.temperature.to_le_bytes());
+        w.put(&self.max_ticks.to_le_bytes());
+        w.root(&self.root);
+        w.root(&self.cur_root);
+        w.root(&self.prev_root);
+        w.f32s(&self.h);
+        for t in self.cur.iter().chain(&self.prev) {
+            w.f32s(&t.rotation);
+            w.f32s(&t.translation);
+        }
+        for p in &self.world {
+            w.f32s(p);
+        }
+        let c = crate::model::checksum(&w.buf[..w.at]);
+        w.put(&c.to_le_bytes());
+        Ok(n)
+    }
+
+    /// Restore a state written by [`snapshot`](Self::snapshot) of a character of the same model.
+    /// The character is unchanged when the bytes are rejected (wrong length, magic, model,
+    /// checksum, or out-of-range values). Allocation-free.
+    pub fn restore(&mut self, bytes: &[u8]) -> Result<(), Error> {
+        let n = self.snapshot_len();
+        if bytes.len() != n {
+            return Err(Error::Snapshot(
+                "length does not match this character's snapshot_len",
+            ));
+        }
+        if bytes[..8] != MAGIC {
+            return Err(Error::Snapshot("not a dfn character snapshot (bad magic)"));
+        }
+        let stored = u64::from_le_bytes(bytes[n - 8..].try_into().unwrap_or([0; 8]));
+        if crate::model::checksum(&bytes[..n - 8]) != stored {
+            return Err(Error::Snapshot("checksum mismatch (corrupted snapshot)"));
+        }
+        let mut r = Reader { buf: bytes, at: 8 };
+        if r.u64() != self.model.fingerprint() {
+            return Err(Error::Snapshot("taken from a character of another model"));
+        }
+        if r.u32() as usize != self.cur.len() || r.u32() as usize != self.h.len() {
+            return Err(Error::Snapshot("dimensions do not match this model"));
+        }
+        let (state, stream) = (r.u64(), r.u64());
+        let (ticks, faults) = (r.u64(), r.u64());
+        let acc = f64::from_le_bytes(r.take());
+        let temperature = r.f32();
+        let max_ticks = r.u32();
+        let ok = acc.is_finite()
+            && (0.0..self.tick_seconds()).contains(&acc)
+            && temperature.is_finite()
+            && (0.0..=10.0).contains(&temperature)
+            && (1..=100_000).contains(&max_ticks);
+        if !ok {
+            return Err(Error::Snapshot("settings or accumulator out of range"));
+        }
+        // Check all floats are finite before touching the character.
+        let start = r.at;
+        let rest = &bytes[start..n - 8];
+        if rest
+            .chunks_exact(4)
+            .any(|c| !f32::from_le_bytes([c[0], c[1], c[2], c[3]]).is_finite())
+        {
+            return Err(Error::Snapshot("holds non-finite values"));
+        }
+        self.rng = Pcg32::from_state(state, stream);
+        self.ticks = ticks;
+        self.faults = faults;
+        self.accumulator = acc;
+        self.temperature = temperature;
+        self.max_ticks = max_ticks;
+        self.root = r.root();
+        self.cur_root = r.root();
+        self.prev_root = r.root();
+        r.f32s(&mut self.h);
+        r.pose(&mut self.cur);
+        r.pose(&mut self.prev);
+        for p in self.world.iter_mut() {
+            r.f32s(p);
+        }
+        r.skip_f32s(0);
+        Ok(())
+    }
+}

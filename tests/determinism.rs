@@ -1,0 +1,102 @@
+//! Determinism: same model + seed state + RNG seed gives bit-identical poses; snapshot/restore
+//! replays bit-identically; different RNG seeds give different poses.
+
+use dfn::Character;
+use dfn::dfn::fixture;
+use std::sync::Arc;
+
+fn bits(c: &Character) -> Vec<u32> {
+    let mut v: Vec<u32> = c
+        .pose()
+        .iter()
+        .flat_map(|t| t.rotation.iter().chain(&t.translation))
+        .map(|x| x.to_bits())
+        .collect();
+    v.extend(c.root_transform().translation.iter().map(|x| x.to_bits()));
+    v.extend(c.world_positions().iter().flatten().map(|x| x.to_bits()));
+    v
+}
+
+fn model() -> Arc<dfn::Model> {
+    Arc::new(fixture::dfn_sized_model())
+}
+
+#[test]
+fn same_seed_same_poses_for_10000_ticks() {
+    let m = model();
+    let mut a = Character::new(m.clone(), 1, 1234).unwrap();
+    let mut b = Character::new(m.clone(), 1, 1234).unwrap();
+    let mut c = Character::new(m, 1, 1235).unwrap();
+    let mut differs = 0;
+    for t in 0..10_000 {
+        a.tick();
+        b.tick();
+        c.tick();
+        assert_eq!(bits(&a), bits(&b), "tick {t}");
+        differs += (bits(&a) != bits(&c)) as usize;
+    }
+    assert!(differs > 9_900, "different seeds gave equal poses on {} ticks", 10_000 - differs);
+    assert!(
+        a.world_positions().iter().flatten().all(|v| v.is_finite()),
+        "non-finite output"
+    );
+}
+
+#[test]
+fn variable_dt_matches_fixed_ticks() {
+    let m = model();
+    let mut a = Character::new(m.clone(), 0, 5).unwrap();
+    let mut b = Character::new(m, 0, 5).unwrap();
+    // b advances with awkward frame times; a ticks directly the same number of times.
+    let mut dt = 0.001;
+    for _ in 0..3000 {
+        dt = if dt > 0.07 { 0.001 } else { dt * 1.21 };
+        for _ in 0..b.advance(dt).unwrap() {
+            a.tick();
+        }
+        assert_eq!(bits(&a), bits(&b));
+    }
+}
+
+#[test]
+fn snapshot_restore_replays_bit_identically() {
+    let m = model();
+    let mut a = Character::new(m.clone(), 0, 77).unwrap();
+    for _ in 0..500 {
+        a.advance(0.021).unwrap();
+    }
+    let mut snap = vec![0u8; a.snapshot_len()];
+    assert_eq!(a.snapshot(&mut snap).unwrap(), snap.len());
+    let mut first = Vec::new();
+    for _ in 0..2000 {
+        a.advance(0.017).unwrap();
+        first.push((bits(&a), a.alpha().to_bits()));
+    }
+    // Rewind the same character, and also restore into a fresh character of the same model.
+    a.restore(&snap).unwrap();
+    let mut b = Character::new(m, 1, 1).unwrap();
+    b.restore(&snap).unwrap();
+    for f in &first {
+        a.advance(0.017).unwrap();
+        b.advance(0.017).unwrap();
+        assert_eq!(&(bits(&a), a.alpha().to_bits()), f);
+        assert_eq!(&(bits(&b), b.alpha().to_bits()), f);
+    }
+}
+
+#[test]
+fn priming_is_deterministic() {
+    let m = model();
+    let j = m.joint_count();
+    let frames = 30;
+    let rot = vec![[0.0, 0.0, 0.0, 1.0]; frames * j];
+    let hips: Vec<[f32; 3]> = (0..frames).map(|i| [0.0, 0.9, 0.03 * i as f32]).collect();
+    let mut a = Character::from_prefix(m.clone(), &rot, &hips, 3).unwrap();
+    let mut b = Character::from_prefix(m, &rot, &hips, 3).unwrap();
+    assert_eq!(a.gru_state(), b.gru_state());
+    for _ in 0..1000 {
+        a.tick();
+        b.tick();
+        assert_eq!(bits(&a), bits(&b));
+    }
+}

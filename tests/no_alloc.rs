@@ -1,0 +1,95 @@
+//! Proof that the tick path allocates nothing: a counting global allocator wraps the system
+//! allocator; after the character is created, priming, 10,000 ticks with variable `advance(dt)`,
+//! interpolated pose reads, snapshots, restores, resets and error paths must allocate zero times.
+
+use dfn::dfn::fixture;
+use dfn::{Character, Transform};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
+struct Counting;
+
+static COUNTING: AtomicBool = AtomicBool::new(false);
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+
+// SAFETY: forwards every call unchanged to the system allocator; only counts calls.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        if COUNTING.load(Ordering::Relaxed) {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        // SAFETY: same contract as the caller's.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: ptr was allocated by System.alloc with this layout.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        if COUNTING.load(Ordering::Relaxed) {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        // SAFETY: same contract as the caller's.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn counted<R>(f: impl FnOnce() -> R) -> (R, usize) {
+    ALLOCS.store(0, Ordering::SeqCst);
+    COUNTING.store(true, Ordering::SeqCst);
+    let r = f();
+    COUNTING.store(false, Ordering::SeqCst);
+    (r, ALLOCS.load(Ordering::SeqCst))
+}
+
+#[test]
+fn tick_path_allocates_nothing() {
+    // The real DFN sizes, so every buffer has its production size.
+    let model = Arc::new(fixture::dfn_sized_model());
+    let j = model.joint_count();
+    let mut c = Character::new(model.clone(), 0, 7).unwrap();
+    let mut pose = vec![Transform::IDENTITY; j];
+    let mut snap = vec![0u8; c.snapshot_len()];
+    let frames = 40;
+    let rotations = vec![[0.0, 0.0, 0.0, 1.0]; frames * j];
+    let hips: Vec<[f32; 3]> = (0..frames).map(|i| [0.0, 0.95, i as f32 * 0.04]).collect();
+    let mut bad = rotations.clone();
+    bad[5 * j + 3] = [f32::NAN, 0.0, 0.0, 1.0];
+
+    let ((), n) = counted(|| {
+        c.prime(&rotations, &hips, 11).unwrap();
+        let mut dt = 0.004;
+        let mut total = 0u64;
+        let mut k = 0;
+        while total < 10_000 {
+            dt = if dt > 0.05 { 0.003 } else { dt * 1.37 };
+            total += c.advance(dt).unwrap() as u64;
+            c.interpolated_pose(c.alpha(), &mut pose).unwrap();
+            let _ = c.pose();
+            let _ = c.world_positions();
+            k += 1;
+            if k % 997 == 0 {
+                c.snapshot(&mut snap).unwrap();
+                c.advance(0.1).unwrap();
+                c.restore(&snap).unwrap();
+            }
+        }
+        c.set_temperature(0.5).unwrap();
+        c.reset(1, 99).unwrap();
+        // Error paths allocate nothing either.
+        assert!(c.advance(f64::NAN).is_err());
+        assert!(c.advance(-1.0).is_err());
+        assert!(c.interpolated_pose(0.5, &mut pose[..3]).is_err());
+        assert!(c.snapshot(&mut snap[..10]).is_err());
+        assert!(c.restore(&snap[..10]).is_err());
+        assert!(c.prime(&bad, &hips, 1).is_err());
+        assert!(c.reset(99, 1).is_err());
+        assert!(c.set_temperature(f32::NAN).is_err());
+    });
+    assert_eq!(n, 0, "the tick path allocated {n} times");
+    assert!(c.ticks() > 0);
+}

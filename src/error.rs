@@ -44,7 +44,10 @@ impl fmt::Display for Error {
             }
             Error::UnknownSeedState => write!(f, "unknown seed state"),
             Error::NonFinite { what, index } => {
-                write!(f, "{what} holds a non-finite or degenerate value at index {index}")
+                write!(
+                    f,
+                    "{what} holds a non-finite or degenerate value at index {index}"
+                )
             }
             Error::Snapshot(m) => write!(f, "invalid snapshot: {m}"),
         }

@@ -36,7 +36,10 @@ fn bit_flips_are_checksum_errors() {
         let mut c = b.clone();
         c[at] ^= 0x10;
         assert!(
-            matches!(Model::from_bytes(&c), Err(ModelError::ChecksumMismatch { .. })),
+            matches!(
+                Model::from_bytes(&c),
+                Err(ModelError::ChecksumMismatch { .. })
+            ),
             "flip at {at}"
         );
     }
@@ -176,7 +179,11 @@ fn bad_caller_data() {
     assert!(c.prime(&bad, &hips, 1).is_err(), "zero quaternion");
     assert!(c.prime(&rot[..j * 9], &hips, 1).is_err(), "length mismatch");
     assert!(c.prime(&[], &[], 1).is_err(), "empty prefix");
-    assert_eq!(c.gru_state(), &before[..], "rejected prime changed the state");
+    assert_eq!(
+        c.gru_state(),
+        &before[..],
+        "rejected prime changed the state"
+    );
     assert!(c.advance(f64::NAN).is_err());
     assert!(c.advance(f64::INFINITY).is_err());
     assert!(c.advance(-0.1).is_err());

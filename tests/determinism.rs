@@ -35,7 +35,11 @@ fn same_seed_same_poses_for_10000_ticks() {
         assert_eq!(bits(&a), bits(&b), "tick {t}");
         differs += (bits(&a) != bits(&c)) as usize;
     }
-    assert!(differs > 9_900, "different seeds gave equal poses on {} ticks", 10_000 - differs);
+    assert!(
+        differs > 9_900,
+        "different seeds gave equal poses on {} ticks",
+        10_000 - differs
+    );
     assert!(
         a.world_positions().iter().flatten().all(|v| v.is_finite()),
         "non-finite output"

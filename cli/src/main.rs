@@ -12,7 +12,11 @@ use std::sync::Arc;
 const DEFAULT_MODEL: &str = "assets/models/cmu-mixed.dfn";
 
 #[derive(Parser)]
-#[command(name = "dfn", version, about = "Dynamic Future Net motion runtime: inspect models, generate motion")]
+#[command(
+    name = "dfn",
+    version,
+    about = "Dynamic Future Net motion runtime: inspect models, generate motion"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -62,7 +66,10 @@ enum Command {
 }
 
 fn load(path: &std::path::Path) -> Result<Model, String> {
-    Model::load(path).map_err(|e| format!("{}: {e}", path.display()))
+    Model::load(path).map_err(|e| match e {
+        dfn::model::ModelError::Io(_) => e.to_string(),
+        _ => format!("{}: {e}", path.display()),
+    })
 }
 
 fn inspect(path: &std::path::Path) -> Result<(), String> {
@@ -130,9 +137,14 @@ fn generate(
         return Err("--seconds must be within (0, 86400]".into());
     }
     let path = model.unwrap_or_else(|| {
-        PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-            .join("..")
-            .join(DEFAULT_MODEL)
+        let local = PathBuf::from(DEFAULT_MODEL);
+        if local.exists() {
+            local
+        } else {
+            PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+                .join("..")
+                .join(DEFAULT_MODEL)
+        }
     });
     let m = Arc::new(load(&path)?);
     let mut c = match (&seed_state, &prefix) {
@@ -144,7 +156,10 @@ fn generate(
         }
         (Some(name), None) => Character::with_seed_state(m.clone(), name, seed).map_err(|_| {
             let names: Vec<&str> = m.seed_state_names().collect();
-            format!("unknown seed state {name:?}; the model has: {}", names.join(", "))
+            format!(
+                "unknown seed state {name:?}; the model has: {}",
+                names.join(", ")
+            )
         })?,
         (None, None) => Character::new(m.clone(), 0, seed).map_err(|e| e.to_string())?,
     };
@@ -161,7 +176,8 @@ fn generate(
         });
     }
     let bvh = canonical::to_bvh(m.skeleton(), m.rate_hz(), &frames);
-    bvh.save(&out).map_err(|e| format!("{}: {e}", out.display()))?;
+    bvh.save(&out)
+        .map_err(|e| format!("{}: {e}", out.display()))?;
     println!(
         "wrote {} frames ({:.2} s at {} Hz) to {}{}",
         ticks,

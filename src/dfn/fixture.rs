@@ -99,7 +99,14 @@ fn uniform(rng: &mut Pcg32, bound: f32) -> f32 {
     ((rng.next_u32() >> 8) as f32 / 16_777_216.0 * 2.0 - 1.0) * bound
 }
 
-fn add_mlp(w: &mut ModelWriter, rng: &mut Pcg32, name: &str, input: usize, hidden: &[usize], output: usize) {
+fn add_mlp(
+    w: &mut ModelWriter,
+    rng: &mut Pcg32,
+    name: &str,
+    input: usize,
+    hidden: &[usize],
+    output: usize,
+) {
     let mut width = input;
     for (i, &out) in hidden.iter().chain(std::iter::once(&output)).enumerate() {
         let b = 1.0 / (width as f32).sqrt();
@@ -114,7 +121,12 @@ fn add_mlp(w: &mut ModelWriter, rng: &mut Pcg32, name: &str, input: usize, hidde
 fn add_gru(w: &mut ModelWriter, rng: &mut Pcg32, name: &str, input: usize, hidden: usize) {
     let b = 1.0 / (hidden as f32).sqrt();
     let mut t = |n: usize| -> Vec<f32> { (0..n).map(|_| uniform(rng, b)).collect() };
-    let (wi, wh, bi, bh) = (t(3 * hidden * input), t(3 * hidden * hidden), t(3 * hidden), t(3 * hidden));
+    let (wi, wh, bi, bh) = (
+        t(3 * hidden * input),
+        t(3 * hidden * hidden),
+        t(3 * hidden),
+        t(3 * hidden),
+    );
     w.add(&format!("{name}.weight_ih"), &[3 * hidden, input], wi);
     w.add(&format!("{name}.weight_hh"), &[3 * hidden, hidden], wh);
     w.add(&format!("{name}.bias_ih"), &[3 * hidden], bi);
@@ -163,7 +175,14 @@ pub fn writer(dims: Dims, hidden: &Hidden, seed_names: &[&str], seed: u64) -> Mo
     let z = d.z();
     let mut w = ModelWriter::new();
     add_mlp(&mut w, &mut rng, "pose_enc", d.feature, &hidden.pose_enc, z);
-    add_mlp(&mut w, &mut rng, "dec_quat", d.z_pose, &hidden.dec_quat, 4 * d.joints);
+    add_mlp(
+        &mut w,
+        &mut rng,
+        "dec_quat",
+        d.z_pose,
+        &hidden.dec_quat,
+        4 * d.joints,
+    );
     add_mlp(&mut w, &mut rng, "dec_vel", d.z_vel, &hidden.dec_vel, 4);
     add_gru(&mut w, &mut rng, "traj_enc", z, d.m);
     for l in 0..d.h_layers {
@@ -172,10 +191,31 @@ pub fn writer(dims: Dims, hidden: &Hidden, seed_names: &[&str], seed: u64) -> Mo
     }
     add_mlp(&mut w, &mut rng, "prior_f", d.h, &hidden.prior_f, 2 * d.f);
     add_mlp(&mut w, &mut rng, "m_net", d.f + d.h, &hidden.m_net, d.m);
-    add_mlp(&mut w, &mut rng, "prior_s", d.h + d.m, &hidden.prior_s, 2 * d.s);
+    add_mlp(
+        &mut w,
+        &mut rng,
+        "prior_s",
+        d.h + d.m,
+        &hidden.prior_s,
+        2 * d.s,
+    );
     add_mlp(&mut w, &mut rng, "z_net", d.s + d.h, &hidden.z_net, z);
-    add_mlp(&mut w, &mut rng, "post_s", d.h + z + d.m, &hidden.post_s, 2 * d.s);
-    add_mlp(&mut w, &mut rng, "post_f", d.h + d.m, &hidden.post_f, 2 * d.f);
+    add_mlp(
+        &mut w,
+        &mut rng,
+        "post_s",
+        d.h + z + d.m,
+        &hidden.post_s,
+        2 * d.s,
+    );
+    add_mlp(
+        &mut w,
+        &mut rng,
+        "post_f",
+        d.h + d.m,
+        &hidden.post_f,
+        2 * d.f,
+    );
     // Normalisation around the canonical rest pose.
     let rest = canonical::skeleton().rest_positions();
     let hip_h = -rest[19][1] + 0.02;
@@ -190,7 +230,9 @@ pub fn writer(dims: Dims, hidden: &Hidden, seed_names: &[&str], seed: u64) -> Mo
     w.add("norm.mean", &[d.feature], mean);
     w.add("norm.std", &[d.feature], std);
     for n in seed_names {
-        let v = (0..d.h_layers * d.h).map(|_| uniform(&mut rng, 0.5)).collect();
+        let v = (0..d.h_layers * d.h)
+            .map(|_| uniform(&mut rng, 0.5))
+            .collect();
         w.add(&format!("seed.{n}"), &[d.h_layers, d.h], v);
     }
     w
@@ -203,8 +245,13 @@ pub fn model_bytes(dims: Dims, hidden: &Hidden, seed_names: &[&str], seed: u64) 
 
 /// A small fixture model (tiny dims, seed states `idle` and `walk`) for unit tests.
 pub fn tiny_model() -> crate::Model {
-    crate::Model::from_bytes(&model_bytes(tiny_dims(), &Hidden::tiny(), &["idle", "walk"], 1))
-        .expect("fixture model is valid")
+    crate::Model::from_bytes(&model_bytes(
+        tiny_dims(),
+        &Hidden::tiny(),
+        &["idle", "walk"],
+        1,
+    ))
+    .expect("fixture model is valid")
 }
 
 /// A fixture at the real DFN sizes (dfn-model.md defaults) for benchmarks.

@@ -47,7 +47,12 @@ impl Model {
             )));
         }
         let fj = m.facing;
-        let idx = [fj.left_hip, fj.right_hip, fj.left_shoulder, fj.right_shoulder];
+        let idx = [
+            fj.left_hip,
+            fj.right_hip,
+            fj.left_shoulder,
+            fj.right_shoulder,
+        ];
         if idx.iter().any(|&i| i >= d.joints) || fj.left_hip == fj.right_hip {
             return Err(ModelError::Invalid(format!(
                 "facing joints {idx:?} are out of range or degenerate"
@@ -126,7 +131,11 @@ impl Model {
 
     /// Names of the seed states, in file order (their index is the seed-state index).
     pub fn seed_state_names(&self) -> impl ExactSizeIterator<Item = &str> {
-        self.file.manifest.seed_states.iter().map(|s| s.name.as_str())
+        self.file
+            .manifest
+            .seed_states
+            .iter()
+            .map(|s| s.name.as_str())
     }
 
     /// Number of seed states.

@@ -72,10 +72,15 @@ fn mlp(
 ) -> Result<Mlp, ModelError> {
     let mut layers = Vec::new();
     let mut width = input;
-    while file.entry(&format!("{net}.{}.weight", layers.len())).is_some() {
+    while file
+        .entry(&format!("{net}.{}.weight", layers.len()))
+        .is_some()
+    {
         let i = layers.len();
         if i >= MAX_LAYERS {
-            return Err(ModelError::Dims(format!("{net} has more than {MAX_LAYERS} layers")));
+            return Err(ModelError::Dims(format!(
+                "{net} has more than {MAX_LAYERS} layers"
+            )));
         }
         let wname = format!("{net}.{i}.weight");
         let (shape, weight) = shape_of(file, &wname)?;
@@ -137,7 +142,9 @@ pub fn check_dims(d: &Dims) -> Result<(), ModelError> {
     ];
     for (name, v, max) in named {
         if v == 0 || v > max {
-            return Err(ModelError::Dims(format!("{name} = {v} is outside 1..={max}")));
+            return Err(ModelError::Dims(format!(
+                "{name} = {v} is outside 1..={max}"
+            )));
         }
     }
     if d.feature != 3 * d.joints + 4 {
@@ -179,7 +186,10 @@ impl Networks {
             norm_mean: norm_mean..norm_mean + d.feature,
             norm_std: norm_std..norm_std + d.feature,
         };
-        if let Some(i) = file.data[net.norm_std.clone()].iter().position(|&v| v <= 0.0) {
+        if let Some(i) = file.data[net.norm_std.clone()]
+            .iter()
+            .position(|&v| v <= 0.0)
+        {
             return Err(ModelError::Invalid(format!(
                 "norm.std[{i}] is not positive"
             )));

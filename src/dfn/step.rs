@@ -165,7 +165,13 @@ pub fn decode(model: &Model, sc: &mut StepScratch) {
 
 /// One generation tick: sample f and s, compute z, decode it into `sc.quat`/`sc.root`, and
 /// advance the GRU state `h`. Allocation-free.
-pub fn generate(model: &Model, h: &mut [f32], sc: &mut StepScratch, rng: &mut Pcg32, temperature: f32) {
+pub fn generate(
+    model: &Model,
+    h: &mut [f32],
+    sc: &mut StepScratch,
+    rng: &mut Pcg32,
+    temperature: f32,
+) {
     let p = model.params();
     let net = model.networks();
     let d = *model.dims();
@@ -179,7 +185,8 @@ pub fn generate(model: &Model, h: &mut [f32], sc: &mut StepScratch, rng: &mut Pc
         cat(&mut sc.in_m, &sc.f, ht);
         net.m_net.forward(p, &sc.in_m, &mut sc.m, &mut sc.mlp);
         cat(&mut sc.in_s, ht, &sc.m);
-        net.prior_s.forward(p, &sc.in_s, &mut sc.stats_s, &mut sc.mlp);
+        net.prior_s
+            .forward(p, &sc.in_s, &mut sc.stats_s, &mut sc.mlp);
         sample(&sc.stats_s, &sc.eps[d.f..], temperature, clamp, &mut sc.s);
         cat(&mut sc.in_z, &sc.s, ht);
         net.z_net.forward(p, &sc.in_z, &mut sc.z, &mut sc.mlp);
@@ -236,13 +243,15 @@ pub fn posterior_step(model: &Model, h: &mut [f32], z: &[f32], m: &[f32], sc: &m
     {
         let ht = &h[top..];
         cat(&mut sc.in_s, ht, m);
-        net.post_f.forward(p, &sc.in_s, &mut sc.stats_f, &mut sc.mlp);
+        net.post_f
+            .forward(p, &sc.in_s, &mut sc.stats_f, &mut sc.mlp);
         sc.f.copy_from_slice(&sc.stats_f[..d.f]);
         let n = ht.len() + z.len();
         sc.in_post_s[..ht.len()].copy_from_slice(ht);
         sc.in_post_s[ht.len()..n].copy_from_slice(z);
         sc.in_post_s[n..].copy_from_slice(m);
-        net.post_s.forward(p, &sc.in_post_s, &mut sc.stats_s, &mut sc.mlp);
+        net.post_s
+            .forward(p, &sc.in_post_s, &mut sc.stats_s, &mut sc.mlp);
         sc.s.copy_from_slice(&sc.stats_s[..d.s]);
         sc.z.copy_from_slice(z);
         sc.m.copy_from_slice(m);

@@ -27,7 +27,8 @@ const ZYX: [Channel; 3] = [Channel::Zrotation, Channel::Yrotation, Channel::Xrot
 pub fn hips_world(frame: &Frame) -> ([f32; 4], [f32; 3]) {
     let r = Quat::from_array(frame.root.rotation);
     let q = r * Quat::from_array(frame.joints[0].rotation);
-    let p = Vec3::from_array(frame.root.translation) + r * Vec3::from_array(frame.joints[0].translation);
+    let p = Vec3::from_array(frame.root.translation)
+        + r * Vec3::from_array(frame.joints[0].translation);
     (q.to_array(), p.to_array())
 }
 
@@ -90,13 +91,14 @@ impl std::fmt::Display for CanonicalError {
 
 impl std::error::Error for CanonicalError {}
 
+/// Prefix frames as [`Character::prime`](crate::Character::prime) takes them: `frames * J`
+/// local rotations and `frames` hips positions.
+pub type Prefix = (Vec<[f32; 4]>, Vec<[f32; 3]>);
+
 /// Read the canonical joints of `bvh` by name into prefix frames: `(rotations, hips)` with
 /// `frames * J` local rotations (joint 0: hips world rotation) and `frames` hips positions,
 /// as [`Character::prime`](crate::Character::prime) takes them. Units are taken as metres.
-pub fn prefix_from_bvh(
-    skeleton: &Skeleton,
-    bvh: &Bvh,
-) -> Result<(Vec<[f32; 4]>, Vec<[f32; 3]>), CanonicalError> {
+pub fn prefix_from_bvh(skeleton: &Skeleton, bvh: &Bvh) -> Result<Prefix, CanonicalError> {
     let idx: Vec<usize> = skeleton
         .names
         .iter()

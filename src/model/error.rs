@@ -92,7 +92,10 @@ impl fmt::Display for ModelError {
                 "tensor {tensor:?} has shape {found:?}, the architecture needs {expected:?}"
             ),
             ModelError::NonFinite { tensor, index } => {
-                write!(f, "tensor {tensor:?} holds a non-finite value at index {index}")
+                write!(
+                    f,
+                    "tensor {tensor:?} holds a non-finite value at index {index}"
+                )
             }
             ModelError::Invalid(m) => write!(f, "model invalid: {m}"),
         }

@@ -111,14 +111,16 @@ impl ModelFile {
         let blob_offset = read_u64(bytes, 24);
         let blob_len = read_u64(bytes, 32);
         if read_u32(bytes, 12) != 0 {
-            return Err(ModelError::Layout("reserved header field is not zero".into()));
+            return Err(ModelError::Layout(
+                "reserved header field is not zero".into(),
+            ));
         }
         if manifest_len > MAX_MANIFEST_LEN || blob_len > MAX_BLOB_LEN {
             return Err(ModelError::Layout(format!(
                 "manifest ({manifest_len} B) or blob ({blob_len} B) larger than the limits"
             )));
         }
-        if blob_offset % BLOB_ALIGN as u64 != 0 || blob_len % 4 != 0 {
+        if !blob_offset.is_multiple_of(BLOB_ALIGN as u64) || !blob_len.is_multiple_of(4) {
             return Err(ModelError::Layout(format!(
                 "blob offset {blob_offset} is not 64-byte aligned or blob length {blob_len} is not a multiple of 4"
             )));
@@ -148,7 +150,8 @@ impl ModelFile {
         let m_end = HEADER_LEN + manifest_len as usize;
         let text = std::str::from_utf8(&bytes[HEADER_LEN..m_end])
             .map_err(|e| ModelError::Manifest(format!("not UTF-8: {e}")))?;
-        let manifest: Manifest = ron::from_str(text).map_err(|e| ModelError::Manifest(e.to_string()))?;
+        let manifest: Manifest =
+            ron::from_str(text).map_err(|e| ModelError::Manifest(e.to_string()))?;
         let blob = &bytes[blob_offset as usize..(blob_offset + blob_len) as usize];
         // The blob is little-endian f32; on little-endian hosts bytemuck copies it as is (into an
         // aligned Vec, since the input slice need not be 4-byte aligned).
@@ -178,13 +181,19 @@ impl ModelFile {
                 .shape
                 .iter()
                 .try_fold(1usize, |a, &d| a.checked_mul(d))
-                .ok_or_else(|| ModelError::Layout(format!("tensor {:?} shape overflows", t.name)))?;
-            let end = t.offset.checked_add(numel).filter(|&e| e <= total).ok_or_else(|| {
-                ModelError::Layout(format!(
-                    "tensor {:?} (offset {}, {} values) runs past the blob ({} values)",
-                    t.name, t.offset, numel, total
-                ))
-            })?;
+                .ok_or_else(|| {
+                    ModelError::Layout(format!("tensor {:?} shape overflows", t.name))
+                })?;
+            let end = t
+                .offset
+                .checked_add(numel)
+                .filter(|&e| e <= total)
+                .ok_or_else(|| {
+                    ModelError::Layout(format!(
+                        "tensor {:?} (offset {}, {} values) runs past the blob ({} values)",
+                        t.name, t.offset, numel, total
+                    ))
+                })?;
             spans.push((t.offset, end, &t.name));
         }
         spans.sort_unstable();

@@ -26,7 +26,12 @@ impl ModelWriter {
     /// count does not match the shape (a programming error of the writer's caller).
     pub fn add(&mut self, name: &str, shape: &[usize], values: Vec<f32>) -> &mut Self {
         let n: usize = shape.iter().product();
-        assert_eq!(n, values.len(), "tensor {name}: shape {shape:?} vs {} values", values.len());
+        assert_eq!(
+            n,
+            values.len(),
+            "tensor {name}: shape {shape:?} vs {} values",
+            values.len()
+        );
         let offset = self.len.div_ceil(16) * 16;
         self.len = offset + n;
         self.tensors.push((

@@ -1,7 +1,7 @@
-//! The dot-product kernels every dense layer is built on.
+//! The dot-product kernel every dense layer is built on.
 //!
-//! All kernels here share one summation order, so a row's result is the same bits whichever kernel
-//! computed it:
+//! [`dot`] sums in one fixed order, which every layer relies on for determinism (and for single
+//! and batched forward passes to agree bit for bit):
 //!
 //! 1. the first `len / LANES * LANES` products are accumulated into [`LANES`] independent lane
 //!    accumulators (`lane[i] += a[k] * b[k]` for `k % LANES == i`), chunk by chunk in order;
@@ -13,13 +13,13 @@
 //! Because Rust never reassociates or contracts floating-point operations, that order is fixed
 //! by the source, and the result depends neither on the target's vector width nor on libm. The
 //! lane loop is written so that LLVM's SLP vectoriser turns it into packed multiplies and adds
-//! (four 4-wide accumulators with SSE2, two 8-wide with AVX); a sequential sum of the lanes would
-//! cost 20–35 %.
+//! (four 4-wide accumulators with the baseline x86-64 SSE2). The tree matters: a sequential sum
+//! of the lanes was measured 20–35 % slower in an earlier experiment.
 //!
 //! Codegen note: this shape is fragile. Adding the tail *after* the tree instead of into lane 0
 //! made LLVM pick 2-wide vectors and halved throughput in an experiment, so keep the structure.
 
-/// Number of independent accumulator lanes of [`dot`] (and of every kernel that must match it).
+/// Number of independent accumulator lanes of [`dot`].
 pub const LANES: usize = 16;
 
 /// Accumulates one chunk of `LANES` products into the lanes.
@@ -50,8 +50,9 @@ fn finish(mut acc: [f32; LANES], a_tail: &[f32], b_tail: &[f32]) -> f32 {
 
 /// Dot product `Σ a[i] * b[i]` with [`LANES`] lane accumulators and a tree reduction.
 ///
-/// The summation order is fixed (see the [module docs](self)), so the result is bit-identical
-/// across calls, kernels and targets.
+/// The summation order is fixed — lanes over `chunks_exact`-style full chunks (via
+/// `as_chunks`), sequential tail into lane 0, then the tree `lane[i] += lane[i + w]` for
+/// `w = 8, 4, 2, 1` — so the result is bit-identical across calls and targets.
 ///
 /// Precondition: `a.len() == b.len()` (checked with `debug_assert!`); in release builds the extra
 /// elements of the longer slice are ignored. Never panics, never allocates.
@@ -65,26 +66,6 @@ pub fn dot(a: &[f32], b: &[f32]) -> f32 {
         mac(&mut acc, x, y);
     }
     finish(acc, ta, tb)
-}
-
-/// Two dot products sharing one row `w`: `[dot(w, x0), dot(w, x1)]`, bit-identical to calling
-/// [`dot`] twice, but each chunk of `w` is loaded once for both inputs.
-///
-/// Precondition: `w`, `x0` and `x1` have equal lengths (`debug_assert!`).
-#[inline]
-pub(super) fn dot_shared2(w: &[f32], x0: &[f32], x1: &[f32]) -> [f32; 2] {
-    debug_assert_eq!(w.len(), x0.len(), "dot_shared2: length mismatch");
-    debug_assert_eq!(w.len(), x1.len(), "dot_shared2: length mismatch");
-    let (cw, tw) = w.as_chunks::<LANES>();
-    let (c0, t0) = x0.as_chunks::<LANES>();
-    let (c1, t1) = x1.as_chunks::<LANES>();
-    let mut acc0 = [0.0f32; LANES];
-    let mut acc1 = [0.0f32; LANES];
-    for ((wc, a), b) in cw.iter().zip(c0).zip(c1) {
-        mac(&mut acc0, wc, a);
-        mac(&mut acc1, wc, b);
-    }
-    [finish(acc0, tw, t0), finish(acc1, tw, t1)]
 }
 
 #[cfg(test)]
@@ -158,18 +139,5 @@ mod tests {
     #[test]
     fn dot_empty_is_zero() {
         assert_eq!(dot(&[], &[]), 0.0);
-    }
-
-    #[test]
-    fn dot_shared2_is_bitwise_dot() {
-        let mut rng = Rng::new(3);
-        for len in 0..=300 {
-            let w = rng.vec(len);
-            let x0 = rng.vec(len);
-            let x1 = rng.vec(len);
-            let [d0, d1] = dot_shared2(&w, &x0, &x1);
-            assert_eq!(d0.to_bits(), dot(&w, &x0).to_bits(), "len {len}");
-            assert_eq!(d1.to_bits(), dot(&w, &x1).to_bits(), "len {len}");
-        }
     }
 }

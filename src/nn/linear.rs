@@ -1,6 +1,6 @@
 //! Dense layers `y = W x + b` over a shared parameter slice.
 
-use super::dot::{dot, dot_shared2};
+use super::dot::dot;
 
 /// A dense layer y = W x + b, W row-major [output][input] (PyTorch layout), stored in a shared
 /// parameter slice.
@@ -77,11 +77,14 @@ impl Linear {
     /// (`x[r * input + i]`, `y[r * output + o]`). Preconditions: those lengths, and
     /// `self.fits_in(params.len())`.
     ///
-    /// Genuinely batched: the loop runs over output rows outermost and over pairs of batch rows
-    /// inside it, so each weight row is streamed from memory once per call and each of its
-    /// chunks is loaded once per pair of inputs. The per-row summation order is exactly that of
-    /// [`forward`](Self::forward), so row `r` of the result is bit-identical to
-    /// `forward(x[r])` — independent of `batch` and of the row's position in the batch.
+    /// Genuinely batched: the loop runs over output rows outermost and over batch rows inside
+    /// it, so each weight row is fetched from memory once per call and then re-read from L1 for
+    /// every batch row (for a 1024x1024 layer at batch 8 that measured 1.8x faster than one
+    /// `forward` per row; for layers that fit in L2 the two are equal). Each row uses the same
+    /// [`dot`] as [`forward`](Self::forward), so row `r` of the result is bit-identical to
+    /// `forward(x[r])` — independent of `batch` and of the row's position in the batch. (A kernel
+    /// sharing each weight load between two batch rows was tried: at most 10 % faster, slower
+    /// for short rows, and its vectorisation was fragile.)
     pub fn forward_batch(&self, params: &[f32], x: &[f32], y: &mut [f32], batch: usize) {
         debug_assert_eq!(
             x.len(),
@@ -93,6 +96,9 @@ impl Linear {
             batch * self.output,
             "Linear::forward_batch: y length"
         );
+        if batch == 1 {
+            return self.forward(params, x, y);
+        }
         let w = self.weights(params);
         let b = self.biases(params);
         let (n, m) = (self.input, self.output);
@@ -100,14 +106,7 @@ impl Linear {
         let y = &mut y[..batch * m];
         for (o, &bo) in b.iter().enumerate() {
             let row = &w[o * n..][..n];
-            let mut r = 0;
-            while r + 2 <= batch {
-                let [d0, d1] = dot_shared2(row, &x[r * n..][..n], &x[(r + 1) * n..][..n]);
-                y[r * m + o] = d0 + bo;
-                y[(r + 1) * m + o] = d1 + bo;
-                r += 2;
-            }
-            if r < batch {
+            for r in 0..batch {
                 y[r * m + o] = dot(row, &x[r * n..][..n]) + bo;
             }
         }

@@ -88,7 +88,11 @@ impl Skeleton {
             )));
         }
         for (j, &p) in self.parents.iter().enumerate() {
-            let ok = if j == 0 { p == -1 } else { p >= 0 && (p as usize) < j };
+            let ok = if j == 0 {
+                p == -1
+            } else {
+                p >= 0 && (p as usize) < j
+            };
             if !ok {
                 return Err(SkeletonError(format!(
                     "joint {j} ({}) has parent {p}; joint 0 must be the only root and parents must precede children",

@@ -258,7 +258,8 @@ impl Character {
         }
         let yaw = Quat::from_rotation_y(self.cur_root.yaw);
         self.local[0] = yaw * self.local[0];
-        let hips = Vec3::from_array(self.cur_root.position) + Vec3::from_array(self.cur[0].translation);
+        let hips =
+            Vec3::from_array(self.cur_root.position) + Vec3::from_array(self.cur[0].translation);
         forward_kinematics(skel, &self.local, hips, &mut self.fk_pos, &mut self.fk_rot);
         for (w, p) in self.world.iter_mut().zip(&self.fk_pos) {
             *w = p.to_array();
@@ -303,7 +304,7 @@ impl Character {
     }
 
     /// The current tick's root motion state.
-    pub fn root(&self) -> RootMotion {
+    pub fn current_root(&self) -> RootMotion {
         self.cur_root
     }
 
@@ -358,7 +359,9 @@ impl Character {
         let j = d.joints;
         let t_len = hips.len();
         if t_len == 0 {
-            return Err(Error::InvalidArgument("prefix must hold at least one frame"));
+            return Err(Error::InvalidArgument(
+                "prefix must hold at least one frame",
+            ));
         }
         if rotations.len() != t_len * j {
             return Err(Error::InvalidArgument(
@@ -408,7 +411,9 @@ impl Character {
         let yl = yaw[last % 2];
         let hp = hips[last];
         for k in 0..j {
-            let q = Quat::from_array(rotations[last * j + k]).normalize().to_array();
+            let q = Quat::from_array(rotations[last * j + k])
+                .normalize()
+                .to_array();
             self.cur[k].rotation = if k == 0 { facing_relative(q, yl) } else { q };
             self.cur[k].translation = model.skeleton().offsets[k];
         }
@@ -488,7 +493,13 @@ impl Character {
             &mut self.sc,
         );
         let r = (k % win) * zd;
-        step::posterior_step(&model, &mut self.h, &ring[r..r + zd], &self.m_buf, &mut self.sc);
+        step::posterior_step(
+            &model,
+            &mut self.h,
+            &ring[r..r + zd],
+            &self.m_buf,
+            &mut self.sc,
+        );
     }
 
     /// The dynamics GRU state (`h_layers * h`, layer-major).

@@ -1,0 +1,140 @@
+//! Training configuration (RON).
+
+use serde::{Deserialize, Serialize};
+
+/// One optimisation stage.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct StageConfig {
+    /// Optimiser steps.
+    pub steps: usize,
+    /// Batch size (frames for the auto-encoder, windows otherwise).
+    pub batch: usize,
+    /// Adam learning rate.
+    pub lr: f64,
+}
+
+/// The dynamics stage.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct DynamicsConfig {
+    /// Optimiser steps, batch, learning rate.
+    pub stage: StageConfig,
+    /// Window length in frames.
+    pub window: usize,
+    /// KL weight ramps linearly from 0 to 1 over this many steps (KL warm-up).
+    pub kl_warmup: usize,
+    /// Free bits: the KL of each latent (s, f) per step is clamped below at
+    /// `free_bits * dims` nats.
+    pub free_bits: f32,
+    /// Likelihood scale of z (in units of z's per-dimension std): weight `1 / (2 sigma^2)`.
+    pub z_sigma: f32,
+    /// Likelihood scale of m.
+    pub m_sigma: f32,
+    /// Weight of the TD (temporal-difference) terms.
+    pub td_weight: f32,
+    /// Largest TD skip in frames.
+    pub td_max_skip: usize,
+}
+
+/// Sizes of the latent variables and the GRU.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct DimsConfig {
+    /// Pose code.
+    pub z_pose: usize,
+    /// Velocity code.
+    pub z_vel: usize,
+    /// Future summary.
+    pub m: usize,
+    /// Dynamics GRU hidden size.
+    pub h: usize,
+    /// Dynamics GRU layers.
+    pub h_layers: usize,
+    /// Current latent.
+    pub s: usize,
+    /// Future latent.
+    pub f: usize,
+    /// Trajectory horizon (frames).
+    pub horizon: usize,
+}
+
+/// Hidden widths of every network.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct HiddenConfig {
+    /// PoseEnc.
+    pub pose_enc: Vec<usize>,
+    /// Quaternion decoder.
+    pub dec_quat: Vec<usize>,
+    /// Velocity decoder.
+    pub dec_vel: Vec<usize>,
+    /// Future prior.
+    pub prior_f: Vec<usize>,
+    /// Future summary MLP.
+    pub m_net: Vec<usize>,
+    /// Current prior.
+    pub prior_s: Vec<usize>,
+    /// Pose feature MLP.
+    pub z_net: Vec<usize>,
+    /// Posterior of s.
+    pub post_s: Vec<usize>,
+    /// Posterior of f.
+    pub post_f: Vec<usize>,
+    /// TD smoothing posterior q(s_t1 | s_t2, h_t1, h_t2).
+    pub td_q: Vec<usize>,
+    /// TD skip predictor s_t2 ~ p(s_t1, dt).
+    pub td_skip: Vec<usize>,
+}
+
+/// A training run.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct TrainConfig {
+    /// Model name.
+    pub name: String,
+    /// RNG seed (weights init order, sampling, noise).
+    pub seed: u64,
+    /// Data families (`cmu`, `cmu_daz`).
+    pub families: Vec<String>,
+    /// Classes to keep (empty: all).
+    pub classes: Vec<String>,
+    /// At most this many clips per family (0: all) — for smoke runs.
+    pub max_clips: usize,
+    /// Hold out every n-th clip of classes with >= 3 clips.
+    pub hold_out_every: usize,
+    /// Sizes.
+    pub dims: DimsConfig,
+    /// Hidden widths.
+    pub hidden: HiddenConfig,
+    /// Clamp of every log standard deviation (stored in the model; the runtime applies it).
+    pub log_sigma_clamp: [f32; 2],
+    /// Weight of the auxiliary quaternion loss of the auto-encoder.
+    pub quat_weight: f32,
+    /// Weight of the seq2seq smoothness term.
+    pub smooth_weight: f32,
+    /// Gradient clipping (L2 norm per parameter tensor).
+    pub grad_clip: f32,
+    /// Stage 1: pose auto-encoder.
+    pub ae: StageConfig,
+    /// Stage 2: trajectory seq2seq.
+    pub traj: StageConfig,
+    /// Stage 3: dynamics.
+    pub dynamics: DynamicsConfig,
+    /// Frames of a training clip used to prime each seed state.
+    pub seed_prefix_frames: usize,
+    /// Checkpoint every this many steps.
+    pub checkpoint_every: usize,
+    /// Where checkpoints, logs and plots go.
+    pub work_dir: String,
+    /// The exported model file.
+    pub out: String,
+}
+
+impl TrainConfig {
+    /// Parse RON.
+    pub fn from_ron(text: &str) -> Result<TrainConfig, String> {
+        ron::from_str(text).map_err(|e| e.to_string())
+    }
+
+    /// Read a RON file.
+    pub fn load(path: &std::path::Path) -> Result<TrainConfig, String> {
+        let t = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        Self::from_ron(&t).map_err(|e| format!("{}: {e}", path.display()))
+    }
+}

@@ -1,0 +1,403 @@
+//! The per-frame and per-sequence measures of the evaluation, independent of where the frames
+//! come from (generated rollouts or data clips): APD, frozen-window and explosion detection,
+//! foot skating, nearest-class labelling and transition counting.
+//!
+//! Positions are metres. *Root-relative* poses are the first `3 J` values of the frame
+//! features: joint positions minus the hips' ground projection, rotated into the facing frame.
+
+/// Mean over joints of the Euclidean distance between two root-relative poses (`3 J` values).
+pub fn pose_distance(a: &[f32], b: &[f32]) -> f64 {
+    let j = a.len() / 3;
+    let mut s = 0.0f64;
+    for k in 0..j {
+        let dx = (a[3 * k] - b[3 * k]) as f64;
+        let dy = (a[3 * k + 1] - b[3 * k + 1]) as f64;
+        let dz = (a[3 * k + 2] - b[3 * k + 2]) as f64;
+        s += (dx * dx + dy * dy + dz * dz).sqrt();
+    }
+    s / j.max(1) as f64
+}
+
+/// Average pairwise distance (APD) between poses: the mean of [`pose_distance`] over all
+/// unordered pairs. 0 for fewer than two poses.
+pub fn apd(poses: &[&[f32]]) -> f64 {
+    let n = poses.len();
+    if n < 2 {
+        return 0.0;
+    }
+    let mut s = 0.0;
+    for i in 0..n {
+        for k in i + 1..n {
+            s += pose_distance(poses[i], poses[k]);
+        }
+    }
+    s / (n * (n - 1) / 2) as f64
+}
+
+/// Mean joint speed (m/s) between two consecutive frames of `J` positions (`3 J` flat values)
+/// at `rate_hz`.
+pub fn mean_joint_speed(prev: &[f32], cur: &[f32], rate_hz: f64) -> f64 {
+    pose_distance(prev, cur) * rate_hz
+}
+
+/// Largest joint speed (m/s) between two consecutive frames of world positions.
+pub fn max_joint_speed(prev: &[[f32; 3]], cur: &[[f32; 3]], rate_hz: f64) -> f64 {
+    prev.iter()
+        .zip(cur)
+        .map(|(a, b)| {
+            let d: f64 = (0..3).map(|i| ((b[i] - a[i]) as f64).powi(2)).sum();
+            d.sqrt() * rate_hz
+        })
+        .fold(0.0, f64::max)
+}
+
+/// Limits of the explosion detector, from the data.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct ExplosionLimits {
+    /// Largest allowed joint speed (m/s): 2x the data maximum.
+    pub max_joint_speed: f64,
+    /// Lowest allowed hips height (m): data minimum minus the tolerance.
+    pub hips_min: f64,
+    /// Highest allowed hips height (m): data maximum plus the tolerance.
+    pub hips_max: f64,
+}
+
+impl ExplosionLimits {
+    /// Limits from data statistics: `2 x max_speed`, `[hips_lo - tol, hips_hi + tol]`.
+    pub fn from_data(max_speed: f64, hips_lo: f64, hips_hi: f64, tol: f64) -> ExplosionLimits {
+        ExplosionLimits {
+            max_joint_speed: 2.0 * max_speed,
+            hips_min: hips_lo - tol,
+            hips_max: hips_hi + tol,
+        }
+    }
+}
+
+/// Counts of one or more monitored sequences.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+pub struct StabilityCounts {
+    /// Ticks monitored.
+    pub ticks: u64,
+    /// Ticks with a non-finite output (decoder fault or non-finite position).
+    pub nan_ticks: u64,
+    /// Complete frozen-test windows monitored.
+    pub windows: u64,
+    /// Windows whose mean root-relative joint speed was below the frozen threshold.
+    pub frozen_windows: u64,
+    /// Ticks with an explosion (a joint too fast, or the hips height out of range).
+    pub explosion_ticks: u64,
+    /// Of those, ticks with a joint speed over the limit.
+    pub speed_explosions: u64,
+    /// Of those, ticks with the hips height out of range.
+    pub height_explosions: u64,
+    /// First tick (1-based within its sequence) with an explosion, if any.
+    pub first_explosion_tick: Option<u64>,
+    /// First tick with a non-finite output, if any.
+    pub first_nan_tick: Option<u64>,
+}
+
+impl StabilityCounts {
+    /// Add another sequence's counts (keeps the earliest first ticks).
+    pub fn add(&mut self, o: &StabilityCounts) {
+        self.ticks += o.ticks;
+        self.nan_ticks += o.nan_ticks;
+        self.windows += o.windows;
+        self.frozen_windows += o.frozen_windows;
+        self.explosion_ticks += o.explosion_ticks;
+        self.speed_explosions += o.speed_explosions;
+        self.height_explosions += o.height_explosions;
+        let min = |a: Option<u64>, b: Option<u64>| match (a, b) {
+            (Some(x), Some(y)) => Some(x.min(y)),
+            (x, y) => x.or(y),
+        };
+        self.first_explosion_tick = min(self.first_explosion_tick, o.first_explosion_tick);
+        self.first_nan_tick = min(self.first_nan_tick, o.first_nan_tick);
+    }
+}
+
+/// Streaming stability monitor of one sequence: NaN ticks, frozen windows, explosions.
+///
+/// - NaN tick: the caller's fault flag, or any non-finite world position.
+/// - Frozen window: consecutive non-overlapping windows of `window` ticks; a window is frozen
+///   when its mean root-relative joint speed (mean over joints and ticks) is below
+///   `frozen_speed` (m/s).
+/// - Explosion: any joint's world speed above `limits.max_joint_speed` or the hips (joint 0)
+///   height outside `[limits.hips_min, limits.hips_max]`.
+#[derive(Clone, Debug)]
+pub struct StabilityMonitor {
+    limits: ExplosionLimits,
+    frozen_speed: f64,
+    window: usize,
+    rate_hz: f64,
+    prev_world: Vec<[f32; 3]>,
+    prev_rel: Vec<f32>,
+    have_prev: bool,
+    win_sum: f64,
+    win_n: usize,
+    counts: StabilityCounts,
+}
+
+impl StabilityMonitor {
+    /// A monitor with explosion `limits`, frozen threshold `frozen_speed` (m/s), frozen window
+    /// length `window` ticks, at `rate_hz`.
+    pub fn new(
+        limits: ExplosionLimits,
+        frozen_speed: f64,
+        window: usize,
+        rate_hz: f64,
+    ) -> StabilityMonitor {
+        StabilityMonitor {
+            limits,
+            frozen_speed,
+            window: window.max(1),
+            rate_hz,
+            prev_world: Vec::new(),
+            prev_rel: Vec::new(),
+            have_prev: false,
+            win_sum: 0.0,
+            win_n: 0,
+            counts: StabilityCounts::default(),
+        }
+    }
+
+    /// Feed one tick: world positions, root-relative pose (`3 J` values) and whether the
+    /// runtime reported a fault on this tick.
+    pub fn push(&mut self, world: &[[f32; 3]], rel: &[f32], fault: bool) {
+        let c = &mut self.counts;
+        c.ticks += 1;
+        let t = c.ticks;
+        let finite = world.iter().all(|p| p.iter().all(|v| v.is_finite()))
+            && rel.iter().all(|v| v.is_finite());
+        if fault || !finite {
+            c.nan_ticks += 1;
+            c.first_nan_tick.get_or_insert(t);
+        }
+        let hips = world.first().map(|p| p[1] as f64).unwrap_or(0.0);
+        let height_bad = !(self.limits.hips_min..=self.limits.hips_max).contains(&hips);
+        let mut speed_bad = false;
+        if self.have_prev {
+            let v = max_joint_speed(&self.prev_world, world, self.rate_hz);
+            speed_bad = !(v <= self.limits.max_joint_speed);
+            let s = mean_joint_speed(&self.prev_rel, rel, self.rate_hz);
+            self.win_sum += if s.is_finite() { s } else { 0.0 };
+            self.win_n += 1;
+            if self.win_n == self.window {
+                c.windows += 1;
+                if self.win_sum / self.window as f64 < self.frozen_speed {
+                    c.frozen_windows += 1;
+                }
+                self.win_sum = 0.0;
+                self.win_n = 0;
+            }
+        }
+        if speed_bad || height_bad {
+            c.explosion_ticks += 1;
+            c.speed_explosions += speed_bad as u64;
+            c.height_explosions += height_bad as u64;
+            c.first_explosion_tick.get_or_insert(t);
+        }
+        self.prev_world.clear();
+        self.prev_world.extend_from_slice(world);
+        self.prev_rel.clear();
+        self.prev_rel.extend_from_slice(rel);
+        self.have_prev = true;
+    }
+
+    /// The counts so far (an incomplete last window is not counted).
+    pub fn counts(&self) -> &StabilityCounts {
+        &self.counts
+    }
+}
+
+/// Frozen windows of a whole sequence of root-relative poses (each `3 J` values): see
+/// [`StabilityMonitor`]. Returns `(frozen, windows)`.
+pub fn frozen_windows(rel: &[Vec<f32>], window: usize, frozen_speed: f64, rate_hz: f64) -> (u64, u64) {
+    let limits = ExplosionLimits {
+        max_joint_speed: f64::INFINITY,
+        hips_min: f64::NEG_INFINITY,
+        hips_max: f64::INFINITY,
+    };
+    let mut m = StabilityMonitor::new(limits, frozen_speed, window, rate_hz);
+    for r in rel {
+        let world: Vec<[f32; 3]> = r.chunks_exact(3).map(|p| [p[0], p[1], p[2]]).collect();
+        m.push(&world, r, false);
+    }
+    (m.counts.frozen_windows, m.counts.windows)
+}
+
+/// Explosion ticks of a sequence of world-position frames under `limits`.
+pub fn explosion_ticks(world: &[Vec<[f32; 3]>], limits: ExplosionLimits, rate_hz: f64) -> u64 {
+    let mut m = StabilityMonitor::new(limits, 0.0, usize::MAX, rate_hz);
+    for w in world {
+        let rel: Vec<f32> = w.iter().flatten().copied().collect();
+        m.push(w, &rel, false);
+    }
+    m.counts.explosion_ticks
+}
+
+/// Foot-skating accumulator: mean horizontal speed of foot joints while in ground contact.
+///
+/// Joint `feet[i]` is in contact on a frame when its height is below `ground[i] + threshold`
+/// on both that frame and the previous one; its horizontal (x, z) world speed then counts.
+#[derive(Clone, Debug)]
+pub struct FootSkate {
+    feet: Vec<usize>,
+    ground: Vec<f64>,
+    threshold: f64,
+    rate_hz: f64,
+    prev: Vec<[f32; 3]>,
+    sum: f64,
+    contacts: u64,
+    samples: u64,
+}
+
+/// Result of a [`FootSkate`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct FootSkateResult {
+    /// Mean horizontal speed (m/s) of feet in contact; NaN when there was no contact.
+    pub mean_contact_speed: f64,
+    /// Fraction of foot-frames in contact.
+    pub contact_fraction: f64,
+    /// Foot-frames in contact.
+    pub contacts: u64,
+}
+
+impl FootSkate {
+    /// Accumulator for joints `feet` with ground heights `ground` (same length).
+    pub fn new(feet: Vec<usize>, ground: Vec<f64>, threshold: f64, rate_hz: f64) -> FootSkate {
+        FootSkate {
+            feet,
+            ground,
+            threshold,
+            rate_hz,
+            prev: Vec::new(),
+            sum: 0.0,
+            contacts: 0,
+            samples: 0,
+        }
+    }
+
+    /// Forget the previous frame (start of a new sequence).
+    pub fn restart(&mut self) {
+        self.prev.clear();
+    }
+
+    /// Feed one frame of world positions.
+    pub fn push(&mut self, world: &[[f32; 3]]) {
+        if !self.prev.is_empty() {
+            for (i, &j) in self.feet.iter().enumerate() {
+                let (a, b) = (self.prev[j], world[j]);
+                let lim = self.ground[i] + self.threshold;
+                self.samples += 1;
+                if (a[1] as f64) < lim && (b[1] as f64) < lim {
+                    let v = (((b[0] - a[0]) as f64).powi(2) + ((b[2] - a[2]) as f64).powi(2))
+                        .sqrt()
+                        * self.rate_hz;
+                    if v.is_finite() {
+                        self.sum += v;
+                        self.contacts += 1;
+                    }
+                }
+            }
+        }
+        self.prev.clear();
+        self.prev.extend_from_slice(world);
+    }
+
+    /// Merge another accumulator's sums.
+    pub fn merge(&mut self, o: &FootSkate) {
+        self.sum += o.sum;
+        self.contacts += o.contacts;
+        self.samples += o.samples;
+    }
+
+    /// The result so far.
+    pub fn result(&self) -> FootSkateResult {
+        FootSkateResult {
+            mean_contact_speed: if self.contacts > 0 {
+                self.sum / self.contacts as f64
+            } else {
+                f64::NAN
+            },
+            contact_fraction: self.contacts as f64 / self.samples.max(1) as f64,
+            contacts: self.contacts,
+        }
+    }
+}
+
+/// Nearest-neighbour class labeller over root-relative poses.
+#[derive(Clone, Debug)]
+pub struct NearestClass {
+    dim: usize,
+    refs: Vec<f32>,
+    labels: Vec<u16>,
+}
+
+impl NearestClass {
+    /// Reference poses (`n x dim`, flat) with one class label each.
+    pub fn new(dim: usize, refs: Vec<f32>, labels: Vec<u16>) -> NearestClass {
+        assert_eq!(refs.len(), dim * labels.len(), "NearestClass: sizes differ");
+        NearestClass { dim, refs, labels }
+    }
+
+    /// Number of reference poses.
+    pub fn len(&self) -> usize {
+        self.labels.len()
+    }
+
+    /// True without references.
+    pub fn is_empty(&self) -> bool {
+        self.labels.is_empty()
+    }
+
+    /// Label of the nearest reference (squared Euclidean distance over all values); `None`
+    /// without references or for a non-finite query.
+    pub fn label(&self, q: &[f32]) -> Option<u16> {
+        if self.labels.is_empty() || q.iter().any(|v| !v.is_finite()) {
+            return None;
+        }
+        let mut best = (f32::INFINITY, 0usize);
+        for (i, r) in self.refs.chunks_exact(self.dim).enumerate() {
+            let mut d = 0.0f32;
+            for (a, b) in r.iter().zip(q) {
+                let e = a - b;
+                d += e * e;
+            }
+            if d < best.0 {
+                best = (d, i);
+            }
+        }
+        Some(self.labels[best.1])
+    }
+}
+
+/// Transitions in a label sequence: runs shorter than `min_run` samples are ignored; a
+/// transition is a change of label between consecutive kept runs.
+pub fn count_transitions(labels: &[u16], min_run: usize) -> usize {
+    let mut kept: Vec<u16> = Vec::new();
+    let mut i = 0;
+    while i < labels.len() {
+        let mut k = i;
+        while k < labels.len() && labels[k] == labels[i] {
+            k += 1;
+        }
+        if k - i >= min_run.max(1) && kept.last() != Some(&labels[i]) {
+            kept.push(labels[i]);
+        }
+        i = k;
+    }
+    kept.len().saturating_sub(1)
+}
+
+/// The `q`-quantile (0..=1) of the finite values of `v` by linear interpolation of the sorted
+/// values; NaN if there are none.
+pub fn quantile(v: &[f64], q: f64) -> f64 {
+    let mut s: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
+    if s.is_empty() {
+        return f64::NAN;
+    }
+    s.sort_by(|a, b| a.total_cmp(b));
+    let pos = q.clamp(0.0, 1.0) * (s.len() - 1) as f64;
+    let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
+    s[lo] + (s[hi] - s[lo]) * (pos - lo as f64)
+}

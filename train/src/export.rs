@@ -1,0 +1,153 @@
+//! Export trained weights to a `.dfn` model file with named seed states.
+
+use crate::config::TrainConfig;
+use crate::data;
+use crate::nets::Tensors;
+use crate::trainer::Prepared;
+use dfn::model::{Dims, Manifest, ModelWriter, Provenance, SeedStateEntry};
+use std::path::Path;
+use std::sync::Arc;
+
+/// The manifest of a trained model (seed states and tensors filled in by [`export`]).
+pub fn manifest(c: &TrainConfig, p: &Prepared, command: &str, wall_s: f64) -> Manifest {
+    let j = p.data.skeleton.len();
+    let d = &c.dims;
+    let data_list: Vec<String> = p
+        .data
+        .clips
+        .iter()
+        .map(|k| {
+            format!(
+                "{}/{}/{} ({} frames{}{})",
+                k.family,
+                k.class,
+                k.name,
+                k.frames(),
+                if k.trimmed > 0 {
+                    format!(", {} T-pose frames trimmed", k.trimmed)
+                } else {
+                    String::new()
+                },
+                if k.held_out { ", held out" } else { "" }
+            )
+        })
+        .collect();
+    Manifest {
+        name: c.name.clone(),
+        rate_hz: data::RATE_HZ as f32,
+        dims: Dims {
+            joints: j,
+            feature: 3 * j + 4,
+            z_pose: d.z_pose,
+            z_vel: d.z_vel,
+            m: d.m,
+            h: d.h,
+            h_layers: d.h_layers,
+            s: d.s,
+            f: d.f,
+            horizon: d.horizon,
+        },
+        leaky_slope: dfn::nn::LEAKY_SLOPE,
+        log_sigma_clamp: c.log_sigma_clamp,
+        skeleton: p.data.skeleton.clone(),
+        facing: data::facing(),
+        seed_states: vec![],
+        provenance: Provenance {
+            command: command.to_string(),
+            data: data_list,
+            date: today(),
+            notes: format!(
+                "trained by dfn-train (burn flex CPU) in {:.1} min; config: {}",
+                wall_s / 60.0,
+                ron::to_string(c).unwrap_or_default()
+            ),
+        },
+        tensors: vec![],
+    }
+}
+
+fn today() -> String {
+    // Days since 1970-01-01 to a civil date (Howard Hinnant's algorithm).
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs() as i64)
+        .unwrap_or(0);
+    let z = secs.div_euclid(86_400) + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!("{year:04}-{month:02}-{day:02}")
+}
+
+fn writer(t: &Tensors, p: &Prepared) -> ModelWriter {
+    let mut w = ModelWriter::new();
+    for (n, s, v) in t {
+        w.add(n, s, v.clone());
+    }
+    let f = p.data.mean.len();
+    w.add("norm.mean", &[f], p.data.mean.clone());
+    w.add("norm.std", &[f], p.data.std.clone());
+    w
+}
+
+/// Write the model: tensors + normalisation, then one seed state per class, primed by the
+/// runtime itself on the first `seed_prefix_frames` frames of the longest training clip of
+/// that class (so seed states are exactly what `Character::prime` produces).
+pub fn export(
+    c: &TrainConfig,
+    p: &Prepared,
+    t: &Tensors,
+    command: &str,
+    wall_s: f64,
+    out: &Path,
+) -> Result<(), String> {
+    let man = manifest(c, p, command, wall_s);
+    let bytes = writer(t, p).to_bytes(&man);
+    let model = Arc::new(dfn::Model::from_bytes(&bytes).map_err(|e| e.to_string())?);
+    let mut w = writer(t, p);
+    let mut seeds = Vec::new();
+    let mut classes: Vec<&str> = p.classes.iter().map(|s| s.as_str()).collect();
+    classes.sort_unstable();
+    for class in classes {
+        let Some(clip) = p
+            .data
+            .clips
+            .iter()
+            .filter(|k| !k.held_out && k.class == class)
+            .max_by_key(|k| k.frames())
+        else {
+            continue;
+        };
+        let n = c.seed_prefix_frames.min(clip.frames());
+        let j = p.data.skeleton.len();
+        let ch = dfn::Character::from_prefix(
+            model.clone(),
+            &clip.rotations[..n * j],
+            &clip.hips[..n],
+            0,
+        )
+        .map_err(|e| e.to_string())?;
+        let tensor = format!("seed.{class}");
+        w.add(&tensor, &[c.dims.h_layers, c.dims.h], ch.gru_state().to_vec());
+        seeds.push(SeedStateEntry {
+            name: class.to_string(),
+            class: class.to_string(),
+            tensor,
+            source: format!("{}/{} frames 0..{n}", clip.family, clip.name),
+        });
+    }
+    let mut man = man;
+    man.seed_states = seeds;
+    if let Some(dir) = out.parent() {
+        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    }
+    w.write(&man, out)
+        .map_err(|e| format!("{}: {e}", out.display()))?;
+    dfn::Model::load(out).map_err(|e| e.to_string())?;
+    Ok(())
+}

@@ -1,0 +1,636 @@
+//! `dfn_character`: one stream of generated motion.
+
+use crate::error::{Failure, dfn_status, fail};
+use crate::model::{dfn_model, dfn_transform, too_small, unknown_seed_name};
+use crate::ptr::{self, arg, arg_mut, out};
+use crate::run;
+use dfn_rt::{Character, Error};
+
+/// One character's stream of generated motion (opaque; owns a `dfn::Character`).
+///
+/// Thread safety: use a character from one thread at a time (it may move between threads, e.g.
+/// a job system, with the usual happens-before of a hand-off). Different characters may run on
+/// different threads at once, sharing one model.
+/// Lifetime: created by `dfn_character_new*`, freed by `dfn_character_free`. The character keeps
+/// its model alive, so freeing the model first is safe.
+/// Memory: everything it needs is allocated at creation; from then on advancing, ticking,
+/// reading poses, priming, resetting, snapshot and restore allocate nothing, also when they
+/// fail.
+pub struct dfn_character {
+    inner: Character,
+}
+
+fn boxed(c: Character) -> *mut dfn_character {
+    Box::into_raw(Box::new(dfn_character { inner: c }))
+}
+
+/// The failure for an unknown seed-state index, or the plain conversion of other errors.
+fn seed_index_error(e: Error, index: usize, count: usize) -> Failure {
+    match e {
+        Error::UnknownSeedState => fail(
+            dfn_status::DFN_ERR_UNKNOWN_SEED_STATE,
+            format_args!("unknown seed state index {index} (the model has {count} seed states)"),
+        ),
+        e => e.into(),
+    }
+}
+
+/// A prefix as the runtime takes it: rotations and hips positions.
+type Prefix<'a> = (&'a [[f32; 4]], &'a [[f32; 3]]);
+
+/// Prefix arrays as the runtime takes them: `frames * joints` quaternions and `frames` hips
+/// positions.
+///
+/// # Safety
+/// `rotations` must be valid for reads of `frames * joints * 4` floats and `hips` of
+/// `frames * 3` floats, unchanged during `'a`.
+unsafe fn prefix<'a>(
+    joints: usize,
+    rotations: *const f32,
+    hips: *const f32,
+    frames: usize,
+) -> Result<Prefix<'a>, Failure> {
+    let n = frames.checked_mul(joints).ok_or_else(|| {
+        fail(
+            dfn_status::DFN_ERR_INVALID_ARG,
+            format_args!("argument 'frames' ({frames}) is too large"),
+        )
+    })?;
+    // SAFETY: the caller's contract above; `[f32; 4]` and `[f32; 3]` have the layout of 4 and
+    // 3 consecutive floats, and the alignment of `f32`.
+    unsafe {
+        Ok((
+            ptr::slice(rotations.cast::<[f32; 4]>(), n, "rotations")?,
+            ptr::slice(hips.cast::<[f32; 3]>(), frames, "hips")?,
+        ))
+    }
+}
+
+/// Create a character starting from seed state `seed_state_index` (see
+/// `dfn_model_seed_state_count` / `_name`) with RNG seed `rng_seed` and temperature 1. Runs the
+/// first tick, so a pose is available at once. Allocates the character's memory (the only
+/// allocation of its life). On success stores the handle in `*out`.
+///
+/// Errors: `DFN_ERR_NULL`, `DFN_ERR_UNKNOWN_SEED_STATE`.
+///
+/// # Safety
+/// `model` must be a live model handle; `out` valid for a write.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn dfn_character_new(
+    model: *const dfn_model,
+    seed_state_index: usize,
+    rng_seed: u64,
+    out: *mut *mut dfn_character,
+) -> dfn_status {
+    run("dfn_character_new", || {
+        // SAFETY: the caller's contract above.
+        let (m, out) = unsafe { (arg(model, "model")?, ptr::out(out, "out")?) };
+        let c = Character::new(m.inner.clone(), seed_state_index, rng_seed)
+            .map_err(|e| seed_index_error(e, seed_state_index, m.inner.seed_state_count()))?;
+        out.write(boxed(c));
+        Ok(())
+    })
+}
+
+/// Like `dfn_character_new`, selecting the seed state by its name (NUL-terminated UTF-8).
+///
+/// Errors: `DFN_ERR_NULL`, `DFN_ERR_INVALID_ARG` (not UTF-8), `DFN_ERR_UNKNOWN_SEED_STATE`
+/// (the message lists the model's seed states).
+///
+/// # Safety
+/// `model` must be a live model handle; `name` a NUL-terminated string; `out` valid for a
+/// write.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn dfn_character_new_named(
+    model: *const dfn_model,
+    name: *const std::ffi::c_char,
+    rng_seed: u64,
+    out: *mut *mut dfn_character,
+) -> dfn_status {
+    run("dfn_character_new_named", || {
+        // SAFETY: the caller's contract above.
+        let (m, name, out) = unsafe {
+            (
+                arg(model, "model")?,
+                ptr::utf8(name, "name")?,
+                ptr::out(out, "out")?,
+            )
+        };
+        let c =
+            Character::with_seed_state(m.inner.clone(), name, rng_seed).map_err(|e| match e {
+                Error::UnknownSeedState => unknown_seed_name(&m.inner, name),
+                e => e.into(),
+            })?;
+        out.write(boxed(c));
+        Ok(())
+    })
+}
+
+/// Create a character primed from a prefix of `frames` frames of motion (see
+/// `dfn_character_prime` for the layout), with RNG seed `rng_seed`. On success stores the
+/// handle in `*out`.
+///
+/// Errors: `DFN_ERR_NULL`, `DFN_ERR_INVALID_ARG` (`frames` 0 or too large),
+/// `DFN_ERR_NON_FINITE`.
+///
+/// # Safety
+/// `model` must be a live model handle; `rotations` valid for reads of
+/// `frames * joint_count * 4` floats, `hips` of `frames * 3` floats; `out` valid for a write.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn dfn_character_new_from_prefix(
+    model: *const dfn_model,
+    rotations: *const f32,
+    hips: *const f32,
+    frames: usize,
+    rng_seed: u64,
+    out: *mut *mut dfn_character,
+) -> dfn_status {
+    run("dfn_character_new_from_prefix", || {
+        // SAFETY: the caller's contract above.
+        let (m, out) = unsafe { (arg(model, "model")?, ptr::out(out, "out")?) };
+        // SAFETY: the caller's contract above.
+        let (rot, hips) = unsafe { prefix(m.inner.joint_count(), rotations, hips, frames)? };
+        out.write(boxed(Character::from_prefix(
+            m.inner.clone(),
+            rot,
+            hips,
+            rng_seed,
+        )?));
+        Ok(())
+    })
+}
+
+/// Release a character handle (and its reference to the model). NULL is ignored.
+///
+/// # Safety
+/// `character` must be NULL or a handle from `dfn_character_new*` not freed before; it must not
+/// be used afterwards.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn dfn_character_free(character: *mut dfn_character) {
+    let _ = std::panic::catch_unwind(|| {
+        if !character.is_null() {
+            // SAFETY: a live handle made by `boxed` (the caller's contract); ownership returns.
+            drop(unsafe { Box::from_raw(character) });
+        }
+    });
+}
+
+/// Restart from seed state `seed_state_index` with RNG seed `rng_seed`: GRU state from the
+/// model, root at the origin facing +Z, tick counter 0, then run the first tick. Keeps the
+/// temperature and the tick cap. Allocation-free. On failure the character is unchanged.
+///
+/// Errors: `DFN_ERR_NULL`, `DFN_ERR_UNKNOWN_SEED_STATE`.
+///
+/// # Safety
+/// `character` must be a live character handle not in use by another thread.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn dfn_character_reset(
+    character: *mut dfn_character,
+    seed_state_index: usize,
+    rng_seed: u64,
+) -> dfn_status {
+    run("dfn_character_reset", || {
+        // SAFETY: the caller's contract above.
+        let c = unsafe { &mut arg_mut(character, "character")?.inner };
+        let count = c.model().seed_state_count();
+        c.reset(seed_state_index, rng_seed)
+            .map_err(|e| seed_index_error(e, seed_state_index, count))
+    })
+}
+
+/// Prime the stream from a prefix of `frames` frames of motion on the model's canonical
+/// skeleton (frames at the model rate) and restart the RNG with `rng_seed`.
+///
+/// Layout: `rotations` holds `frames * joint_count` local joint rotations `[x, y, z, w]`,
+/// frame-major (frame 0's joints 0..J-1, then frame 1's...), where joint 0's rotation is the
+/// hips' *world* rotation; `hips` holds `frames` world hips positions `[x, y, z]` (metres,
+/// Y up). The GRU state is rebuilt from the prefix; the current pose becomes the prefix's last
+/// frame and the root continues from it. Allocation-free.
+///
+/// Errors (the character is then unchanged): `DFN_ERR_NULL`, `DFN_ERR_INVALID_ARG` (`frames`
+/// 0 or too large), `DFN_ERR_NON_FINITE` (NaN, infinity or a zero quaternion; the message
+/// names the first bad frame).
+///
+/// # Safety
+/// `character` must be a live character handle not in use by another thread; `rotations`
+/// valid for reads of `frames * joint_count * 4` floats, `hips` of `frames * 3` floats.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn dfn_character_prime(
+    character: *mut dfn_character,
+    rotations: *const f32,
+    hips: *const f32,
+    frames: usize,
+    rng_seed: u64,
+) -> dfn_status {
+    run("dfn_character_prime", || {
+        // SAFETY: the caller's contract above.
+        let c = unsafe { &mut arg_mut(character, "character")?.inner };
+        // SAFETY: the caller's contract above.
+        let (rot, hips) = unsafe { prefix(c.model().joint_count(), rotations, hips, frames)? };
+        Ok(c.prime(rot, hips, rng_seed)?)
+    })
+}
+
+/// Add `dt` seconds of wall time and run every tick that became due, at most the tick cap
+/// (`dfn_character_set_max_ticks_per_advance`, default 30; time beyond it is dropped). Stores
+/// the number of ticks run in `*ticks_run`. Call once per game frame. Allocation-free.
+///
+/// Errors: `DFN_ERR_NULL`, `DFN_ERR_INVALID_ARG` (`dt` negative, NaN or infinite; nothing
+/// changes).
+///
+/// # Safety
+/// `character` must be a live character handle not in use by another thread; `ticks_run` valid
+/// for a write.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn dfn_character_advance(
+    character: *mut dfn_character,
+    dt: f64,
+    ticks_run: *mut u32,
+) -> dfn_status {
+    run("dfn_character_advance", || {
+        // SAFETY: the caller's contract above.
+        let (c, n) = unsafe {
+            (
+                &mut arg_mut(character, "character")?.inner,
+                out(ticks_run, "ticks_run")?,
+            )
+        };
+        n.write(c.advance(dt)?);
+        Ok(())
+    })
+}
+
+/// Run exactly one tick now, independent of the accumulated time (e.g. for offline generation
+/// or a host that keeps its own fixed-step clock). Allocation-free.
+///
+/// Errors: `DFN_ERR_NULL`.
+///
+/// # Safety
+/// `character` must be a live character handle not in use by another thread.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn dfn_character_tick(character: *mut dfn_character) -> dfn_status {
+    run("dfn_character_tick", || {
+        // SAFETY: the caller's contract above.
+        let c = unsafe { &mut arg_mut(character, "character")?.inner };
+        c.tick();
+        Ok(())
+    })
+}
+
+/// Store the render-time interpolation factor in `*alpha`: the time accumulated since the last
+/// tick as a fraction of a tick, in `[0, 1)`. Pass it to `dfn_character_interpolated_pose`.
+///
+/// # Safety
+/// `character` must be a live character handle; `alpha` valid for a write.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn dfn_character_alpha(
+    character: *const dfn_character,
+    alpha: *mut f32,
+) -> dfn_status {
+    run("dfn_character_alpha", || {
+        // SAFETY: the caller's contract above.
+        let (c, a) = unsafe { (&arg(character, "character")?.inner, out(alpha, "alpha")?) };
+        a.write(c.alpha());
+        Ok(())
+    })
+}
+
+/// Store the length of one tick in seconds (1 / the model rate) in `*seconds`.
+///
+/// # Safety
+/// `character` must be a live character handle; `seconds` valid for a write.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn dfn_character_tick_seconds(
+    character: *const dfn_character,
+    seconds: *mut f64,
+) -> dfn_status {
+    run("dfn_character_tick_seconds", || {
+        // SAFETY: the caller's contract above.
+        let (c, s) = unsafe {
+            (
+                &arg(character, "character")?.inner,
+                out(seconds, "seconds")?,
+            )
+        };
+        s.write(c.tick_seconds());
+        Ok(())
+    })
+}
+
+/// Store the number of ticks run since the last creation, reset or priming in `*ticks`.
+///
+/// # Safety
+/// `character` must be a live character handle; `ticks` valid for a write.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn dfn_character_ticks(
+    character: *const dfn_character,
+    ticks: *mut u64,
+) -> dfn_status {
+    run("dfn_character_ticks", || {
+        // SAFETY: the caller's contract above.
+        let (c, t) = unsafe { (&arg(character, "character")?.inner, out(ticks, "ticks")?) };
+        t.write(c.ticks());
+        Ok(())
+    })
+}
+
+/// Store the number of ticks whose decoded output was not finite and was replaced by the
+/// previous pose in `*ticks` (a health counter; 0 for a sound model).
+///
+/// # Safety
+/// `character` must be a live character handle; `ticks` valid for a write.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn dfn_character_fault_ticks(
+    character: *const dfn_character,
+    ticks: *mut u64,
+) -> dfn_status {
+    run("dfn_character_fault_ticks", || {
+        // SAFETY: the caller's contract above.
+        let (c, t) = unsafe { (&arg(character, "character")?.inner, out(ticks, "ticks")?) };
+        t.write(c.fault_ticks());
+        Ok(())
+    })
+}
+
+/// Store the joint count of the character's model in `*count` (the size of every pose buffer).
+///
+/// # Safety
+/// `character` must be a live character handle; `count` valid for a write.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn dfn_character_joint_count(
+    character: *const dfn_character,
+    count: *mut usize,
+) -> dfn_status {
+    run("dfn_character_joint_count", || {
+        // SAFETY: the caller's contract above.
+        let (c, n) = unsafe { (&arg(character, "character")?.inner, out(count, "count")?) };
+        n.write(c.model().joint_count());
+        Ok(())
+    })
+}
+
+/// Copy the current tick's pose: the local transform of every joint into `joints` (`capacity`
+/// transforms, at least the joint count; canonical joint order) and the root transform into
+/// `*root`.
+///
+/// Joint 0 (hips) is relative to the root transform; every other joint to its parent, with
+/// `translation` = its bone offset. The root transform is the ground point under the hips in
+/// the world, with a yaw-only rotation. Allocation-free.
+///
+/// Errors: `DFN_ERR_NULL`, `DFN_ERR_BUFFER_TOO_SMALL`.
+///
+/// # Safety
+/// `character` must be a live character handle; `joints` valid for writes of `capacity`
+/// transforms; `root` valid for a write.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn dfn_character_pose(
+    character: *const dfn_character,
+    joints: *mut dfn_transform,
+    capacity: usize,
+    root: *mut dfn_transform,
+) -> dfn_status {
+    run("dfn_character_pose", || {
+        // SAFETY: the caller's contract above.
+        let (c, buf, root) = unsafe {
+            (
+                &arg(character, "character")?.inner,
+                ptr::slice_mut(joints, capacity, "joints")?,
+                out(root, "root")?,
+            )
+        };
+        let pose = c.pose();
+        let dst = buf
+            .get_mut(..pose.len())
+            .ok_or_else(|| too_small("joints", "transforms", pose.len(), capacity))?;
+        for (d, s) in dst.iter_mut().zip(pose) {
+            *d = (*s).into();
+        }
+        root.write(c.root_transform().into());
+        Ok(())
+    })
+}
+
+/// Write the pose interpolated between the previous tick (`alpha` 0) and the current tick
+/// (`alpha` 1; clamped to `[0, 1]`) into `joints` (`capacity` transforms, at least the joint
+/// count) and the interpolated root transform into `*root`. Rendering with
+/// `alpha = dfn_character_alpha()` gives smooth motion one tick behind the simulation.
+/// Rotations are blended by normalised lerp along the short arc. Allocation-free.
+///
+/// Errors: `DFN_ERR_NULL`, `DFN_ERR_INVALID_ARG` (`alpha` not finite),
+/// `DFN_ERR_BUFFER_TOO_SMALL`.
+///
+/// # Safety
+/// `character` must be a live character handle; `joints` valid for writes of `capacity`
+/// transforms; `root` valid for a write.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn dfn_character_interpolated_pose(
+    character: *const dfn_character,
+    alpha: f32,
+    joints: *mut dfn_transform,
+    capacity: usize,
+    root: *mut dfn_transform,
+) -> dfn_status {
+    run("dfn_character_interpolated_pose", || {
+        // SAFETY: the caller's contract above; `dfn_transform` has the layout of
+        // `dfn::Transform` (asserted at compile time in model.rs), so the buffer can be handed
+        // to the runtime as its own type.
+        let (c, buf, root) = unsafe {
+            (
+                &arg(character, "character")?.inner,
+                ptr::slice_mut(joints.cast::<dfn_rt::Transform>(), capacity, "joints")?,
+                out(root, "root")?,
+            )
+        };
+        root.write(c.interpolated_pose(alpha, buf)?.into());
+        Ok(())
+    })
+}
+
+/// Write the world-space position of every joint of the current tick into `xyz` as
+/// `[x, y, z]` triples (metres, Y up; `capacity_joints` triples, i.e. `3 * capacity_joints`
+/// floats, at least the joint count). Allocation-free.
+///
+/// Errors: `DFN_ERR_NULL`, `DFN_ERR_BUFFER_TOO_SMALL`.
+///
+/// # Safety
+/// `character` must be a live character handle; `xyz` valid for writes of
+/// `3 * capacity_joints` floats.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn dfn_character_world_positions(
+    character: *const dfn_character,
+    xyz: *mut f32,
+    capacity_joints: usize,
+) -> dfn_status {
+    run("dfn_character_world_positions", || {
+        // SAFETY: the caller's contract above; `[f32; 3]` is 3 consecutive floats with the
+        // alignment of `f32`.
+        let (c, buf) = unsafe {
+            (
+                &arg(character, "character")?.inner,
+                ptr::slice_mut(xyz.cast::<[f32; 3]>(), capacity_joints, "xyz")?,
+            )
+        };
+        let w = c.world_positions();
+        buf.get_mut(..w.len())
+            .ok_or_else(|| too_small("xyz", "joint positions", w.len(), capacity_joints))?
+            .copy_from_slice(w);
+        Ok(())
+    })
+}
+
+/// Store the noise temperature (1 = the model's distribution, 0 = its mean path) in
+/// `*temperature`.
+///
+/// # Safety
+/// `character` must be a live character handle; `temperature` valid for a write.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn dfn_character_temperature(
+    character: *const dfn_character,
+    temperature: *mut f32,
+) -> dfn_status {
+    run("dfn_character_temperature", || {
+        // SAFETY: the caller's contract above.
+        let (c, t) = unsafe {
+            (
+                &arg(character, "character")?.inner,
+                out(temperature, "temperature")?,
+            )
+        };
+        t.write(c.temperature());
+        Ok(())
+    })
+}
+
+/// Set the noise temperature; it must be finite and within `0..=10`.
+///
+/// Errors: `DFN_ERR_NULL`, `DFN_ERR_INVALID_ARG` (nothing changes).
+///
+/// # Safety
+/// `character` must be a live character handle not in use by another thread.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn dfn_character_set_temperature(
+    character: *mut dfn_character,
+    temperature: f32,
+) -> dfn_status {
+    run("dfn_character_set_temperature", || {
+        // SAFETY: the caller's contract above.
+        let c = unsafe { &mut arg_mut(character, "character")?.inner };
+        Ok(c.set_temperature(temperature)?)
+    })
+}
+
+/// Store the cap on ticks run by one `dfn_character_advance` call in `*max_ticks`.
+///
+/// # Safety
+/// `character` must be a live character handle; `max_ticks` valid for a write.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn dfn_character_max_ticks_per_advance(
+    character: *const dfn_character,
+    max_ticks: *mut u32,
+) -> dfn_status {
+    run("dfn_character_max_ticks_per_advance", || {
+        // SAFETY: the caller's contract above.
+        let (c, n) = unsafe {
+            (
+                &arg(character, "character")?.inner,
+                out(max_ticks, "max_ticks")?,
+            )
+        };
+        n.write(c.max_ticks_per_advance());
+        Ok(())
+    })
+}
+
+/// Set the cap on ticks run by one `dfn_character_advance` call (`1..=100000`; default 30).
+///
+/// Errors: `DFN_ERR_NULL`, `DFN_ERR_INVALID_ARG` (nothing changes).
+///
+/// # Safety
+/// `character` must be a live character handle not in use by another thread.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn dfn_character_set_max_ticks_per_advance(
+    character: *mut dfn_character,
+    max_ticks: u32,
+) -> dfn_status {
+    run("dfn_character_set_max_ticks_per_advance", || {
+        // SAFETY: the caller's contract above.
+        let c = unsafe { &mut arg_mut(character, "character")?.inner };
+        Ok(c.set_max_ticks_per_advance(max_ticks)?)
+    })
+}
+
+/// Store the size in bytes of a snapshot of this character in `*size` (fixed for a model).
+///
+/// # Safety
+/// `character` must be a live character handle; `size` valid for a write.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn dfn_character_snapshot_size(
+    character: *const dfn_character,
+    size: *mut usize,
+) -> dfn_status {
+    run("dfn_character_snapshot_size", || {
+        // SAFETY: the caller's contract above.
+        let (c, s) = unsafe { (&arg(character, "character")?.inner, out(size, "size")?) };
+        s.write(c.snapshot_len());
+        Ok(())
+    })
+}
+
+/// Copy the character's complete state (GRU state, RNG, accumulated time, counters, roots,
+/// poses, settings) into `buf` (`len` bytes, at least `dfn_character_snapshot_size`) and store
+/// the bytes written in `*written`. The bytes are portable (little-endian) and carry the
+/// model's fingerprint and a checksum. Allocation-free.
+///
+/// Errors: `DFN_ERR_NULL`, `DFN_ERR_BUFFER_TOO_SMALL` (nothing written).
+///
+/// # Safety
+/// `character` must be a live character handle; `buf` valid for writes of `len` bytes;
+/// `written` valid for a write.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn dfn_character_snapshot(
+    character: *const dfn_character,
+    buf: *mut u8,
+    len: usize,
+    written: *mut usize,
+) -> dfn_status {
+    run("dfn_character_snapshot", || {
+        // SAFETY: the caller's contract above.
+        let (c, buf, written) = unsafe {
+            (
+                &arg(character, "character")?.inner,
+                ptr::slice_mut(buf, len, "buf")?,
+                out(written, "written")?,
+            )
+        };
+        written.write(c.snapshot(buf)?);
+        Ok(())
+    })
+}
+
+/// Restore a state written by `dfn_character_snapshot` of a character of the same model
+/// (`len` must be exactly the snapshot size). Continuing from a restored state reproduces the
+/// original stream bit for bit. Allocation-free.
+///
+/// Errors: `DFN_ERR_NULL`, `DFN_ERR_SNAPSHOT` (wrong length, magic, model, checksum or values;
+/// the character is unchanged).
+///
+/// # Safety
+/// `character` must be a live character handle not in use by another thread; `bytes` valid for
+/// reads of `len` bytes.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn dfn_character_restore(
+    character: *mut dfn_character,
+    bytes: *const u8,
+    len: usize,
+) -> dfn_status {
+    run("dfn_character_restore", || {
+        // SAFETY: the caller's contract above.
+        let (c, bytes) = unsafe {
+            (
+                &mut arg_mut(character, "character")?.inner,
+                ptr::slice(bytes, len, "bytes")?,
+            )
+        };
+        Ok(c.restore(bytes)?)
+    })
+}

@@ -1,0 +1,570 @@
+//! The C ABI's success paths, driven through the exported `extern "C"` functions: versions tied
+//! to Cargo.toml and the header, the `dfn_transform` layout, model queries, and streams that
+//! match the Rust API bit for bit (the C ABI only translates).
+
+mod common;
+
+use common::*;
+use dfn::*;
+use dfn_rt::{Character, Model, Transform};
+use std::ffi::{CStr, CString, c_char};
+use std::ptr;
+use std::sync::Arc;
+
+const HEADER: &str = include_str!("../../include/dfn.h");
+const ROOT_CARGO_TOML: &str = include_str!("../../Cargo.toml");
+
+/// The value of `#define NAME value` in the header.
+fn define(name: &str) -> String {
+    let prefix = format!("#define {name} ");
+    let line = HEADER
+        .lines()
+        .find(|l| l.starts_with(&prefix))
+        .unwrap_or_else(|| panic!("header has no #define {name}"));
+    line[prefix.len()..].trim().to_string()
+}
+
+/// The workspace version in the root Cargo.toml (`[workspace.package] version = "..."`).
+fn workspace_version() -> (u32, u32, u32) {
+    let mut in_section = false;
+    for line in ROOT_CARGO_TOML.lines() {
+        let l = line.trim();
+        if l.starts_with('[') {
+            in_section = l == "[workspace.package]";
+        } else if in_section && l.starts_with("version") {
+            let v = l.split('"').nth(1).expect("version = \"x.y.z\"");
+            let p: Vec<u32> = v.split('.').map(|s| s.parse().unwrap()).collect();
+            return (p[0], p[1], p[2]);
+        }
+    }
+    panic!("no [workspace.package] version in Cargo.toml");
+}
+
+#[test]
+fn versions_match_cargo_toml_header_and_runtime() {
+    let (major, minor, patch) = workspace_version();
+    assert_eq!(
+        env!("CARGO_PKG_VERSION"),
+        format!("{major}.{minor}.{patch}")
+    );
+    let abi = major * 1_000_000 + minor * 1_000 + patch;
+    // The header's macros...
+    assert_eq!(define("DFN_VERSION_MAJOR"), major.to_string());
+    assert_eq!(define("DFN_VERSION_MINOR"), minor.to_string());
+    assert_eq!(define("DFN_VERSION_PATCH"), patch.to_string());
+    assert_eq!(define("DFN_ABI_VERSION"), abi.to_string());
+    // ...the Rust constants they are generated from...
+    assert_eq!(
+        (DFN_VERSION_MAJOR, DFN_VERSION_MINOR, DFN_VERSION_PATCH),
+        (major, minor, patch)
+    );
+    assert_eq!(DFN_ABI_VERSION, abi);
+    // ...and the run-time functions.
+    assert_eq!(dfn_abi_version(), abi);
+    // SAFETY: dfn_version returns a static NUL-terminated string.
+    let v = unsafe { CStr::from_ptr(dfn_version()) };
+    assert_eq!(v.to_str().unwrap(), format!("{major}.{minor}.{patch}"));
+    assert_eq!(
+        define("DFN_ERROR_MESSAGE_MAX"),
+        DFN_ERROR_MESSAGE_MAX.to_string()
+    );
+}
+
+#[test]
+fn status_codes_match_the_header() {
+    use dfn_status::*;
+    let all = [
+        (DFN_OK, "DFN_OK"),
+        (DFN_ERR_NULL, "DFN_ERR_NULL"),
+        (DFN_ERR_INVALID_ARG, "DFN_ERR_INVALID_ARG"),
+        (DFN_ERR_BUFFER_TOO_SMALL, "DFN_ERR_BUFFER_TOO_SMALL"),
+        (DFN_ERR_IO, "DFN_ERR_IO"),
+        (DFN_ERR_FORMAT, "DFN_ERR_FORMAT"),
+        (DFN_ERR_UNKNOWN_SEED_STATE, "DFN_ERR_UNKNOWN_SEED_STATE"),
+        (DFN_ERR_NON_FINITE, "DFN_ERR_NON_FINITE"),
+        (DFN_ERR_SNAPSHOT, "DFN_ERR_SNAPSHOT"),
+        (DFN_ERR_PANIC, "DFN_ERR_PANIC"),
+        (DFN_ERR_UNSUPPORTED_VERSION, "DFN_ERR_UNSUPPORTED_VERSION"),
+    ];
+    assert_eq!(DFN_OK as u32, 0);
+    for (i, (s, name)) in all.iter().enumerate() {
+        assert_eq!(*s as u32, i as u32, "codes are dense and stable");
+        let line = format!("    {name} = {i},");
+        assert!(HEADER.contains(&line), "header lacks {line:?}");
+        // SAFETY: a static NUL-terminated string.
+        let n = unsafe { CStr::from_ptr(dfn_status_name(*s as u32)) };
+        assert_eq!(n.to_str().unwrap(), *name);
+    }
+    // SAFETY: as above.
+    let n = unsafe { CStr::from_ptr(dfn_status_name(999)) };
+    assert_eq!(n.to_str().unwrap(), "DFN_UNKNOWN_STATUS");
+    assert!(HEADER.contains("typedef uint32_t dfn_status;"));
+    assert_eq!(std::mem::size_of::<dfn_status>(), 4);
+}
+
+#[test]
+fn transform_layout_matches_the_runtime_and_the_header() {
+    use std::mem::{align_of, offset_of, size_of};
+    assert_eq!(size_of::<dfn_transform>(), 28);
+    assert_eq!(align_of::<dfn_transform>(), 4);
+    assert_eq!(offset_of!(dfn_transform, rotation), 0);
+    assert_eq!(offset_of!(dfn_transform, translation), 16);
+    assert_eq!(size_of::<Transform>(), 28);
+    assert_eq!(align_of::<Transform>(), 4);
+    assert_eq!(offset_of!(Transform, rotation), 0);
+    assert_eq!(offset_of!(Transform, translation), 16);
+    assert!(HEADER.contains(
+        "typedef struct dfn_transform {\n    // Unit quaternion `[x, y, z, w]`.\n    float rotation[4];"
+    ));
+    assert!(HEADER.contains("    float translation[3];\n} dfn_transform;"));
+}
+
+fn name_of(
+    f: unsafe extern "C" fn(*const dfn_model, usize, *mut c_char, usize, *mut usize) -> dfn_status,
+    m: *const dfn_model,
+    i: usize,
+) -> String {
+    let mut buf = [0u8; 64];
+    let mut n = 0;
+    // SAFETY: live model, 64-byte buffer, writable length.
+    let s = unsafe { f(m, i, buf.as_mut_ptr().cast(), buf.len(), &mut n) };
+    assert_eq!(s, dfn_status::DFN_OK, "{}", last_error());
+    String::from_utf8(buf[..n].to_vec()).unwrap()
+}
+
+#[test]
+fn model_queries_match_the_rust_model() {
+    let bytes = tiny_bytes();
+    let rust = Model::from_bytes(&bytes).unwrap();
+    let m = load(&bytes);
+    let skel = rust.skeleton();
+    // SAFETY: for the whole block: `m` is a live model; every out pointer and buffer is valid.
+    unsafe {
+        let mut n = 0usize;
+        assert_eq!(dfn_model_joint_count(m, &mut n), dfn_status::DFN_OK);
+        assert_eq!(n, 24);
+        for j in 0..n {
+            assert_eq!(name_of(dfn_model_joint_name, m, j), skel.names[j]);
+        }
+        assert_eq!(name_of(dfn_model_joint_name, m, 0), "Hips");
+        let mut parents = [99i32; 30];
+        assert_eq!(
+            dfn_model_joint_parents(m, parents.as_mut_ptr(), parents.len()),
+            dfn_status::DFN_OK
+        );
+        assert_eq!(&parents[..24], &skel.parents[..]);
+        assert_eq!(parents[24], 99, "nothing written past the joint count");
+        let mut rest = [SENTINEL; 24];
+        assert_eq!(
+            dfn_model_rest_pose(m, rest.as_mut_ptr(), 24),
+            dfn_status::DFN_OK
+        );
+        for (j, t) in rest.iter().enumerate() {
+            assert_eq!(t.translation, skel.offsets[j]);
+            assert_eq!(t.rotation, skel.rest_rotations[j]);
+        }
+        let mut rate = 0.0f32;
+        assert_eq!(dfn_model_rate_hz(m, &mut rate), dfn_status::DFN_OK);
+        assert_eq!(rate, 30.0);
+        assert_eq!(dfn_model_seed_state_count(m, &mut n), dfn_status::DFN_OK);
+        assert_eq!(n, 2);
+        assert_eq!(name_of(dfn_model_seed_state_name, m, 0), "idle");
+        assert_eq!(name_of(dfn_model_seed_state_name, m, 1), "walk");
+        let walk = CString::new("walk").unwrap();
+        assert_eq!(
+            dfn_model_seed_state_index(m, walk.as_ptr(), &mut n),
+            dfn_status::DFN_OK
+        );
+        assert_eq!(n, 1);
+        assert_eq!(dfn_model_parameter_count(m, &mut n), dfn_status::DFN_OK);
+        assert_eq!(n, rust.parameter_count());
+        let mut fp = 0u64;
+        assert_eq!(dfn_model_fingerprint(m, &mut fp), dfn_status::DFN_OK);
+        assert_eq!(fp, rust.fingerprint());
+        dfn_model_free(m);
+    }
+}
+
+#[test]
+fn load_file_reads_a_model_from_disk() {
+    let dir = std::env::temp_dir().join(format!("dfn-ffi-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("tiny.dfn");
+    std::fs::write(&path, tiny_bytes()).unwrap();
+    let c = CString::new(path.to_str().unwrap()).unwrap();
+    let mut m = ptr::null_mut();
+    // SAFETY: a NUL-terminated path and a valid out pointer.
+    let s = unsafe { dfn_model_load_file(c.as_ptr(), &mut m) };
+    assert_eq!(s, dfn_status::DFN_OK, "{}", last_error());
+    let mut n = 0;
+    // SAFETY: live model, valid out pointer; freed once.
+    unsafe {
+        assert_eq!(dfn_model_joint_count(m, &mut n), dfn_status::DFN_OK);
+        dfn_model_free(m);
+    }
+    assert_eq!(n, 24);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Read the C character's pose, root and world positions.
+fn c_state(c: *const dfn_character) -> (Vec<dfn_transform>, dfn_transform, Vec<[f32; 3]>) {
+    let mut pose = vec![SENTINEL; 24];
+    let mut root = SENTINEL;
+    let mut world = vec![[0.0f32; 3]; 24];
+    // SAFETY: live character; buffers of 24 elements.
+    unsafe {
+        assert_eq!(
+            dfn_character_pose(c, pose.as_mut_ptr(), 24, &mut root),
+            dfn_status::DFN_OK
+        );
+        assert_eq!(
+            dfn_character_world_positions(c, world.as_mut_ptr().cast(), 24),
+            dfn_status::DFN_OK
+        );
+    }
+    (pose, root, world)
+}
+
+fn rust_state(r: &Character) -> (Vec<dfn_transform>, dfn_transform, Vec<[f32; 3]>) {
+    (
+        r.pose().iter().map(|t| (*t).into()).collect(),
+        r.root_transform().into(),
+        r.world_positions().to_vec(),
+    )
+}
+
+#[test]
+fn a_stream_matches_the_rust_api_bit_for_bit() {
+    let bytes = tiny_bytes();
+    let rust_model = Arc::new(Model::from_bytes(&bytes).unwrap());
+    let m = load(&bytes);
+    let mut r = Character::new(rust_model.clone(), 1, 42).unwrap();
+    let mut c = ptr::null_mut();
+    // SAFETY: live model, valid out pointer.
+    let s = unsafe { dfn_character_new(m, 1, 42, &mut c) };
+    assert_eq!(s, dfn_status::DFN_OK);
+    assert_eq!(c_state(c), rust_state(&r));
+    let mut dt = 0.004;
+    let mut pose = vec![SENTINEL; 24];
+    for i in 0..200 {
+        dt = if dt > 0.05 { 0.003 } else { dt * 1.37 };
+        let mut n = 99u32;
+        // SAFETY: live character, valid out pointers and buffers.
+        unsafe {
+            assert_eq!(dfn_character_advance(c, dt, &mut n), dfn_status::DFN_OK);
+            assert_eq!(n, r.advance(dt).unwrap());
+            let mut a = -1.0f32;
+            assert_eq!(dfn_character_alpha(c, &mut a), dfn_status::DFN_OK);
+            assert_eq!(a, r.alpha());
+            let mut root = SENTINEL;
+            assert_eq!(
+                dfn_character_interpolated_pose(c, a, pose.as_mut_ptr(), 24, &mut root),
+                dfn_status::DFN_OK
+            );
+            let mut want = vec![Transform::IDENTITY; 24];
+            let want_root: dfn_transform = r.interpolated_pose(a, &mut want).unwrap().into();
+            assert_eq!(root, want_root);
+            assert!(pose.iter().zip(&want).all(|(p, w)| *p == (*w).into()));
+            if i % 50 == 0 {
+                assert_eq!(dfn_character_tick(c), dfn_status::DFN_OK);
+                r.tick();
+            }
+        }
+        assert_eq!(
+            c_state(c),
+            rust_state(&r),
+            "tick-for-tick parity at frame {i}"
+        );
+    }
+    let (mut ticks, mut faults, mut secs) = (0u64, 9u64, 0.0f64);
+    // SAFETY: live character, valid out pointers; freed once.
+    unsafe {
+        assert_eq!(dfn_character_ticks(c, &mut ticks), dfn_status::DFN_OK);
+        assert_eq!(
+            dfn_character_fault_ticks(c, &mut faults),
+            dfn_status::DFN_OK
+        );
+        assert_eq!(dfn_character_tick_seconds(c, &mut secs), dfn_status::DFN_OK);
+        let mut j = 0;
+        assert_eq!(dfn_character_joint_count(c, &mut j), dfn_status::DFN_OK);
+        assert_eq!(j, 24);
+        dfn_character_free(c);
+        dfn_model_free(m);
+    }
+    assert_eq!(ticks, r.ticks());
+    assert_eq!(faults, r.fault_ticks());
+    assert_eq!(secs, r.tick_seconds());
+}
+
+#[test]
+fn named_characters_resets_and_settings() {
+    let m = load(&tiny_bytes());
+    let walk = CString::new("walk").unwrap();
+    let (mut a, mut b) = (ptr::null_mut(), ptr::null_mut());
+    // SAFETY: live model and characters, valid pointers; each handle freed once.
+    unsafe {
+        assert_eq!(
+            dfn_character_new_named(m, walk.as_ptr(), 5, &mut a),
+            dfn_status::DFN_OK
+        );
+        assert_eq!(dfn_character_new(m, 1, 5, &mut b), dfn_status::DFN_OK);
+        assert_eq!(
+            c_state(a),
+            c_state(b),
+            "name and index select the same state"
+        );
+        let mut n = 0;
+        for _ in 0..10 {
+            assert_eq!(dfn_character_advance(a, 0.05, &mut n), dfn_status::DFN_OK);
+        }
+        assert_ne!(c_state(a), c_state(b));
+        assert_eq!(dfn_character_reset(a, 1, 5), dfn_status::DFN_OK);
+        assert_eq!(c_state(a), c_state(b), "reset restarts the stream");
+
+        let mut t = 0.0f32;
+        assert_eq!(dfn_character_temperature(a, &mut t), dfn_status::DFN_OK);
+        assert_eq!(t, 1.0);
+        assert_eq!(dfn_character_set_temperature(a, 0.25), dfn_status::DFN_OK);
+        assert_eq!(dfn_character_temperature(a, &mut t), dfn_status::DFN_OK);
+        assert_eq!(t, 0.25);
+        let mut cap = 0u32;
+        assert_eq!(
+            dfn_character_max_ticks_per_advance(a, &mut cap),
+            dfn_status::DFN_OK
+        );
+        assert_eq!(cap, 30);
+        assert_eq!(
+            dfn_character_set_max_ticks_per_advance(a, 2),
+            dfn_status::DFN_OK
+        );
+        assert_eq!(dfn_character_advance(a, 10.0, &mut n), dfn_status::DFN_OK);
+        assert_eq!(n, 2, "the cap limits one advance");
+        dfn_character_free(a);
+        dfn_character_free(b);
+        dfn_model_free(m);
+    }
+}
+
+#[test]
+fn snapshot_restore_reproduces_the_stream() {
+    let m = load(&tiny_bytes());
+    let c = character(m, 3);
+    // SAFETY: live handles; buffers sized by snapshot_size; freed once.
+    unsafe {
+        let mut n = 0u32;
+        assert_eq!(dfn_character_advance(c, 0.37, &mut n), dfn_status::DFN_OK);
+        let mut size = 0;
+        assert_eq!(
+            dfn_character_snapshot_size(c, &mut size),
+            dfn_status::DFN_OK
+        );
+        let mut snap = vec![0u8; size + 5];
+        let mut written = 0;
+        assert_eq!(
+            dfn_character_snapshot(c, snap.as_mut_ptr(), snap.len(), &mut written),
+            dfn_status::DFN_OK
+        );
+        assert_eq!(written, size);
+        let mut after = Vec::new();
+        for _ in 0..20 {
+            assert_eq!(dfn_character_advance(c, 0.021, &mut n), dfn_status::DFN_OK);
+            after.push(c_state(c));
+        }
+        assert_eq!(
+            dfn_character_restore(c, snap.as_ptr(), size),
+            dfn_status::DFN_OK
+        );
+        for want in &after {
+            assert_eq!(dfn_character_advance(c, 0.021, &mut n), dfn_status::DFN_OK);
+            assert_eq!(&c_state(c), want);
+        }
+        // A snapshot moves to another character of the same model.
+        let other = character(m, 99);
+        assert_eq!(
+            dfn_character_restore(other, snap.as_ptr(), size),
+            dfn_status::DFN_OK
+        );
+        assert_eq!(
+            dfn_character_advance(other, 0.021, &mut n),
+            dfn_status::DFN_OK
+        );
+        assert_eq!(c_state(other), after[0]);
+        dfn_character_free(other);
+        dfn_character_free(c);
+        dfn_model_free(m);
+    }
+}
+
+/// A prefix of `frames` frames: identity rotations, hips walking along +Z.
+fn prefix(frames: usize) -> (Vec<f32>, Vec<f32>) {
+    let mut rot = Vec::new();
+    for _ in 0..frames * 24 {
+        rot.extend_from_slice(&[0.0, 0.0, 0.0, 1.0]);
+    }
+    let hips = (0..frames)
+        .flat_map(|i| [0.0, 0.95, i as f32 * 0.04])
+        .collect();
+    (rot, hips)
+}
+
+#[test]
+fn priming_matches_the_rust_api() {
+    let bytes = tiny_bytes();
+    let model = Arc::new(Model::from_bytes(&bytes).unwrap());
+    let m = load(&bytes);
+    let (rot, hips) = prefix(12);
+    let rot4: Vec<[f32; 4]> = rot.chunks(4).map(|q| [q[0], q[1], q[2], q[3]]).collect();
+    let hips3: Vec<[f32; 3]> = hips.chunks(3).map(|p| [p[0], p[1], p[2]]).collect();
+    let mut r = Character::from_prefix(model.clone(), &rot4, &hips3, 8).unwrap();
+    let c = character(m, 1);
+    let mut p = ptr::null_mut();
+    // SAFETY: live handles; prefix arrays of 12 frames; freed once.
+    unsafe {
+        assert_eq!(
+            dfn_character_prime(c, rot.as_ptr(), hips.as_ptr(), 12, 8),
+            dfn_status::DFN_OK,
+            "{}",
+            last_error()
+        );
+        assert_eq!(
+            dfn_character_new_from_prefix(m, rot.as_ptr(), hips.as_ptr(), 12, 8, &mut p),
+            dfn_status::DFN_OK
+        );
+        assert_eq!(c_state(c), rust_state(&r));
+        assert_eq!(c_state(p), rust_state(&r));
+        let mut n = 0;
+        for _ in 0..30 {
+            assert_eq!(dfn_character_advance(c, 0.03, &mut n), dfn_status::DFN_OK);
+            assert_eq!(dfn_character_advance(p, 0.03, &mut n), dfn_status::DFN_OK);
+            r.advance(0.03).unwrap();
+            assert_eq!(c_state(c), rust_state(&r));
+            assert_eq!(c_state(p), rust_state(&r));
+        }
+        dfn_character_free(c);
+        dfn_character_free(p);
+        dfn_model_free(m);
+    }
+}
+
+#[test]
+fn a_character_keeps_its_model_alive() {
+    let m = load(&tiny_bytes());
+    let c = character(m, 1);
+    let before = c_state(c);
+    // SAFETY: the model handle is freed once and not used again; the character stays live.
+    unsafe {
+        dfn_model_free(m);
+        let mut n = 0;
+        for _ in 0..40 {
+            assert_eq!(dfn_character_advance(c, 0.05, &mut n), dfn_status::DFN_OK);
+        }
+        assert_ne!(c_state(c), before);
+        dfn_character_free(c);
+        // NULL is ignored by both free functions.
+        dfn_character_free(ptr::null_mut());
+        dfn_model_free(ptr::null_mut());
+    }
+}
+
+/// A raw handle pointer moved to another thread (the test's promise: used by one thread at a
+/// time, or only read for the model).
+struct Send_<T>(*mut T);
+// SAFETY: dfn_model is immutable and thread-safe; each character is used by one thread only.
+unsafe impl<T> Send for Send_<T> {}
+// SAFETY: as above (the model is only read).
+unsafe impl<T> Sync for Send_<T> {}
+
+#[test]
+fn one_model_serves_characters_on_many_threads() {
+    let m = Send_(load(&tiny_bytes()));
+    let want = {
+        let c = character(m.0, 77);
+        let mut n = 0;
+        for _ in 0..50 {
+            // SAFETY: live character on this thread.
+            unsafe { dfn_character_advance(c, 0.04, &mut n) };
+        }
+        let s = c_state(c);
+        // SAFETY: freed once.
+        unsafe { dfn_character_free(c) };
+        s
+    };
+    std::thread::scope(|s| {
+        for _ in 0..4 {
+            s.spawn(|| {
+                let m = &m;
+                let c = character(m.0, 77);
+                let mut n = 0;
+                for _ in 0..50 {
+                    // SAFETY: a character used by this thread only.
+                    unsafe { dfn_character_advance(c, 0.04, &mut n) };
+                }
+                assert_eq!(c_state(c), want, "same seed, same stream on every thread");
+                // SAFETY: freed once.
+                unsafe { dfn_character_free(c) };
+            });
+        }
+    });
+    // SAFETY: every thread has finished; freed once.
+    unsafe { dfn_model_free(m.0) };
+}
+
+#[test]
+fn last_error_message_copy_rules() {
+    let m = load(&tiny_bytes());
+    let c = character(m, 1);
+    let mut n = 0;
+    // SAFETY: live character; NaN dt is rejected.
+    let s = unsafe { dfn_character_advance(c, f64::NAN, &mut n) };
+    assert_eq!(s, dfn_status::DFN_ERR_INVALID_ARG);
+    let full = last_error();
+    assert_eq!(
+        full,
+        "dfn_character_advance: invalid argument: dt must be finite and >= 0"
+    );
+    // SAFETY: for the whole block: buffers as sized; `written` is writable.
+    unsafe {
+        // A size query.
+        let mut w = 0;
+        assert_eq!(
+            dfn_last_error_message(ptr::null_mut(), 0, &mut w),
+            dfn_status::DFN_ERR_BUFFER_TOO_SMALL
+        );
+        assert_eq!(w, full.len() + 1);
+        // Exactly enough.
+        let mut buf = vec![0x55u8; full.len() + 1];
+        assert_eq!(
+            dfn_last_error_message(buf.as_mut_ptr().cast(), buf.len(), &mut w),
+            dfn_status::DFN_OK
+        );
+        assert_eq!(w, full.len());
+        assert_eq!(&buf[..w], full.as_bytes());
+        assert_eq!(buf[w], 0);
+        // One byte short: a truncated, NUL-terminated prefix and the needed size.
+        let mut buf = vec![0x55u8; 10];
+        assert_eq!(
+            dfn_last_error_message(buf.as_mut_ptr().cast(), 10, &mut w),
+            dfn_status::DFN_ERR_BUFFER_TOO_SMALL
+        );
+        assert_eq!(w, full.len() + 1);
+        assert_eq!(&buf[..9], &full.as_bytes()[..9]);
+        assert_eq!(buf[9], 0);
+        // Reading it (even failing) does not change it; a success does not clear it.
+        assert_eq!(dfn_character_tick(c), dfn_status::DFN_OK);
+        assert_eq!(last_error(), full);
+        // Messages are per thread.
+        std::thread::spawn(|| assert_eq!(last_error(), ""))
+            .join()
+            .unwrap();
+        // Joint names follow the same rules.
+        let mut small = [0x55u8; 3];
+        assert_eq!(
+            dfn_model_joint_name(m, 1, small.as_mut_ptr().cast(), 3, &mut w),
+            dfn_status::DFN_ERR_BUFFER_TOO_SMALL
+        );
+        assert_eq!(w, "LowerBack".len() + 1);
+        assert_eq!(&small, b"Lo\0");
+        dfn_character_free(c);
+        dfn_model_free(m);
+    }
+}

@@ -1,0 +1,278 @@
+//! Proof that the C ABI's per-tick surface allocates nothing: a counting global allocator wraps
+//! the system allocator; after `dfn_character_new`, the exported functions for advancing,
+//! ticking, reading poses and world positions, priming, resetting, settings, snapshot/restore,
+//! model queries and the last-error message, on their success *and* error paths (NULL
+//! arguments, bad numbers, small buffers, bad snapshots), must allocate zero times.
+//!
+//! Allocations are counted per thread (the test harness's other threads do not count).
+
+mod common;
+
+use common::*;
+use dfn::*;
+use dfn_status::*;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::ptr::{null, null_mut};
+
+struct Counting;
+
+thread_local! {
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+    static ALLOCS: Cell<usize> = const { Cell::new(0) };
+}
+
+fn count() {
+    // `try_with`: never panic inside the allocator (e.g. during thread teardown).
+    let _ = COUNTING.try_with(|c| {
+        if c.get() {
+            let _ = ALLOCS.try_with(|a| a.set(a.get() + 1));
+        }
+    });
+}
+
+// SAFETY: forwards every call unchanged to the system allocator; only counts calls.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        count();
+        // SAFETY: same contract as the caller's.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        count();
+        // SAFETY: same contract as the caller's.
+        unsafe { System.alloc_zeroed(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: ptr was allocated by System with this layout.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        count();
+        // SAFETY: same contract as the caller's.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn counted<R>(f: impl FnOnce() -> R) -> (R, usize) {
+    ALLOCS.with(|a| a.set(0));
+    COUNTING.with(|c| c.set(true));
+    let r = f();
+    COUNTING.with(|c| c.set(false));
+    (r, ALLOCS.with(|a| a.get()))
+}
+
+#[test]
+fn counting_allocator_counts() {
+    let ((), n) = counted(|| drop(std::hint::black_box(vec![1u8; 10])));
+    assert_eq!(n, 1);
+}
+
+#[test]
+fn per_tick_surface_allocates_nothing() {
+    // The real DFN sizes, so every buffer has its production size.
+    let m = load(&dfn_sized_bytes());
+    let c = character(m, 7);
+    let j = 24;
+    let mut pose = vec![ID; j];
+    let mut root = ID;
+    let mut xyz = vec![0.0f32; 3 * j];
+    let mut parents = vec![0i32; j];
+    let mut size = 0usize;
+    // SAFETY: live character, valid out pointer.
+    unsafe { dfn_character_snapshot_size(c, &mut size) };
+    let mut snap = vec![0u8; size];
+    let mut bad_snap = vec![0u8; size];
+    let frames = 40;
+    let rot = [0.0f32, 0.0, 0.0, 1.0].repeat(frames * j);
+    let hips: Vec<f32> = (0..frames)
+        .flat_map(|i| [0.0, 0.95, i as f32 * 0.04])
+        .collect();
+    let mut bad_rot = rot.clone();
+    bad_rot[(5 * j + 3) * 4] = f32::NAN;
+    let mut msg = [0u8; DFN_ERROR_MESSAGE_MAX];
+    let mut name = [0u8; 64];
+    let bad_name = b"jump\0";
+
+    // Warm up once outside the count: the first use of a thread-local on this thread.
+    // SAFETY: live character; NaN is rejected.
+    unsafe { dfn_character_advance(c, f64::NAN, null_mut()) };
+
+    let (errors, n) = counted(|| {
+        let mut errors = 0usize;
+        let mut e = |s: dfn_status| {
+            assert_ne!(s, DFN_OK);
+            errors += 1;
+        };
+        // SAFETY: for the whole block: live handles; every buffer is as large as the length passed,
+        // except where a call is meant to fail.
+        unsafe {
+            assert_eq!(
+                dfn_character_prime(c, rot.as_ptr(), hips.as_ptr(), frames, 11),
+                DFN_OK
+            );
+            let mut dt = 0.004;
+            let mut total = 0u64;
+            let mut k = 0;
+            while total < 1_500 {
+                dt = if dt > 0.05 { 0.003 } else { dt * 1.37 };
+                let mut ran = 0u32;
+                assert_eq!(dfn_character_advance(c, dt, &mut ran), DFN_OK);
+                total += ran as u64;
+                let mut a = 0.0f32;
+                assert_eq!(dfn_character_alpha(c, &mut a), DFN_OK);
+                assert_eq!(
+                    dfn_character_interpolated_pose(c, a, pose.as_mut_ptr(), j, &mut root),
+                    DFN_OK
+                );
+                assert_eq!(
+                    dfn_character_pose(c, pose.as_mut_ptr(), j, &mut root),
+                    DFN_OK
+                );
+                assert_eq!(
+                    dfn_character_world_positions(c, xyz.as_mut_ptr(), j),
+                    DFN_OK
+                );
+                k += 1;
+                if k % 97 == 0 {
+                    let mut w = 0;
+                    assert_eq!(
+                        dfn_character_snapshot(c, snap.as_mut_ptr(), size, &mut w),
+                        DFN_OK
+                    );
+                    let mut ran = 0;
+                    assert_eq!(dfn_character_advance(c, 0.1, &mut ran), DFN_OK);
+                    assert_eq!(dfn_character_restore(c, snap.as_ptr(), size), DFN_OK);
+                    assert_eq!(dfn_character_tick(c), DFN_OK);
+                }
+            }
+            let (mut u, mut f, mut d, mut z, mut q) = (0u64, 0f32, 0f64, 0usize, 0u32);
+            assert_eq!(dfn_character_ticks(c, &mut u), DFN_OK);
+            assert_eq!(dfn_character_fault_ticks(c, &mut u), DFN_OK);
+            assert_eq!(dfn_character_tick_seconds(c, &mut d), DFN_OK);
+            assert_eq!(dfn_character_joint_count(c, &mut z), DFN_OK);
+            assert_eq!(dfn_character_temperature(c, &mut f), DFN_OK);
+            assert_eq!(dfn_character_set_temperature(c, 0.5), DFN_OK);
+            assert_eq!(dfn_character_max_ticks_per_advance(c, &mut q), DFN_OK);
+            assert_eq!(dfn_character_set_max_ticks_per_advance(c, 5), DFN_OK);
+            assert_eq!(dfn_character_snapshot_size(c, &mut z), DFN_OK);
+            assert_eq!(dfn_character_reset(c, 1, 99), DFN_OK);
+            // Model queries used per frame by some hosts.
+            assert_eq!(dfn_model_joint_count(m, &mut z), DFN_OK);
+            assert_eq!(dfn_model_joint_parents(m, parents.as_mut_ptr(), j), DFN_OK);
+            assert_eq!(dfn_model_rest_pose(m, pose.as_mut_ptr(), j), DFN_OK);
+            assert_eq!(dfn_model_rate_hz(m, &mut f), DFN_OK);
+            assert_eq!(
+                dfn_model_joint_name(m, 3, name.as_mut_ptr().cast(), 64, &mut z),
+                DFN_OK
+            );
+            assert_eq!(
+                dfn_model_seed_state_name(m, 1, name.as_mut_ptr().cast(), 64, &mut z),
+                DFN_OK
+            );
+            assert_eq!(
+                dfn_model_seed_state_index(m, c"walk".as_ptr(), &mut z),
+                DFN_OK
+            );
+
+            // Error paths, each recording its message, and reading the message.
+            e(dfn_character_advance(c, f64::NAN, &mut q));
+            e(dfn_character_advance(c, -1.0, &mut q));
+            e(dfn_character_advance(c, f64::INFINITY, &mut q));
+            e(dfn_character_advance(null_mut(), 0.1, &mut q));
+            e(dfn_character_advance(c, 0.1, null_mut()));
+            e(dfn_character_tick(null_mut()));
+            e(dfn_character_pose(c, pose.as_mut_ptr(), 3, &mut root));
+            e(dfn_character_pose(c, null_mut(), j, &mut root));
+            e(dfn_character_interpolated_pose(
+                c,
+                0.5,
+                pose.as_mut_ptr(),
+                3,
+                &mut root,
+            ));
+            e(dfn_character_interpolated_pose(
+                c,
+                f32::NAN,
+                pose.as_mut_ptr(),
+                j,
+                &mut root,
+            ));
+            e(dfn_character_interpolated_pose(
+                c,
+                0.5,
+                pose.as_mut_ptr(),
+                j,
+                null_mut(),
+            ));
+            e(dfn_character_world_positions(c, xyz.as_mut_ptr(), 1));
+            e(dfn_character_alpha(null(), &mut f));
+            let mut w = 0;
+            e(dfn_character_snapshot(c, snap.as_mut_ptr(), 10, &mut w));
+            e(dfn_character_restore(c, snap.as_ptr(), 10));
+            bad_snap.copy_from_slice(&snap);
+            bad_snap[size / 2] ^= 1;
+            e(dfn_character_restore(c, bad_snap.as_ptr(), size));
+            bad_snap[size / 2] ^= 1;
+            bad_snap[0] ^= 1;
+            e(dfn_character_restore(c, bad_snap.as_ptr(), size));
+            e(dfn_character_prime(
+                c,
+                bad_rot.as_ptr(),
+                hips.as_ptr(),
+                frames,
+                1,
+            ));
+            e(dfn_character_prime(c, rot.as_ptr(), hips.as_ptr(), 0, 1));
+            e(dfn_character_reset(c, 99, 1));
+            e(dfn_character_set_temperature(c, f32::NAN));
+            e(dfn_character_set_max_ticks_per_advance(c, 0));
+            e(dfn_model_joint_name(
+                m,
+                99,
+                name.as_mut_ptr().cast(),
+                64,
+                &mut z,
+            ));
+            e(dfn_model_joint_name(
+                m,
+                3,
+                name.as_mut_ptr().cast(),
+                2,
+                &mut z,
+            ));
+            e(dfn_model_seed_state_index(
+                m,
+                bad_name.as_ptr().cast(),
+                &mut z,
+            ));
+            e(dfn_model_joint_parents(m, parents.as_mut_ptr(), 2));
+            let mut n = 0;
+            assert_eq!(
+                dfn_last_error_message(msg.as_mut_ptr().cast(), msg.len(), &mut n),
+                DFN_OK
+            );
+            assert!(n > 0);
+            e(dfn_last_error_message(msg.as_mut_ptr().cast(), 4, &mut n));
+            // After all that, the stream goes on.
+            let mut ran = 0;
+            assert_eq!(dfn_character_advance(c, 0.5, &mut ran), DFN_OK);
+        }
+        errors
+    });
+    assert_eq!(
+        n, 0,
+        "the C ABI's per-tick surface allocated {n} times ({errors} error paths)"
+    );
+    assert!(errors >= 25);
+    // The last message is the one the error paths recorded (checked outside the count).
+    assert!(last_error().starts_with("dfn_model_joint_parents: buffer too small"));
+    // SAFETY: live handles, freed once.
+    unsafe {
+        dfn_character_free(c);
+        dfn_model_free(m);
+    }
+}

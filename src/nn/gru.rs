@@ -12,10 +12,10 @@ use super::linear::Linear;
 /// h' = (1 - z) * n + z * h
 /// ```
 ///
-/// weight_ih: [3*hidden][input], weight_hh: [3*hidden][hidden], bias_ih, bias_hh: [3*hidden],
-/// rows ordered r, z, n — exactly PyTorch's `weight_ih`, `weight_hh`, `bias_ih`, `bias_hh`
-/// tensors flattened row-major. All four fields are float offsets into the shared parameter
-/// slice.
+/// `weight_ih: [3*hidden][input]`, `weight_hh: [3*hidden][hidden]`,
+/// `bias_ih, bias_hh: [3*hidden]`, rows ordered r, z, n — exactly PyTorch's `weight_ih`,
+/// `weight_hh`, `bias_ih`, `bias_hh` tensors flattened row-major. All four fields are float
+/// offsets into the shared parameter slice.
 ///
 /// Preconditions of the forward passes (validated once by the loader, see
 /// [`GruCell::fits_in`]; re-checked only with `debug_assert!`): the cell fits in `params` and

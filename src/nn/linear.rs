@@ -2,7 +2,7 @@
 
 use super::dot::dot;
 
-/// A dense layer y = W x + b, W row-major [output][input] (PyTorch layout), stored in a shared
+/// A dense layer y = W x + b, W row-major `[output][input]` (PyTorch layout), stored in a shared
 /// parameter slice.
 ///
 /// The layer owns no numbers: `weight` and `bias` are offsets (in floats) into the model's
@@ -79,8 +79,8 @@ impl Linear {
     ///
     /// Genuinely batched: the loop runs over output rows outermost and over batch rows inside
     /// it, so each weight row is fetched from memory once per call and then re-read from L1 for
-    /// every batch row (for a 1024x1024 layer at batch 8 that measured 1.8x faster than one
-    /// `forward` per row; for layers that fit in L2 the two are equal). Each row uses the same
+    /// every batch row. At batch 8 that measured 1.2x faster than one `forward` per row for a
+    /// 256x256 layer and 1.9x for a 1024x1024 one (weights beyond L2). Each row uses the same
     /// [`dot`] as [`forward`](Self::forward), so row `r` of the result is bit-identical to
     /// `forward(x[r])` — independent of `batch` and of the row's position in the batch. (A kernel
     /// sharing each weight load between two batch rows was tried: at most 10 % faster, slower

@@ -34,7 +34,7 @@
 //!   the same bits on every call. [`tanh`] and [`sigmoid`] use only `+ - * /` (no libm), so the
 //!   bits do not depend on the platform's math library either.
 //! * **Single and batched forms agree bit for bit**: `forward_batch` evaluates each row with the
-//!   same summation order as `forward` (it only shares weight loads between rows), so a row's
+//!   same [`dot`] as `forward` (it only changes the loop order to reuse weight rows), so a row's
 //!   result does not depend on the batch size or on its position in the batch. The tests
 //!   enforce this; both forms are also checked against a naive f64 reference within `1e-4`.
 //!   The results differ from an f64 (or differently ordered f32) computation by normal rounding.

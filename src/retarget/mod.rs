@@ -1,5 +1,5 @@
 //! Retargeting: moving motion from one skeleton to another by rest-pose-corrected rotation
-//! transfer.
+//! transfer, and binding glTF skins to the model's canonical skeleton.
 //!
 //! With `A` the source's and `B` the target's rest *world* rotations, a mapped target joint `j`
 //! with source joint `s(j)` gets the world rotation `W'_j = W_s(j) A_s(j)^-1 B_j`, which for a
@@ -8,9 +8,90 @@
 //! the root translation is scaled by the ratio of the two skeletons' hip heights.
 //!
 //! Where the two rest poses differ in shape (an A-pose source and a T-pose target, or a BVH
-//! whose rest frames are all world-aligned), `B` is first *aligned*: every target joint with a
-//! single mapped child chain is turned so its bone points like the source's rest bone.
+//! whose rest frames are all world-aligned), `B` is first *aligned*: every mapped target joint is
+//! turned so its bone points at its nearest mapped descendant like the source's rest bone
+//! (several descendants: the least-squares rotation of all those directions).
+//!
+//! For glTF rigs ([`GltfAsset`] → [`GltfRig`] → [`RigBinding`]) bones are matched by VRM
+//! humanoid names ([`humanoid`]), the target is the skin below the hips in scene space, and
+//! [`RigBinding::apply`] writes glTF-order local TRS and skinning matrices per tick without
+//! allocating. See `docs/retarget.md`.
 
+mod binding;
+mod gltf;
+pub mod humanoid;
 mod transfer;
 
+pub use binding::{BindingScratch, RigBinding, Trs};
+pub(crate) use gltf::read_uri;
+pub use gltf::{GltfAsset, GltfRig, RigJoint, SkinSelect};
+pub use humanoid::{BoneMapFile, HumanBone, HumanoidMap, MatchKind, match_humanoid};
 pub use transfer::{Retarget, RetargetError, RetargetScratch, hip_height};
+
+/// Why a glTF rig cannot be loaded or bound.
+#[derive(Clone, Debug, PartialEq)]
+pub enum BindError {
+    /// A file could not be read.
+    Io {
+        /// The file.
+        path: String,
+        /// The system's message.
+        message: String,
+    },
+    /// The document is not valid glTF 2.0 (or uses something this loader cannot read).
+    Gltf(String),
+    /// The skin cannot be used (none, out of range, bad joints or inverse bind matrices).
+    Skin(String),
+    /// A bone map is malformed or inconsistent with the skin.
+    BoneMap(String),
+    /// The rig lacks required humanoid bones: it is not a humanoid (a quadruped, a prop) or its
+    /// names are unknown (pass an explicit bone map).
+    MissingBones {
+        /// VRM names of the required bones that were not found.
+        missing: Vec<&'static str>,
+        /// The skin's joint names.
+        joints: Vec<String>,
+    },
+    /// The retarget could not be built.
+    Retarget(RetargetError),
+}
+
+impl BindError {
+    /// Prefix a message with the file it concerns.
+    pub fn in_file(self, file: &str) -> BindError {
+        match self {
+            BindError::Gltf(m) => BindError::Gltf(format!("{file}: {m}")),
+            BindError::Skin(m) => BindError::Skin(format!("{file}: {m}")),
+            e => e,
+        }
+    }
+}
+
+impl std::fmt::Display for BindError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            BindError::Io { path, message } => write!(f, "{path}: {message}"),
+            BindError::Gltf(m) => write!(f, "invalid glTF: {m}"),
+            BindError::Skin(m) => write!(f, "unusable skin: {m}"),
+            BindError::BoneMap(m) => write!(f, "bone map: {m}"),
+            BindError::MissingBones { missing, joints } => write!(
+                f,
+                "cannot retarget: the rig is not a humanoid this runtime can drive; missing \
+                 required humanoid bones (VRM names): {}. The skin's {} joints are: {}. Give an \
+                 explicit RON bone map if this is a humanoid with unusual names",
+                missing.join(", "),
+                joints.len(),
+                joints.join(", ")
+            ),
+            BindError::Retarget(e) => e.fmt(f),
+        }
+    }
+}
+
+impl std::error::Error for BindError {}
+
+impl From<RetargetError> for BindError {
+    fn from(e: RetargetError) -> Self {
+        BindError::Retarget(e)
+    }
+}

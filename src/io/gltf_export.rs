@@ -1,0 +1,963 @@
+//! glTF export: retargeted motion written into a rig's GLB as an animation, and the project's
+//! procedural humanoid rigs (the bundled `assets/mannequin.glb` and the test rigs).
+//!
+//! [`animated_glb`] keeps the source document whole (its JSON is edited as a tree, so unknown
+//! fields and extensions survive): all buffers are merged into the GLB binary chunk (the first
+//! buffer's bytes first, unchanged), external or `data:` images are embedded, and one animation
+//! is inserted first in the list, with a rotation channel per skin joint and a translation
+//! channel for the hips, linear interpolation, one key per tick.
+
+use crate::retarget::{BindError, GltfAsset, RigBinding, Trs, read_uri};
+use crate::skeleton::canonical;
+use glam::{Mat4, Quat, Vec3};
+use gltf::json::Value;
+use std::borrow::Cow;
+
+/// Why an export failed.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ExportError(pub String);
+
+impl std::fmt::Display for ExportError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "cannot export glTF: {}", self.0)
+    }
+}
+
+impl std::error::Error for ExportError {}
+
+impl From<BindError> for ExportError {
+    fn from(e: BindError) -> Self {
+        ExportError(e.to_string())
+    }
+}
+
+fn obj<const N: usize>(pairs: [(&str, Value); N]) -> Value {
+    Value::Object(pairs.into_iter().map(|(k, v)| (k.to_string(), v)).collect())
+}
+
+fn num(x: f32) -> Value {
+    Value::from(x as f64)
+}
+
+fn nums(v: &[f32]) -> Value {
+    Value::Array(v.iter().map(|&x| num(x)).collect())
+}
+
+const FLOAT: u32 = 5126;
+const UNSIGNED_SHORT: u32 = 5123;
+const UNSIGNED_BYTE: u32 = 5121;
+const ARRAY_BUFFER: u32 = 34962;
+const ELEMENT_ARRAY_BUFFER: u32 = 34963;
+
+/// Binary chunk and the buffer views / accessors that point into it.
+struct Bin {
+    data: Vec<u8>,
+    views: Vec<Value>,
+    accessors: Vec<Value>,
+}
+
+impl Bin {
+    fn align(&mut self, to: usize) {
+        while !self.data.len().is_multiple_of(to) {
+            self.data.push(0);
+        }
+    }
+
+    /// Append bytes as a new buffer view of buffer 0; returns the view index.
+    fn view(&mut self, bytes: &[u8], target: Option<u32>) -> usize {
+        self.align(4);
+        let mut v = obj([
+            ("buffer", Value::from(0)),
+            ("byteOffset", Value::from(self.data.len())),
+            ("byteLength", Value::from(bytes.len())),
+        ]);
+        if let (Some(t), Value::Object(m)) = (target, &mut v) {
+            m.insert("target".into(), Value::from(t));
+        }
+        self.data.extend_from_slice(bytes);
+        self.views.push(v);
+        self.views.len() - 1
+    }
+
+    /// An accessor over a whole view; `minmax` adds per-component bounds of f32 data.
+    fn accessor(
+        &mut self,
+        view: usize,
+        component: u32,
+        count: usize,
+        kind: &str,
+        minmax: Option<&[f32]>,
+    ) -> usize {
+        let mut a = obj([
+            ("bufferView", Value::from(view)),
+            ("componentType", Value::from(component)),
+            ("count", Value::from(count)),
+            ("type", Value::from(kind)),
+        ]);
+        if let (Some(data), Value::Object(m)) = (minmax, &mut a) {
+            let w = data.len() / count.max(1);
+            let mut lo = vec![f32::INFINITY; w];
+            let mut hi = vec![f32::NEG_INFINITY; w];
+            for c in data.chunks_exact(w.max(1)) {
+                for i in 0..w {
+                    lo[i] = lo[i].min(c[i]);
+                    hi[i] = hi[i].max(c[i]);
+                }
+            }
+            m.insert("min".into(), nums(&lo));
+            m.insert("max".into(), nums(&hi));
+        }
+        self.accessors.push(a);
+        self.accessors.len() - 1
+    }
+
+    fn f32_accessor(
+        &mut self,
+        data: &[f32],
+        kind: &str,
+        minmax: bool,
+        target: Option<u32>,
+    ) -> usize {
+        let w = match kind {
+            "SCALAR" => 1,
+            "VEC2" => 2,
+            "VEC3" => 3,
+            "VEC4" => 4,
+            _ => 16,
+        };
+        let view = self.view(bytemuck::cast_slice(data), target);
+        let mm = minmax.then_some(data);
+        self.accessor(view, FLOAT, data.len() / w, kind, mm)
+    }
+}
+
+fn glb(json: &Value, bin: &[u8]) -> Result<Vec<u8>, ExportError> {
+    let text =
+        gltf::json::serialize::to_vec(json).map_err(|e| ExportError(format!("JSON: {e}")))?;
+    let g = gltf::Glb {
+        header: gltf::binary::Header {
+            magic: *b"glTF",
+            version: 2,
+            length: 0,
+        },
+        json: Cow::Owned(text),
+        bin: (!bin.is_empty()).then_some(Cow::Borrowed(bin)),
+    };
+    g.to_vec().map_err(|e| ExportError(format!("GLB: {e}")))
+}
+
+fn array_mut<'a>(root: &'a mut Value, key: &str) -> Result<&'a mut Vec<Value>, ExportError> {
+    let Value::Object(m) = root else {
+        return Err(ExportError("the document is not a JSON object".into()));
+    };
+    let v = m
+        .entry(key.to_string())
+        .or_insert_with(|| Value::Array(Vec::new()));
+    match v {
+        Value::Array(a) => Ok(a),
+        _ => Err(ExportError(format!("{key:?} is not an array"))),
+    }
+}
+
+/// One clip of retargeted motion: `trs` holds `frames * joint_count` local transforms in
+/// glTF joint order (as [`RigBinding::apply`] writes them), one frame per tick at `rate_hz`.
+#[derive(Clone, Copy, Debug)]
+pub struct Clip<'a> {
+    /// Animation name.
+    pub name: &'a str,
+    /// Frames per second.
+    pub rate_hz: f32,
+    /// Frame-major local transforms.
+    pub trs: &'a [Trs],
+}
+
+/// Write `asset` as a GLB with `clip` added as its first animation (see the module docs).
+pub fn animated_glb(
+    asset: &GltfAsset,
+    binding: &RigBinding,
+    clip: &Clip<'_>,
+) -> Result<Vec<u8>, ExportError> {
+    let rig = binding.rig();
+    let nj = rig.joint_count();
+    if clip.trs.is_empty() || !clip.trs.len().is_multiple_of(nj) {
+        return Err(ExportError(format!(
+            "{} transforms are not whole frames of {nj} joints",
+            clip.trs.len()
+        )));
+    }
+    if !(clip.rate_hz.is_finite() && clip.rate_hz > 0.0) {
+        return Err(ExportError("the frame rate must be > 0".into()));
+    }
+    let frames = clip.trs.len() / nj;
+    let mut json = asset.json().clone();
+    // Merge every buffer into the binary chunk (buffer 0's bytes first, unchanged).
+    let mut bin = Bin {
+        data: Vec::new(),
+        views: Vec::new(),
+        accessors: Vec::new(),
+    };
+    let mut base = Vec::new();
+    for b in asset.buffers() {
+        bin.align(16);
+        base.push(bin.data.len());
+        bin.data.extend_from_slice(b);
+    }
+    let views = array_mut(&mut json, "bufferViews")?;
+    for v in views.iter_mut() {
+        let Value::Object(m) = v else { continue };
+        let b = m.get("buffer").and_then(Value::as_u64).unwrap_or(0) as usize;
+        let off = m.get("byteOffset").and_then(Value::as_u64).unwrap_or(0) as usize;
+        let at = base
+            .get(b)
+            .copied()
+            .ok_or_else(|| ExportError(format!("a buffer view refers to missing buffer {b}")))?;
+        m.insert("buffer".into(), Value::from(0));
+        m.insert("byteOffset".into(), Value::from(at + off));
+    }
+    bin.views = std::mem::take(views);
+    // Embed images that live in files or data URIs.
+    let images = array_mut(&mut json, "images")?.clone();
+    let mut new_images = Vec::with_capacity(images.len());
+    for mut img in images {
+        if let Value::Object(m) = &mut img
+            && let Some(uri) = m.get("uri").and_then(Value::as_str).map(str::to_string)
+        {
+            let bytes = read_uri(&uri, asset.base_dir())?;
+            let lower = uri.to_ascii_lowercase();
+            let mime = if lower.starts_with("data:image/jpeg")
+                || lower.ends_with(".jpg")
+                || lower.ends_with(".jpeg")
+            {
+                "image/jpeg"
+            } else {
+                "image/png"
+            };
+            let v = bin.view(&bytes, None);
+            m.remove("uri");
+            m.insert("bufferView".into(), Value::from(v));
+            m.entry("mimeType".to_string())
+                .or_insert_with(|| Value::from(mime));
+        }
+        new_images.push(img);
+    }
+    if !new_images.is_empty() {
+        *array_mut(&mut json, "images")? = new_images;
+    } else if let Value::Object(m) = &mut json {
+        m.remove("images");
+    }
+    bin.accessors = std::mem::take(array_mut(&mut json, "accessors")?);
+
+    // Animated nodes must use TRS, not a matrix.
+    let nodes = array_mut(&mut json, "nodes")?;
+    for j in rig.joints() {
+        let Some(Value::Object(m)) = nodes.get_mut(j.node) else {
+            return Err(ExportError(format!("joint node {} is missing", j.node)));
+        };
+        if m.remove("matrix").is_some() {
+            m.insert("translation".into(), nums(&j.rest.translation));
+            m.insert("rotation".into(), nums(&j.rest.rotation));
+            m.insert("scale".into(), nums(&j.rest.scale));
+        }
+    }
+
+    // The animation.
+    let times: Vec<f32> = (0..frames).map(|i| i as f32 / clip.rate_hz).collect();
+    let input = bin.f32_accessor(&times, "SCALAR", true, None);
+    let mut samplers = Vec::new();
+    let mut channels = Vec::new();
+    let mut add = |bin: &mut Bin, data: Vec<f32>, kind: &str, node: usize, path: &str| {
+        let out = bin.f32_accessor(&data, kind, false, None);
+        samplers.push(obj([
+            ("input", Value::from(input)),
+            ("output", Value::from(out)),
+            ("interpolation", Value::from("LINEAR")),
+        ]));
+        channels.push(obj([
+            ("sampler", Value::from(samplers.len() - 1)),
+            (
+                "target",
+                obj([("node", Value::from(node)), ("path", Value::from(path))]),
+            ),
+        ]));
+    };
+    for (j, joint) in rig.joints().iter().enumerate() {
+        let mut rot = Vec::with_capacity(frames * 4);
+        let mut prev = Quat::IDENTITY;
+        for f in 0..frames {
+            let mut q = Quat::from_array(clip.trs[f * nj + j].rotation).normalize();
+            // Keep neighbouring keys on the same hemisphere so LINEAR takes the short way.
+            if f > 0 && q.dot(prev) < 0.0 {
+                q = -q;
+            }
+            prev = q;
+            rot.extend_from_slice(&q.to_array());
+        }
+        add(&mut bin, rot, "VEC4", joint.node, "rotation");
+    }
+    let hips = binding.hips_joint();
+    let tr: Vec<f32> = (0..frames)
+        .flat_map(|f| clip.trs[f * nj + hips].translation)
+        .collect();
+    add(&mut bin, tr, "VEC3", rig.joints()[hips].node, "translation");
+    let anim = obj([
+        ("name", Value::from(clip.name)),
+        ("samplers", Value::Array(samplers)),
+        ("channels", Value::Array(channels)),
+    ]);
+    array_mut(&mut json, "animations")?.insert(0, anim);
+
+    bin.align(4);
+    *array_mut(&mut json, "bufferViews")? = std::mem::take(&mut bin.views);
+    *array_mut(&mut json, "accessors")? = std::mem::take(&mut bin.accessors);
+    *array_mut(&mut json, "buffers")? = vec![obj([("byteLength", Value::from(bin.data.len()))])];
+    glb(&json, &bin.data)
+}
+
+/// Joint naming convention of a procedural rig.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum NameStyle {
+    /// The canonical skeleton's names (`Hips`, `LeftArm`, ...; CMU BVH style).
+    Canonical,
+    /// Mixamo (`mixamorig:Hips`, `mixamorig:Spine2`, ...).
+    Mixamo,
+    /// Unreal mannequin (`pelvis`, `spine_01`, `upperarm_l`, ...).
+    Unreal,
+    /// Blender Rigify deform bones (`DEF-spine.003`, `DEF-upper_arm.L`, ...).
+    Rigify,
+    /// Daz Genesis 8 (`hip`, `abdomenLower`, `lShldrBend`, ...).
+    Daz,
+    /// VRM humanoid names (`hips`, `leftUpperArm`, ...).
+    Vrm,
+}
+
+/// Name of a canonical joint (or an extra: `"root"`, `"spine_extra<k>"`, `"<side>_twist"`) in
+/// a style.
+fn style_name(style: NameStyle, role: &str) -> String {
+    use NameStyle::*;
+    fn side(s: &str) -> Option<(char, &str)> {
+        if let Some(r) = s.strip_prefix("Left") {
+            Some(('L', r))
+        } else {
+            s.strip_prefix("Right").map(|r| ('R', r))
+        }
+    }
+    if role == "root" {
+        return match style {
+            Canonical => "Root".into(),
+            Mixamo => "mixamorig:Root".into(),
+            _ => "root".into(),
+        };
+    }
+    if let Some(k) = role.strip_prefix("spine_extra") {
+        return match style {
+            Canonical => format!("SpineX{k}"),
+            Mixamo => format!("mixamorig:SpineX{k}"),
+            Unreal => format!("spine_extra_0{k}"),
+            Rigify => format!("DEF-spine_extra.00{k}"),
+            Daz => format!("abdomenExtra{k}"),
+            Vrm => format!("spineExtra{k}"),
+        };
+    }
+    if let Some(s) = role.strip_suffix("_twist") {
+        let l = s == "Left";
+        return match style {
+            Canonical => format!("{s}ForeArmTwist"),
+            Mixamo => format!("mixamorig:{s}ForeArmTwist"),
+            Unreal => format!("lowerarm_twist_01_{}", if l { 'l' } else { 'r' }),
+            Rigify => format!("DEF-forearm.{}.001", if l { 'L' } else { 'R' }),
+            Daz => format!("{}ForearmTwist", if l { 'l' } else { 'r' }),
+            Vrm => format!("{}LowerArmTwist", if l { "left" } else { "right" }),
+        };
+    }
+    let center = |c: [&str; 5]| -> String {
+        match style {
+            Canonical => role.to_string(),
+            Mixamo => c[0].to_string(),
+            Unreal => c[1].to_string(),
+            Rigify => c[2].to_string(),
+            Daz => c[3].to_string(),
+            Vrm => c[4].to_string(),
+        }
+    };
+    match role {
+        "Hips" => return center(["mixamorig:Hips", "pelvis", "DEF-spine", "hip", "hips"]),
+        "LowerBack" => {
+            return center([
+                "mixamorig:Spine",
+                "spine_01",
+                "DEF-spine.001",
+                "abdomenLower",
+                "spine",
+            ]);
+        }
+        "Spine" => {
+            return center([
+                "mixamorig:Spine1",
+                "spine_02",
+                "DEF-spine.002",
+                "abdomenUpper",
+                "chest",
+            ]);
+        }
+        "Spine1" => {
+            return center([
+                "mixamorig:Spine2",
+                "spine_03",
+                "DEF-spine.003",
+                "chestLower",
+                "upperChest",
+            ]);
+        }
+        "Neck" => {
+            return center([
+                "mixamorig:Neck",
+                "neck_01",
+                "DEF-spine.004",
+                "neckLower",
+                "neck",
+            ]);
+        }
+        "Neck1" => {
+            return center([
+                "mixamorig:Neck1",
+                "neck_02",
+                "DEF-spine.005",
+                "neckUpper",
+                "neckUpper",
+            ]);
+        }
+        "Head" => return center(["mixamorig:Head", "head", "DEF-spine.006", "head", "head"]),
+        "HeadEnd" => {
+            return center([
+                "mixamorig:HeadTop_End",
+                "head_end",
+                "DEF-head_end",
+                "head_end",
+                "headEnd",
+            ]);
+        }
+        _ => {}
+    }
+    let Some((s, part)) = side(role) else {
+        return role.to_string();
+    };
+    let (lo, long) = if s == 'L' {
+        ('l', "left")
+    } else {
+        ('r', "right")
+    };
+    let idx = [
+        "Shoulder", "Arm", "ForeArm", "Hand", "UpLeg", "Leg", "Foot", "ToeBase",
+    ]
+    .iter()
+    .position(|p| *p == part)
+    .unwrap_or(0);
+    let unreal = [
+        "clavicle", "upperarm", "lowerarm", "hand", "thigh", "calf", "foot", "ball",
+    ];
+    let rigify = [
+        "shoulder",
+        "upper_arm",
+        "forearm",
+        "hand",
+        "thigh",
+        "shin",
+        "foot",
+        "toe",
+    ];
+    let daz = [
+        "Collar",
+        "ShldrBend",
+        "ForearmBend",
+        "Hand",
+        "ThighBend",
+        "Shin",
+        "Foot",
+        "Toe",
+    ];
+    let vrm = [
+        "Shoulder", "UpperArm", "LowerArm", "Hand", "UpperLeg", "LowerLeg", "Foot", "Toes",
+    ];
+    match style {
+        Canonical => role.to_string(),
+        Mixamo => format!("mixamorig:{role}"),
+        Unreal => format!("{}_{lo}", unreal[idx]),
+        Rigify => format!("DEF-{}.{s}", rigify[idx]),
+        Daz => format!("{lo}{}", daz[idx]),
+        Vrm => format!("{long}{}", vrm[idx]),
+    }
+}
+
+/// Shape of a procedural humanoid rig (see [`humanoid_rig_glb`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct RigSpec {
+    /// Name of the mesh node.
+    pub name: String,
+    /// Joint naming convention.
+    pub names: NameStyle,
+    /// Size relative to the canonical default proportions (1 = about 1.75 m tall).
+    pub height_scale: f32,
+    /// Arms lowered from horizontal at the shoulder by this angle (0 = T-pose, 45 = A-pose).
+    pub arm_down_deg: f32,
+    /// Extra joints inserted into the lower spine bone (they are not humanoid bones).
+    pub extra_spine: usize,
+    /// A twist joint halfway along each forearm (not a humanoid bone).
+    pub forearm_twist: bool,
+    /// Joint frames with +Y along the bone and a per-joint roll (as Blender exports them)
+    /// instead of frames aligned with the scene axes.
+    pub bone_frames: bool,
+    /// Put the joints under a Z-up, centimetre `Armature` node (as FBX or COLLADA conversions
+    /// do), so that the scene sees a Y-up, metre figure.
+    pub z_up_armature: bool,
+    /// An extra root joint on the ground above the hips (as the Unreal mannequin has).
+    pub root_joint: bool,
+}
+
+impl Default for RigSpec {
+    /// The bundled mannequin: canonical names, T-pose, Blender-style bone frames.
+    fn default() -> Self {
+        RigSpec {
+            name: "dfn_mannequin".into(),
+            names: NameStyle::Canonical,
+            height_scale: 1.0,
+            arm_down_deg: 0.0,
+            extra_spine: 0,
+            forearm_twist: false,
+            bone_frames: true,
+            z_up_armature: false,
+            root_joint: false,
+        }
+    }
+}
+
+struct PJoint {
+    role: String,
+    name: String,
+    parent: Option<usize>,
+    pos: Vec3,
+    /// Half-width of the box of the bone from the parent to this joint.
+    width: f32,
+}
+
+/// Box width (full) for the bone ending at canonical joint `role`, metres at scale 1.
+fn bone_width(role: &str) -> f32 {
+    match role {
+        "LowerBack" | "Spine" | "Spine1" => 0.26,
+        "Neck" => 0.10,
+        "Neck1" | "Head" => 0.08,
+        "HeadEnd" => 0.18,
+        r if r.ends_with("ForeArm") || r.ends_with("Hand") || r.ends_with("_twist") => 0.065,
+        r if r.ends_with("Shoulder") || r.ends_with("Arm") => 0.08,
+        r if r.ends_with("UpLeg") => 0.12,
+        r if r.ends_with("Leg") => 0.12,
+        r if r.ends_with("Foot") => 0.09,
+        r if r.ends_with("ToeBase") => 0.08,
+        _ => 0.08,
+    }
+}
+
+/// Build a skinned procedural humanoid as GLB bytes: the canonical skeleton's proportions, a
+/// box per bone skinned rigidly to the bone's parent joint (and a small box on the hands and
+/// toes), one material, inverse bind matrices, no animation.
+pub fn humanoid_rig_glb(spec: &RigSpec) -> Result<Vec<u8>, ExportError> {
+    let sc = if spec.height_scale.is_finite() && spec.height_scale > 0.0 {
+        spec.height_scale
+    } else {
+        return Err(ExportError("height scale must be > 0".into()));
+    };
+    let skel = canonical::skeleton();
+    let rest = skel.rest_positions();
+    let lowest = rest.iter().map(|p| p[1]).fold(f32::INFINITY, f32::min);
+    // Lowest joint (the toes) 3 cm above the ground (inside the foot box).
+    let lift = Vec3::new(0.0, 0.03 - lowest, 0.0);
+    let mut js: Vec<PJoint> = (0..skel.len())
+        .map(|j| PJoint {
+            role: skel.names[j].clone(),
+            name: style_name(spec.names, &skel.names[j]),
+            parent: skel.parent(j),
+            pos: (Vec3::from_array(rest[j]) + lift) * sc,
+            width: bone_width(&skel.names[j]) * sc,
+        })
+        .collect();
+    let idx = |js: &[PJoint], r: &str| js.iter().position(|j| j.role == r);
+    // Lower the arms about the upper arm joint.
+    let a = spec.arm_down_deg.to_radians();
+    for (side, sign) in [("Left", -1.0f32), ("Right", 1.0)] {
+        let Some(sh) = idx(&js, &format!("{side}Arm")) else {
+            continue;
+        };
+        let pivot = js[sh].pos;
+        let rot = Quat::from_rotation_z(sign * a);
+        for part in ["ForeArm", "Hand"] {
+            if let Some(k) = idx(&js, &format!("{side}{part}")) {
+                js[k].pos = pivot + rot * (js[k].pos - pivot);
+            }
+        }
+    }
+    // Extras are appended, so the skin's joint order is not parents-first.
+    if spec.extra_spine > 0
+        && let (Some(lb), Some(sp)) = (idx(&js, "LowerBack"), idx(&js, "Spine"))
+    {
+        let (p0, p1) = (js[lb].pos, js[sp].pos);
+        let mut parent = lb;
+        let n = spec.extra_spine;
+        for k in 1..=n {
+            let role = format!("spine_extra{k}");
+            js.push(PJoint {
+                name: style_name(spec.names, &role),
+                role,
+                parent: Some(parent),
+                pos: p0.lerp(p1, k as f32 / (n + 1) as f32),
+                width: 0.26 * sc,
+            });
+            parent = js.len() - 1;
+        }
+        js[sp].parent = Some(parent);
+    }
+    if spec.forearm_twist {
+        for side in ["Left", "Right"] {
+            if let (Some(fa), Some(h)) = (
+                idx(&js, &format!("{side}ForeArm")),
+                idx(&js, &format!("{side}Hand")),
+            ) {
+                let role = format!("{side}_twist");
+                js.push(PJoint {
+                    name: style_name(spec.names, &role),
+                    role,
+                    parent: Some(fa),
+                    pos: js[fa].pos.lerp(js[h].pos, 0.5),
+                    width: 0.065 * sc,
+                });
+                js[h].parent = Some(js.len() - 1);
+            }
+        }
+    }
+    if spec.root_joint {
+        js.push(PJoint {
+            role: "root".into(),
+            name: style_name(spec.names, "root"),
+            parent: None,
+            pos: Vec3::ZERO,
+            width: 0.0,
+        });
+        let r = js.len() - 1;
+        js[0].parent = Some(r);
+    }
+    let n = js.len();
+    let children: Vec<Vec<usize>> = (0..n)
+        .map(|j| (0..n).filter(|&k| js[k].parent == Some(j)).collect())
+        .collect();
+    // Scene-space joint rotations.
+    let mut world_rot = vec![Quat::IDENTITY; n];
+    if spec.bone_frames {
+        for j in 0..n {
+            let dir = match children[j].first() {
+                Some(&c) => js[c].pos - js[j].pos,
+                None => js[j].parent.map_or(Vec3::Y, |p| js[j].pos - js[p].pos),
+            };
+            let dir = dir.try_normalize().unwrap_or(Vec3::Y);
+            let roll = (j as f32 * 0.7).sin() * 1.2;
+            world_rot[j] = Quat::from_rotation_arc(Vec3::Y, dir) * Quat::from_rotation_y(roll);
+        }
+    }
+    // The armature node (scene from armature space) and joints' armature-space transforms.
+    let arm = if spec.z_up_armature {
+        Mat4::from_scale_rotation_translation(
+            Vec3::splat(0.01),
+            Quat::from_rotation_x(-std::f32::consts::FRAC_PI_2),
+            Vec3::ZERO,
+        )
+    } else {
+        Mat4::IDENTITY
+    };
+    let arm_inv = arm.inverse();
+    let (_, arm_rot, _) = arm.to_scale_rotation_translation();
+    let a_pos: Vec<Vec3> = js.iter().map(|j| arm_inv.transform_point3(j.pos)).collect();
+    let a_rot: Vec<Quat> = world_rot.iter().map(|q| arm_rot.inverse() * *q).collect();
+    let mut local: Vec<(Vec3, Quat)> = Vec::with_capacity(n);
+    for j in 0..n {
+        local.push(match js[j].parent {
+            Some(p) => (
+                a_rot[p].inverse() * (a_pos[j] - a_pos[p]),
+                (a_rot[p].inverse() * a_rot[j]).normalize(),
+            ),
+            None => (a_pos[j], a_rot[j]),
+        });
+    }
+    // World matrices by composing the node transforms (exactly what a viewer computes).
+    let mut world = vec![Mat4::IDENTITY; n];
+    let mut done = vec![false; n];
+    for _ in 0..n {
+        for j in 0..n {
+            if done[j] {
+                continue;
+            }
+            let pw = match js[j].parent {
+                Some(p) if done[p] => world[p],
+                Some(_) => continue,
+                None => arm,
+            };
+            world[j] = pw * Mat4::from_rotation_translation(local[j].1, local[j].0);
+            done[j] = true;
+        }
+    }
+    let ibm: Vec<f32> = world
+        .iter()
+        .flat_map(|m| {
+            // Affine: the last row must be exactly (0, 0, 0, 1) (the validator checks it).
+            let mut i = m.inverse();
+            i.x_axis.w = 0.0;
+            i.y_axis.w = 0.0;
+            i.z_axis.w = 0.0;
+            i.w_axis.w = 1.0;
+            i.to_cols_array()
+        })
+        .collect();
+
+    // Mesh: a box per bone, skinned to the bone's parent joint, plus hand and toe boxes.
+    let mut pos = Vec::new();
+    let mut nrm = Vec::new();
+    let mut jnt: Vec<u8> = Vec::new();
+    let mut idxs: Vec<u16> = Vec::new();
+    let mut add_box = |a: Vec3, b: Vec3, w: f32, joint: usize| {
+        let axis = b - a;
+        let Some(d) = axis.try_normalize() else {
+            return;
+        };
+        let (u, v) = d.any_orthonormal_pair();
+        let h = w * 0.5;
+        let corner = |i: usize| {
+            let e = if i & 4 != 0 { b } else { a };
+            let su = if i & 1 != 0 { h } else { -h };
+            let sv = if i & 2 != 0 { h } else { -h };
+            e + u * su + v * sv
+        };
+        // Faces as (corner indices, outward normal).
+        let faces: [([usize; 4], Vec3); 6] = [
+            ([0, 2, 3, 1], -d),
+            ([4, 5, 7, 6], d),
+            ([0, 1, 5, 4], -v),
+            ([2, 6, 7, 3], v),
+            ([0, 4, 6, 2], -u),
+            ([1, 3, 7, 5], u),
+        ];
+        for (c, nn) in faces {
+            let base = (pos.len() / 3) as u16;
+            let p: Vec<Vec3> = c.iter().map(|&i| corner(i)).collect();
+            // Wind counter-clockwise seen from outside.
+            let ccw = (p[1] - p[0]).cross(p[2] - p[0]).dot(nn) > 0.0;
+            for q in &p {
+                pos.extend_from_slice(&q.to_array());
+                nrm.extend_from_slice(&nn.to_array());
+                jnt.extend_from_slice(&[joint as u8, 0, 0, 0]);
+            }
+            let tri: [u16; 6] = if ccw {
+                [0, 1, 2, 0, 2, 3]
+            } else {
+                [0, 2, 1, 0, 3, 2]
+            };
+            idxs.extend(tri.iter().map(|t| base + t));
+        }
+    };
+    for j in 0..n {
+        if let Some(p) = js[j].parent
+            && js[j].width > 0.0
+            && js[p].role != "root"
+        {
+            add_box(js[p].pos, js[j].pos, js[j].width, p);
+        }
+        let r = &js[j].role;
+        if children[j].is_empty() && (r.ends_with("Hand") || r.ends_with("ToeBase")) {
+            let p = js[j].parent.unwrap_or(j);
+            let dir = (js[j].pos - js[p].pos).normalize_or(Vec3::Z);
+            let len = if r.ends_with("Hand") { 0.16 } else { 0.06 } * sc;
+            add_box(js[j].pos, js[j].pos + dir * len, js[j].width, j);
+        }
+    }
+    if n > 255 {
+        return Err(ExportError("too many joints for the mannequin".into()));
+    }
+    let vcount = pos.len() / 3;
+    let weights: Vec<f32> = (0..vcount).flat_map(|_| [1.0, 0.0, 0.0, 0.0]).collect();
+
+    let mut bin = Bin {
+        data: Vec::new(),
+        views: Vec::new(),
+        accessors: Vec::new(),
+    };
+    let a_pos_acc = bin.f32_accessor(&pos, "VEC3", true, Some(ARRAY_BUFFER));
+    let a_nrm = bin.f32_accessor(&nrm, "VEC3", false, Some(ARRAY_BUFFER));
+    let v_j = bin.view(&jnt, Some(ARRAY_BUFFER));
+    let a_j = bin.accessor(v_j, UNSIGNED_BYTE, vcount, "VEC4", None);
+    let a_w = bin.f32_accessor(&weights, "VEC4", false, Some(ARRAY_BUFFER));
+    let v_i = bin.view(bytemuck::cast_slice(&idxs), Some(ELEMENT_ARRAY_BUFFER));
+    let a_i = bin.accessor(v_i, UNSIGNED_SHORT, idxs.len(), "SCALAR", None);
+    let a_ibm = bin.f32_accessor(&ibm, "MAT4", false, None);
+    bin.align(4);
+
+    let mut nodes: Vec<Value> = (0..n)
+        .map(|j| {
+            let mut o = obj([
+                ("name", Value::from(js[j].name.as_str())),
+                ("translation", nums(&local[j].0.to_array())),
+                ("rotation", nums(&local[j].1.to_array())),
+            ]);
+            if !children[j].is_empty()
+                && let Value::Object(m) = &mut o
+            {
+                m.insert(
+                    "children".into(),
+                    Value::Array(children[j].iter().map(|&c| Value::from(c)).collect()),
+                );
+            }
+            o
+        })
+        .collect();
+    let top: Vec<Value> = (0..n)
+        .filter(|&j| js[j].parent.is_none())
+        .map(Value::from)
+        .collect();
+    let mut scene_nodes = Vec::new();
+    if spec.z_up_armature {
+        nodes.push(obj([
+            ("name", Value::from("Armature")),
+            ("rotation", nums(&arm_rot.to_array())),
+            ("scale", nums(&[0.01, 0.01, 0.01])),
+            ("children", Value::Array(top)),
+        ]));
+        scene_nodes.push(Value::from(nodes.len() - 1));
+    } else {
+        scene_nodes.extend(top);
+    }
+    nodes.push(obj([
+        ("name", Value::from(spec.name.as_str())),
+        ("mesh", Value::from(0)),
+        ("skin", Value::from(0)),
+    ]));
+    scene_nodes.push(Value::from(nodes.len() - 1));
+    let json = obj([
+        (
+            "asset",
+            obj([
+                ("version", Value::from("2.0")),
+                (
+                    "generator",
+                    Value::from(format!(
+                        "dfn {} procedural humanoid",
+                        env!("CARGO_PKG_VERSION")
+                    )),
+                ),
+            ]),
+        ),
+        ("scene", Value::from(0)),
+        (
+            "scenes",
+            Value::Array(vec![obj([
+                ("name", Value::from(spec.name.as_str())),
+                ("nodes", Value::Array(scene_nodes)),
+            ])]),
+        ),
+        ("nodes", Value::Array(nodes)),
+        (
+            "meshes",
+            Value::Array(vec![obj([
+                ("name", Value::from(spec.name.as_str())),
+                (
+                    "primitives",
+                    Value::Array(vec![obj([
+                        (
+                            "attributes",
+                            obj([
+                                ("POSITION", Value::from(a_pos_acc)),
+                                ("NORMAL", Value::from(a_nrm)),
+                                ("JOINTS_0", Value::from(a_j)),
+                                ("WEIGHTS_0", Value::from(a_w)),
+                            ]),
+                        ),
+                        ("indices", Value::from(a_i)),
+                        ("material", Value::from(0)),
+                    ])]),
+                ),
+            ])]),
+        ),
+        (
+            "materials",
+            Value::Array(vec![obj([
+                ("name", Value::from("mannequin")),
+                (
+                    "pbrMetallicRoughness",
+                    obj([
+                        ("baseColorFactor", nums(&[0.72, 0.74, 0.78, 1.0])),
+                        ("metallicFactor", num(0.0)),
+                        ("roughnessFactor", num(0.8)),
+                    ]),
+                ),
+            ])]),
+        ),
+        (
+            "skins",
+            Value::Array(vec![obj([
+                ("name", Value::from("Armature")),
+                ("inverseBindMatrices", Value::from(a_ibm)),
+                ("joints", Value::Array((0..n).map(Value::from).collect())),
+            ])]),
+        ),
+        ("accessors", Value::Array(bin.accessors)),
+        ("bufferViews", Value::Array(bin.views)),
+        (
+            "buffers",
+            Value::Array(vec![obj([("byteLength", Value::from(bin.data.len()))])]),
+        ),
+    ]);
+    glb(&json, &bin.data)
+}
+
+/// The project's mannequin (`assets/mannequin.glb`): [`humanoid_rig_glb`] with the default
+/// [`RigSpec`].
+pub fn mannequin_glb() -> Result<Vec<u8>, ExportError> {
+    humanoid_rig_glb(&RigSpec::default())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::retarget::{GltfAsset, SkinSelect};
+
+    #[test]
+    fn procedural_rigs_load_back_with_their_joints() {
+        for names in [
+            NameStyle::Canonical,
+            NameStyle::Mixamo,
+            NameStyle::Unreal,
+            NameStyle::Rigify,
+            NameStyle::Daz,
+            NameStyle::Vrm,
+        ] {
+            let spec = RigSpec {
+                names,
+                extra_spine: 2,
+                forearm_twist: true,
+                root_joint: true,
+                z_up_armature: true,
+                ..RigSpec::default()
+            };
+            let bytes = humanoid_rig_glb(&spec).unwrap();
+            let a = GltfAsset::from_slice(&bytes, None).unwrap();
+            let rig = a.rig(SkinSelect::First).unwrap();
+            assert_eq!(rig.joint_count(), 24 + 2 + 2 + 1);
+            // The scene sees metres, Y up: hips about 1 m high, toes near the ground.
+            let hips = rig.rest_position(0);
+            assert!((hips[1] - 0.98).abs() < 0.02, "{names:?} {hips:?}");
+            // Inverse bind matrices invert the rest world transforms.
+            for j in rig.joints() {
+                let m =
+                    Mat4::from_cols_array(&j.rest_world) * Mat4::from_cols_array(&j.inverse_bind);
+                assert!(m.abs_diff_eq(Mat4::IDENTITY, 1e-4), "{}", j.name);
+            }
+            let names = rig.names();
+            let parents = rig.parents();
+            crate::retarget::match_humanoid(&names, &parents, None, None)
+                .unwrap_or_else(|e| panic!("{spec:?}: {e}"));
+        }
+    }
+}

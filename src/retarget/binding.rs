@@ -1,0 +1,361 @@
+//! [`RigBinding`]: a glTF skin bound to the model's canonical skeleton, driven per tick.
+
+use super::BindError;
+use super::gltf::GltfRig;
+use super::humanoid::{BoneMapFile, HumanBone, HumanoidMap, match_humanoid};
+use super::transfer::{Retarget, RetargetScratch};
+use crate::Error;
+use crate::skeleton::Skeleton;
+use crate::stream::Transform;
+use bytemuck::{Pod, Zeroable};
+use glam::{Mat4, Quat, Vec3};
+
+/// A joint's local transform as glTF stores it: translation, rotation `[x, y, z, w]`, scale
+/// (40 bytes, no padding).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+pub struct Trs {
+    /// Translation in the parent node's frame.
+    pub translation: [f32; 3],
+    /// Unit quaternion `[x, y, z, w]`.
+    pub rotation: [f32; 4],
+    /// Scale.
+    pub scale: [f32; 3],
+}
+
+impl Trs {
+    /// No translation or rotation, unit scale.
+    pub const IDENTITY: Trs = Trs {
+        translation: [0.0; 3],
+        rotation: [0.0, 0.0, 0.0, 1.0],
+        scale: [1.0; 3],
+    };
+
+    fn matrix(&self) -> Mat4 {
+        Mat4::from_scale_rotation_translation(
+            Vec3::from_array(self.scale),
+            Quat::from_array(self.rotation),
+            Vec3::from_array(self.translation),
+        )
+    }
+}
+
+/// A glTF skin bound to a source skeleton (the model's canonical skeleton): the humanoid map,
+/// the retarget with its precomputed per-joint corrections, and the fixed transforms needed to
+/// write glTF node transforms and skinning matrices.
+///
+/// The retarget target is the sub-skeleton of the skin below (and including) the mapped hips,
+/// in scene space: fixed ancestors (non-joint nodes such as a Z-up armature, and joints above
+/// the hips, e.g. a ground-level `root`) are folded into one root-space transform. Joints that
+/// are not below the hips keep their rest pose.
+#[derive(Clone, Debug)]
+pub struct RigBinding {
+    rig: GltfRig,
+    map: HumanoidMap,
+    retarget: Retarget,
+    /// Retarget (target skeleton) index to glTF joint index.
+    sub: Vec<usize>,
+    /// glTF joint index to retarget index.
+    sub_of: Vec<Option<usize>>,
+    hips: usize,
+    /// Inverse rotation of the hips' parent frame in the scene.
+    hips_parent_rot_inv: Quat,
+    /// Inverse of the hips' parent frame in the scene.
+    hips_parent_inv: Mat4,
+    /// `pre_rot^-1` per glTF joint.
+    pre_rot_inv: Vec<Quat>,
+    ibm: Vec<Mat4>,
+    pre: Vec<Mat4>,
+}
+
+/// Scratch for [`RigBinding::apply`], made by [`RigBinding::scratch`]; after `apply` it holds
+/// every joint's world (scene) transform.
+#[derive(Clone, Debug)]
+pub struct BindingScratch {
+    rt: RetargetScratch,
+    src_local: Vec<[f32; 4]>,
+    tgt_local: Vec<[f32; 4]>,
+    world: Vec<Mat4>,
+}
+
+impl BindingScratch {
+    /// World (scene) transform of glTF joint `j` after the last [`RigBinding::apply`],
+    /// column-major (`None` when out of range).
+    pub fn world_matrix(&self, j: usize) -> Option<[f32; 16]> {
+        self.world.get(j).map(|m| m.to_cols_array())
+    }
+
+    /// World (scene) position of glTF joint `j` after the last [`RigBinding::apply`].
+    pub fn world_position(&self, j: usize) -> Option<[f32; 3]> {
+        self.world.get(j).map(|m| m.w_axis.truncate().to_array())
+    }
+}
+
+impl RigBinding {
+    /// Bind `rig` to `source` (the model's skeleton, canonical joint names): match humanoid
+    /// bones (see [`match_humanoid`]; `bone_map` overrides), map every humanoid bone to the
+    /// source's canonical joint, and precompute the corrections with rest alignment
+    /// (`Retarget::new(source, rig, map, align_rest = true, None)`). The root (hips)
+    /// translation is scaled by the ratio of the rig's to the source's hip height.
+    pub fn new(
+        rig: &GltfRig,
+        source: &Skeleton,
+        bone_map: Option<&BoneMapFile>,
+    ) -> Result<RigBinding, BindError> {
+        let names = rig.names();
+        let parents = rig.parents();
+        let map = match_humanoid(&names, &parents, rig.vrm_humanoid(), bone_map)?;
+        let Some(hips) = map.get(HumanBone::Hips) else {
+            return Err(BindError::MissingBones {
+                missing: vec!["hips"],
+                joints: names,
+            });
+        };
+        let joints = rig.joints();
+        let n = joints.len();
+        let below_hips = |mut j: usize| loop {
+            if j == hips {
+                return true;
+            }
+            match joints[j].parent {
+                Some(p) => j = p,
+                None => return false,
+            }
+        };
+        let sub: Vec<usize> = rig
+            .order()
+            .iter()
+            .copied()
+            .filter(|&j| below_hips(j))
+            .collect();
+        let mut sub_of = vec![None; n];
+        for (k, &j) in sub.iter().enumerate() {
+            sub_of[j] = Some(k);
+        }
+        // The hips' parent frame in the scene (fixed: everything above the hips keeps rest).
+        let hips_parent = match joints[hips].parent {
+            Some(p) => Mat4::from_cols_array(&joints[p].rest_world) * joints[hips].pre,
+            None => joints[hips].pre,
+        };
+        if !(hips_parent.is_finite() && hips_parent.determinant().abs() > 1e-12) {
+            return Err(BindError::Skin(
+                "the hips' parent frame is degenerate (zero scale?)".into(),
+            ));
+        }
+        let (_, hp_rot, _) = hips_parent.to_scale_rotation_translation();
+        let hp_rot = hp_rot.normalize();
+        // Scene-space (metric) skeleton of the hips' subtree.
+        let mut wq = vec![Quat::IDENTITY; sub.len()];
+        let mut pos = vec![Vec3::ZERO; sub.len()];
+        let mut tgt = Skeleton {
+            names: Vec::with_capacity(sub.len()),
+            parents: Vec::with_capacity(sub.len()),
+            offsets: Vec::with_capacity(sub.len()),
+            rest_rotations: Vec::with_capacity(sub.len()),
+        };
+        for (k, &j) in sub.iter().enumerate() {
+            let jt = &joints[j];
+            let r = Quat::from_array(jt.rest.rotation);
+            pos[k] = Mat4::from_cols_array(&jt.rest_world).w_axis.truncate();
+            tgt.names.push(jt.name.clone());
+            if k == 0 {
+                wq[0] = (hp_rot * r).normalize();
+                tgt.parents.push(-1);
+                tgt.offsets.push(pos[0].to_array());
+                tgt.rest_rotations.push(wq[0].to_array());
+            } else {
+                let pk = jt.parent.and_then(|p| sub_of[p]).ok_or_else(|| {
+                    BindError::Skin(format!("joint {} has no parent below the hips", jt.name))
+                })?;
+                let local = (jt.pre_rot * r).normalize();
+                wq[k] = (wq[pk] * local).normalize();
+                tgt.parents.push(pk as i32);
+                tgt.offsets
+                    .push((wq[pk].inverse() * (pos[k] - pos[pk])).to_array());
+                tgt.rest_rotations.push(local.to_array());
+            }
+        }
+        let rmap: Vec<Option<usize>> = sub
+            .iter()
+            .map(|&j| {
+                map.bone_of(j)
+                    .and_then(|b| source.joint_index(b.canonical_joint()))
+            })
+            .collect();
+        let retarget = Retarget::new(source, &tgt, &rmap, true, None)?;
+        Ok(RigBinding {
+            rig: rig.clone(),
+            map,
+            retarget,
+            sub,
+            sub_of,
+            hips,
+            hips_parent_rot_inv: hp_rot.inverse(),
+            hips_parent_inv: hips_parent.inverse(),
+            pre_rot_inv: joints.iter().map(|j| j.pre_rot.inverse()).collect(),
+            ibm: joints
+                .iter()
+                .map(|j| Mat4::from_cols_array(&j.inverse_bind))
+                .collect(),
+            pre: joints.iter().map(|j| j.pre).collect(),
+        })
+    }
+
+    /// The bound rig.
+    pub fn rig(&self) -> &GltfRig {
+        &self.rig
+    }
+
+    /// The humanoid map (glTF joint indices).
+    pub fn humanoid_map(&self) -> &HumanoidMap {
+        &self.map
+    }
+
+    /// The underlying retarget (target = the rig's hips subtree in scene space).
+    pub fn retarget(&self) -> &Retarget {
+        &self.retarget
+    }
+
+    /// glTF joint index of the hips.
+    pub fn hips_joint(&self) -> usize {
+        self.hips
+    }
+
+    /// Number of glTF joints (the length of `apply`'s output buffers).
+    pub fn joint_count(&self) -> usize {
+        self.rig.joint_count()
+    }
+
+    /// The glTF joints the retarget drives (the hips and everything below), parents first.
+    pub fn driven_joints(&self) -> &[usize] {
+        &self.sub
+    }
+
+    /// Root translation scale (rig hip height / source hip height).
+    pub fn root_scale(&self) -> f32 {
+        self.retarget.root_scale()
+    }
+
+    /// Scratch buffers for [`apply`](Self::apply).
+    pub fn scratch(&self) -> BindingScratch {
+        BindingScratch {
+            rt: self.retarget.scratch(),
+            src_local: vec![[0.0, 0.0, 0.0, 1.0]; self.retarget.source().len()],
+            tgt_local: vec![[0.0, 0.0, 0.0, 1.0]; self.sub.len()],
+            world: vec![Mat4::IDENTITY; self.rig.joint_count()],
+        }
+    }
+
+    /// Retarget one source pose onto the rig.
+    ///
+    /// `root` and `joints` are a [`Character`](crate::Character)'s pose as
+    /// [`pose`](crate::Character::pose)/[`root_transform`](crate::Character::root_transform) or
+    /// [`interpolated_pose`](crate::Character::interpolated_pose) give it (joint 0 relative to
+    /// the root, the others local). Writes, in glTF joint order, every joint's local
+    /// [`Trs`] into `out` (rest translation and scale; the hips get the scaled root motion
+    /// expressed in their parent node's frame) and, when given, the skinning matrices
+    /// (`world * inverse bind`, column-major, in scene space: a skinned mesh node's own
+    /// transform is not applied, as glTF specifies) into `skin`. World transforms stay in
+    /// `sc` ([`BindingScratch::world_position`]).
+    ///
+    /// Allocation-free; errors (short buffers, non-finite input, a scratch of another binding)
+    /// leave the outputs unspecified.
+    pub fn apply(
+        &self,
+        root: &Transform,
+        joints: &[Transform],
+        sc: &mut BindingScratch,
+        out: &mut [Trs],
+        skin: Option<&mut [[f32; 16]]>,
+    ) -> Result<(), Error> {
+        let ns = self.retarget.source().len();
+        let n = self.rig.joint_count();
+        if joints.len() < ns {
+            return Err(Error::BufferTooSmall {
+                needed: ns,
+                got: joints.len(),
+            });
+        }
+        if out.len() < n {
+            return Err(Error::BufferTooSmall {
+                needed: n,
+                got: out.len(),
+            });
+        }
+        if let Some(s) = &skin
+            && s.len() < n
+        {
+            return Err(Error::BufferTooSmall {
+                needed: n,
+                got: s.len(),
+            });
+        }
+        if sc.src_local.len() != ns || sc.tgt_local.len() != self.sub.len() || sc.world.len() != n {
+            return Err(Error::InvalidArgument(
+                "retarget scratch was made by another binding",
+            ));
+        }
+        let unit = |q: [f32; 4]| {
+            let q = Quat::from_array(q);
+            let l = q.length();
+            (l.is_finite() && l > 1e-6).then(|| q / l)
+        };
+        let rr = unit(root.rotation).ok_or(Error::NonFinite {
+            what: "root rotation",
+            index: 0,
+        })?;
+        for (k, (dst, t)) in sc.src_local.iter_mut().zip(joints).enumerate() {
+            let q = unit(t.rotation).ok_or(Error::NonFinite {
+                what: "joint rotations",
+                index: k,
+            })?;
+            *dst = if k == 0 { rr * q } else { q }.to_array();
+        }
+        let hips =
+            Vec3::from_array(root.translation) + rr * Vec3::from_array(joints[0].translation);
+        if !hips.is_finite() {
+            return Err(Error::NonFinite {
+                what: "root or hips translation",
+                index: 0,
+            });
+        }
+        let scaled = self
+            .retarget
+            .apply(
+                &sc.src_local,
+                hips.to_array(),
+                &mut sc.rt,
+                &mut sc.tgt_local,
+            )
+            .ok_or(Error::InvalidArgument("retarget buffers do not match"))?;
+        let rj = self.rig.joints();
+        for &j in self.rig.order() {
+            let mut trs = rj[j].rest;
+            if let Some(k) = self.sub_of[j] {
+                let l = Quat::from_array(sc.tgt_local[k]);
+                let r = if k == 0 {
+                    trs.translation = self
+                        .hips_parent_inv
+                        .transform_point3(Vec3::from_array(scaled))
+                        .to_array();
+                    self.hips_parent_rot_inv * l
+                } else {
+                    self.pre_rot_inv[j] * l
+                };
+                trs.rotation = r.normalize().to_array();
+            }
+            let parent = match rj[j].parent {
+                Some(p) => sc.world[p] * self.pre[j],
+                None => self.pre[j],
+            };
+            sc.world[j] = parent * trs.matrix();
+            out[j] = trs;
+        }
+        if let Some(s) = skin {
+            for ((d, w), b) in s.iter_mut().zip(&sc.world).zip(&self.ibm) {
+                *d = (*w * *b).to_cols_array();
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,329 @@
+//! Retargeting generated motion onto glTF rigs: the shared test rigs (CesiumMan, the Fox, which
+//! must be refused), the project's mannequin, and procedural rigs with an A-pose, extra spine and
+//! twist bones, a Z-up centimetre armature and a root joint above the hips.
+//!
+//! The motion comes from random-weight fixture models, so poses are arbitrary rotations: every
+//! mapped bone must still point like its source bone (within 10 degrees) at every tick, and the
+//! feet must follow the source's foot heights scaled by the hip-height ratio.
+
+use dfn::dfn::fixture;
+use dfn::io::gltf_export::{self, NameStyle, RigSpec};
+use dfn::retarget::{BindError, BindingScratch, GltfAsset, HumanBone, RigBinding, SkinSelect, Trs};
+use dfn::skeleton::canonical;
+use dfn::{Character, Model, Transform};
+use glam::Vec3;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+fn assets_dir() -> Option<PathBuf> {
+    let d = std::env::var_os("DFN_ASSETS_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/assets"));
+    if d.join("gltf").is_dir() {
+        Some(d)
+    } else {
+        eprintln!(
+            "SKIPPED: shared test rigs not found at {} (set DFN_ASSETS_DIR)",
+            d.display()
+        );
+        None
+    }
+}
+
+fn shared_rig(name: &str) -> Option<GltfAsset> {
+    let p = assets_dir()?.join(format!("gltf/{name}/{name}.glb"));
+    Some(GltfAsset::load(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display())))
+}
+
+fn bind(asset: &GltfAsset, model: &Model) -> RigBinding {
+    let rig = asset.rig(SkinSelect::First).unwrap();
+    RigBinding::new(&rig, model.skeleton(), None).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// The bones whose direction is checked: (bone, its bone's end is the next mapped joint).
+const CHECKED: [HumanBone; 10] = [
+    HumanBone::Spine,
+    HumanBone::Neck,
+    HumanBone::LeftUpperArm,
+    HumanBone::RightUpperArm,
+    HumanBone::LeftLowerArm,
+    HumanBone::RightLowerArm,
+    HumanBone::LeftUpperLeg,
+    HumanBone::RightUpperLeg,
+    HumanBone::LeftLowerLeg,
+    HumanBone::RightLowerLeg,
+];
+
+/// Nearest mapped glTF joint below `j` on the way to a mapped bone (the bone's end).
+fn bone_end(b: &RigBinding, j: usize) -> Option<(usize, HumanBone)> {
+    let joints = b.rig().joints();
+    let map = b.humanoid_map();
+    // Breadth-first over descendants; the first mapped joint whose path has no mapped joint.
+    let mut best: Option<(usize, usize, HumanBone)> = None;
+    for k in 0..joints.len() {
+        let Some(bk) = map.bone_of(k) else { continue };
+        let mut d = 0;
+        let mut p = joints[k].parent;
+        let mut ok = false;
+        while let Some(q) = p {
+            d += 1;
+            if q == j {
+                ok = true;
+                break;
+            }
+            if map.bone_of(q).is_some() {
+                break;
+            }
+            p = joints[q].parent;
+        }
+        // Prefer the bone continuing the chain (neck over shoulders for the chest, etc.).
+        if ok && best.is_none_or(|(bd, _, _)| d < bd) {
+            best = Some((d, k, bk));
+        }
+    }
+    best.map(|(_, k, bk)| (k, bk))
+}
+
+/// Source joint that is the end of source joint `s`'s bone towards source joint `d`.
+fn source_child_towards(s: usize, d: usize) -> usize {
+    let mut k = d;
+    while canonical::PARENTS[k] >= 0 {
+        if canonical::PARENTS[k] as usize == s {
+            return k;
+        }
+        k = canonical::PARENTS[k] as usize;
+    }
+    d
+}
+
+/// Foot-height tolerance: the rig's leg segments differ from the scaled source's, so its foot
+/// can sit higher or lower by at most the summed length differences of hips-to-thigh, thigh
+/// and shin (the bone directions agree); 1 cm is added for the hips' alignment.
+fn foot_tolerance(b: &RigBinding, model: &Model) -> f32 {
+    let map = b.humanoid_map();
+    let rig = b.rig();
+    let src = model.skeleton().rest_positions();
+    let sidx = |bone: HumanBone| {
+        model
+            .skeleton()
+            .joint_index(bone.canonical_joint())
+            .unwrap()
+    };
+    let r = b.root_scale();
+    let mut worst = 0.0f32;
+    for (u, l, f) in [
+        (
+            HumanBone::LeftUpperLeg,
+            HumanBone::LeftLowerLeg,
+            HumanBone::LeftFoot,
+        ),
+        (
+            HumanBone::RightUpperLeg,
+            HumanBone::RightLowerLeg,
+            HumanBone::RightFoot,
+        ),
+    ] {
+        let chain = [HumanBone::Hips, u, l, f];
+        let mut sum = 0.0;
+        for w in chain.windows(2) {
+            let t = |bone: HumanBone| Vec3::from_array(rig.rest_position(map.get(bone).unwrap()));
+            let s = |bone: HumanBone| Vec3::from_array(src[sidx(bone)]);
+            let lt = (t(w[1]) - t(w[0])).length();
+            let ls = (s(w[1]) - s(w[0])).length() * r;
+            sum += (lt - ls).abs();
+        }
+        worst = worst.max(sum);
+    }
+    worst + 0.01
+}
+
+#[derive(Debug, Default)]
+struct Stats {
+    max_angle_deg: f32,
+    worst: String,
+    max_foot_err: f32,
+    ticks: usize,
+}
+
+/// Stream `ticks` poses from a fixture model through the binding; measure bone directions and
+/// foot heights against the source.
+fn run(model: Arc<Model>, b: &RigBinding, ticks: usize, seed: u64) -> Stats {
+    let mut c = Character::new(model.clone(), 0, seed).unwrap();
+    let n = b.joint_count();
+    let mut sc: BindingScratch = b.scratch();
+    let mut out = vec![Trs::IDENTITY; n];
+    let mut skin = vec![[0.0f32; 16]; n];
+    let mut pose = vec![Transform::IDENTITY; model.joint_count()];
+    let map = b.humanoid_map();
+    let src_idx = |bone: HumanBone| {
+        model
+            .skeleton()
+            .joint_index(bone.canonical_joint())
+            .unwrap()
+    };
+    let mut st = Stats::default();
+    let ratio = b.root_scale();
+    for t in 0..ticks {
+        // Alternate current and interpolated poses.
+        let (root, joints): (Transform, &[Transform]) = if t % 2 == 0 {
+            (c.root_transform(), c.pose())
+        } else {
+            let r = c.interpolated_pose(0.5, &mut pose).unwrap();
+            (r, &pose)
+        };
+        // Source world positions of this (possibly interpolated) pose.
+        let src = source_world(&model, &root, joints);
+        b.apply(&root, joints, &mut sc, &mut out, Some(&mut skin))
+            .unwrap();
+        let pos = |j: usize| Vec3::from_array(sc.world_position(j).unwrap());
+        for bone in CHECKED {
+            let Some(j) = map.get(bone) else { continue };
+            let Some((k, bk)) = bone_end(b, j) else {
+                continue;
+            };
+            let s = src_idx(bone);
+            let sc_end = source_child_towards(s, src_idx(bk));
+            let dt = pos(k) - pos(j);
+            let ds = src[sc_end] - src[s];
+            let a = dt.angle_between(ds).to_degrees();
+            if a > st.max_angle_deg {
+                st.max_angle_deg = a;
+                st.worst = format!("{bone:?} at tick {t}");
+            }
+        }
+        // The hips carry the source's root motion scaled by the hip-height ratio.
+        let hips = pos(b.hips_joint());
+        assert!(
+            (hips - ratio * src[0]).length() < 1e-3,
+            "hips {hips} vs {}",
+            ratio * src[0]
+        );
+        for foot in [HumanBone::LeftFoot, HumanBone::RightFoot] {
+            let j = map.get(foot).unwrap();
+            let e = (pos(j).y - ratio * src[src_idx(foot)].y).abs();
+            st.max_foot_err = st.max_foot_err.max(e);
+        }
+        // Skinning matrices are world * inverse bind.
+        for (j, (m, joint)) in skin.iter().zip(b.rig().joints()).enumerate() {
+            let w = glam::Mat4::from_cols_array(&sc.world_matrix(j).unwrap());
+            let ibm = glam::Mat4::from_cols_array(&joint.inverse_bind);
+            assert!(glam::Mat4::from_cols_array(m).abs_diff_eq(w * ibm, 1e-4));
+        }
+        if t % 2 == 1 {
+            c.tick();
+        }
+        st.ticks += 1;
+    }
+    st
+}
+
+fn source_world(model: &Model, root: &Transform, joints: &[Transform]) -> Vec<Vec3> {
+    let s = model.skeleton();
+    let rr = glam::Quat::from_array(root.rotation);
+    let mut local: Vec<glam::Quat> = joints
+        .iter()
+        .map(|t| glam::Quat::from_array(t.rotation))
+        .collect();
+    local[0] = rr * local[0];
+    let hips = Vec3::from_array(root.translation) + rr * Vec3::from_array(joints[0].translation);
+    let mut p = vec![Vec3::ZERO; s.len()];
+    let mut r = vec![glam::Quat::IDENTITY; s.len()];
+    dfn::skeleton::forward_kinematics(s, &local, hips, &mut p, &mut r);
+    p
+}
+
+fn tiny() -> Arc<Model> {
+    Arc::new(fixture::tiny_model())
+}
+
+#[test]
+fn cesium_man_follows_the_source() {
+    let Some(asset) = shared_rig("CesiumMan") else {
+        return;
+    };
+    let model = tiny();
+    let b = bind(&asset, &model);
+    assert_eq!(b.joint_count(), 19);
+    let st = run(model.clone(), &b, 400, 3);
+    let tol = foot_tolerance(&b, &model);
+    eprintln!(
+        "CesiumMan: {st:?} root scale {} foot tolerance {tol}",
+        b.root_scale()
+    );
+    assert!(st.max_angle_deg < 10.0, "{st:?}");
+    assert!(st.max_foot_err < tol, "{st:?} tolerance {tol}");
+}
+
+#[test]
+fn mannequin_follows_the_source() {
+    let bytes = gltf_export::mannequin_glb().unwrap();
+    let asset = GltfAsset::from_slice(&bytes, None).unwrap();
+    let model = tiny();
+    let b = bind(&asset, &model);
+    let st = run(model.clone(), &b, 400, 5);
+    let tol = foot_tolerance(&b, &model);
+    eprintln!(
+        "mannequin: {st:?} root scale {} foot tolerance {tol}",
+        b.root_scale()
+    );
+    assert!(st.max_angle_deg < 10.0, "{st:?}");
+    assert!(st.max_foot_err < tol, "{st:?} tolerance {tol}");
+}
+
+#[test]
+fn a_pose_and_extra_bones_follow_the_source() {
+    let model = tiny();
+    for spec in [
+        RigSpec {
+            names: NameStyle::Mixamo,
+            arm_down_deg: 45.0,
+            bone_frames: false,
+            ..RigSpec::default()
+        },
+        RigSpec {
+            names: NameStyle::Unreal,
+            arm_down_deg: 45.0,
+            extra_spine: 2,
+            forearm_twist: true,
+            z_up_armature: true,
+            root_joint: true,
+            height_scale: 1.15,
+            ..RigSpec::default()
+        },
+        RigSpec {
+            names: NameStyle::Rigify,
+            extra_spine: 1,
+            forearm_twist: true,
+            ..RigSpec::default()
+        },
+    ] {
+        let bytes = gltf_export::humanoid_rig_glb(&spec).unwrap();
+        let asset = GltfAsset::from_slice(&bytes, None).unwrap();
+        let b = bind(&asset, &model);
+        let st = run(model.clone(), &b, 300, 9);
+        let tol = foot_tolerance(&b, &model);
+        eprintln!(
+            "{:?}: {st:?} root scale {} foot tolerance {tol}",
+            spec.names,
+            b.root_scale()
+        );
+        assert!(st.max_angle_deg < 10.0, "{spec:?}: {st:?}");
+        assert!(st.max_foot_err < tol, "{spec:?}: {st:?} tolerance {tol}");
+    }
+}
+
+#[test]
+fn fox_is_refused_with_the_missing_bones() {
+    let Some(asset) = shared_rig("Fox") else {
+        return;
+    };
+    let rig = asset.rig(SkinSelect::First).unwrap();
+    let model = tiny();
+    let e = RigBinding::new(&rig, model.skeleton(), None).unwrap_err();
+    eprintln!("Fox: {e}");
+    let BindError::MissingBones { missing, .. } = &e else {
+        panic!("expected missing bones, got {e}")
+    };
+    assert!(missing.contains(&"hips") && missing.contains(&"leftUpperLeg"));
+    assert!(e.to_string().contains("leftUpperLeg"));
+}

@@ -1,0 +1,132 @@
+//! Proof that [`RigBinding::apply`] allocates nothing: a counting global allocator wraps the
+//! system allocator; after the binding and its scratch are created, thousands of ticks of
+//! retargeting (local TRS and skinning matrices, current and interpolated poses) and the error
+//! paths must allocate zero times. Runs on the bundled mannequin rig with extra bones and a
+//! Z-up armature (no shared assets needed) and, when present, on CesiumMan.
+
+use dfn::dfn::fixture;
+use dfn::io::gltf_export::{self, NameStyle, RigSpec};
+use dfn::retarget::{GltfAsset, RigBinding, SkinSelect, Trs};
+use dfn::{Character, Transform};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
+struct Counting;
+
+static COUNTING: AtomicBool = AtomicBool::new(false);
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+
+// SAFETY: forwards every call unchanged to the system allocator; only counts calls.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        if COUNTING.load(Ordering::Relaxed) {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        // SAFETY: same contract as the caller's.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: ptr was allocated by System.alloc with this layout.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        if COUNTING.load(Ordering::Relaxed) {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        // SAFETY: same contract as the caller's.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn counted<R>(f: impl FnOnce() -> R) -> (R, usize) {
+    ALLOCS.store(0, Ordering::SeqCst);
+    COUNTING.store(true, Ordering::SeqCst);
+    let r = f();
+    COUNTING.store(false, Ordering::SeqCst);
+    (r, ALLOCS.load(Ordering::SeqCst))
+}
+
+fn check(asset: &GltfAsset, what: &str) {
+    // The model size does not matter to the binding (24 canonical joints either way).
+    let model = Arc::new(fixture::tiny_model());
+    let rig = asset.rig(SkinSelect::First).unwrap();
+    let b = RigBinding::new(&rig, model.skeleton(), None).unwrap();
+    let n = b.joint_count();
+    let mut c = Character::new(model.clone(), 0, 21).unwrap();
+    let mut sc = b.scratch();
+    let mut out = vec![Trs::IDENTITY; n];
+    let mut skin = vec![[0.0f32; 16]; n];
+    let mut pose = vec![Transform::IDENTITY; model.joint_count()];
+    let mut bad = pose.clone();
+    bad[3].rotation = [f32::NAN, 0.0, 0.0, 1.0];
+
+    let ((), allocs) = counted(|| {
+        for i in 0..3000 {
+            c.advance(1.0 / 50.0).unwrap();
+            b.apply(
+                &c.root_transform(),
+                c.pose(),
+                &mut sc,
+                &mut out,
+                Some(&mut skin),
+            )
+            .unwrap();
+            let root = c.interpolated_pose(c.alpha(), &mut pose).unwrap();
+            b.apply(
+                &root,
+                &pose,
+                &mut sc,
+                &mut out,
+                (i % 2 == 0).then_some(&mut skin[..]),
+            )
+            .unwrap();
+            let _ = sc.world_position(i % n);
+        }
+        // Error paths allocate nothing either.
+        let root = c.root_transform();
+        assert!(b.apply(&root, &pose[..3], &mut sc, &mut out, None).is_err());
+        assert!(b.apply(&root, &pose, &mut sc, &mut out[..1], None).is_err());
+        assert!(
+            b.apply(&root, &pose, &mut sc, &mut out, Some(&mut skin[..1]))
+                .is_err()
+        );
+        assert!(b.apply(&root, &bad, &mut sc, &mut out, None).is_err());
+    });
+    assert_eq!(
+        allocs, 0,
+        "{what}: RigBinding::apply allocated {allocs} times"
+    );
+}
+
+#[test]
+fn apply_allocates_nothing() {
+    let spec = RigSpec {
+        names: NameStyle::Unreal,
+        extra_spine: 2,
+        forearm_twist: true,
+        z_up_armature: true,
+        root_joint: true,
+        arm_down_deg: 40.0,
+        ..RigSpec::default()
+    };
+    let asset =
+        GltfAsset::from_slice(&gltf_export::humanoid_rig_glb(&spec).unwrap(), None).unwrap();
+    check(&asset, "procedural rig");
+    let dir = std::env::var_os("DFN_ASSETS_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/assets"));
+    let p = dir.join("gltf/CesiumMan/CesiumMan.glb");
+    if p.is_file() {
+        check(&GltfAsset::load(&p).unwrap(), "CesiumMan");
+    } else {
+        eprintln!(
+            "SKIPPED CesiumMan part: {} not found (set DFN_ASSETS_DIR)",
+            p.display()
+        );
+    }
+}

@@ -3,7 +3,10 @@
  *
  * A dfn_model is a frozen, immutable motion model loaded once and shared (any number of
  * threads); a dfn_character is one stream of generated motion (one thread at a time) that
- * runs fixed-rate ticks and hands out one pose per tick. Guide: docs/c-api.md.
+ * runs fixed-rate ticks and hands out one pose per tick. A dfn_rig is a glTF skin bound to a
+ * model's skeleton (immutable, any number of threads); dfn_rig_apply retargets a character's
+ * pose onto it per tick (glTF local TRS and skinning matrices), with a dfn_rig_scratch per
+ * thread or character. Guide: docs/c-api.md.
  *
  * Conventions: right-handed, Y up, metres, a character faces +Z at yaw 0; quaternions are
  * stored [x, y, z, w]. A pose is one dfn_transform per joint of the model's canonical
@@ -17,9 +20,9 @@
  * (the *_free functions accept NULL): NULL gives DFN_ERR_NULL, a misaligned pointer
  * DFN_ERR_INVALID_ARG. A Rust panic never crosses the boundary: it becomes DFN_ERR_PANIC.
  *
- * Memory: creating a model or a character allocates; after dfn_character_new*, advancing,
- * ticking, reading poses, priming, resetting, snapshot and restore allocate nothing, also when
- * they fail. Every buffer is the caller's.
+ * Memory: creating a model, a character, a rig or a scratch allocates; after that, advancing,
+ * ticking, reading poses, priming, resetting, snapshot, restore and dfn_rig_apply allocate
+ * nothing, also when they fail. Every buffer is the caller's.
  *
  * Link: libdfn.a (on Linux glibc also -lgcc_s -lutil -lrt -lpthread -lm -ldl -lc; see
  * docs/c-api.md) or libdfn.so.
@@ -72,10 +75,10 @@ enum dfn_status
     // A caller buffer is too small. For the string-copy functions `*written` then holds the
     // buffer size needed (including the NUL).
     DFN_ERR_BUFFER_TOO_SMALL = 3,
-    // A model file could not be read.
+    // A model, rig or bone map file could not be read.
     DFN_ERR_IO = 4,
     // Model bytes are invalid: truncated, corrupted (checksum), wrong magic, inconsistent
-    // layout, shapes or values.
+    // layout, shapes or values; or a glTF rig or bone map is invalid or unusable.
     DFN_ERR_FORMAT = 5,
     // No seed state with that index or name.
     DFN_ERR_UNKNOWN_SEED_STATE = 6,
@@ -88,6 +91,9 @@ enum dfn_status
     DFN_ERR_PANIC = 9,
     // The model file was written for a format version this library does not read.
     DFN_ERR_UNSUPPORTED_VERSION = 10,
+    // A glTF rig cannot be driven: it lacks required humanoid bones (a quadruped, a prop, or
+    // unknown names: pass a bone map). The message lists the missing bones and the joints.
+    DFN_ERR_NOT_HUMANOID = 11,
 };
 #ifndef __cplusplus
 #if __STDC_VERSION__ >= 202311L
@@ -118,6 +124,26 @@ typedef struct dfn_character dfn_character;
 // characters made from it are still in use; its memory goes when the last of them is freed.
 typedef struct dfn_model dfn_model;
 
+// A glTF skin bound to a model's canonical skeleton (opaque; internally an
+// `Arc<dfn::retarget::RigBinding>`): the humanoid bone map and the precomputed retarget
+// corrections.
+//
+// Thread safety: immutable; a rig may be used from any number of threads at once (every
+// function taking a `const dfn_rig*` only reads it). The per-tick state of `dfn_rig_apply`
+// lives in a `dfn_rig_scratch` (one per thread or per character).
+// Lifetime: created by `dfn_rig_load_file` / `dfn_rig_load_bytes`, freed by `dfn_rig_free`.
+// It does not keep the model it was bound to: it holds its own copy of the skeleton, so the
+// model may be freed first. Each scratch holds a reference to its rig, so a rig and its
+// scratches may be freed in any order (`dfn_rig_apply` needs both alive).
+typedef struct dfn_rig dfn_rig;
+
+// Working memory for `dfn_rig_apply` (opaque; a `dfn::retarget::BindingScratch` and a pose
+// buffer), made for one rig by `dfn_rig_scratch_new`.
+//
+// Thread safety: use a scratch from one thread at a time; give each thread (or each
+// character) its own. Lifetime: freed by `dfn_rig_scratch_free`; it keeps its rig alive.
+typedef struct dfn_rig_scratch dfn_rig_scratch;
+
 // A rigid transform, 28 bytes, no padding; the layout of `dfn::Transform`.
 //
 // `rotation` is a unit quaternion `[x, y, z, w]`; `translation` is in metres. Conventions:
@@ -128,6 +154,20 @@ typedef struct dfn_transform {
     // Translation, metres.
     float translation[3];
 } dfn_transform;
+
+// A joint's local transform as glTF stores it, 40 bytes, no padding; the layout of
+// `dfn::retarget::Trs`.
+//
+// `translation` is in the parent node's frame (the file's units), `rotation` a unit
+// quaternion `[x, y, z, w]`, `scale` the node's scale.
+typedef struct dfn_trs {
+    // Translation in the parent node's frame.
+    float translation[3];
+    // Unit quaternion `[x, y, z, w]`.
+    float rotation[4];
+    // Scale.
+    float scale[3];
+} dfn_trs;
 
 #ifdef __cplusplus
 extern "C" {
@@ -564,6 +604,197 @@ dfn_status dfn_character_snapshot(const struct dfn_character *character,
 dfn_status dfn_character_restore(struct dfn_character *character,
                                  const uint8_t *bytes,
                                  size_t len);
+
+// Load a glTF 2.0 rig (`.glb`, or `.gltf` with external buffers read relative to it or
+// `data:` URIs) and bind one of its skins to `model`'s canonical skeleton. On success stores a
+// new handle in `*out` (free it with `dfn_rig_free`).
+//
+// - `skin_name`: NULL binds the document's first skin; otherwise the first skin with this
+//   name (NUL-terminated UTF-8).
+// - `bone_map_path`: NULL matches the humanoid bones automatically (the rig's VRM extension,
+//   the bundled maps, name aliases, the hierarchy; see docs/retarget.md); otherwise a RON
+//   bone map file whose entries override (`auto: false`: replace) the automatic matching.
+//
+// Errors: `DFN_ERR_NULL` (`path`, `model` or `out`), `DFN_ERR_INVALID_ARG` (`skin_name` not
+// UTF-8; on Windows a path not UTF-8), `DFN_ERR_IO` (cannot read the file, an external buffer
+// or the bone map), `DFN_ERR_FORMAT` (not valid glTF, no such skin, an unusable skin, a
+// malformed bone map or one naming unknown joints, bones not nested like a humanoid's),
+// `DFN_ERR_NOT_HUMANOID` (required humanoid bones are missing, e.g. a quadruped; the message
+// lists them and the skin's joints).
+//
+// # Safety
+// `path` must be a NUL-terminated string; `model` a live model handle; `skin_name` and
+// `bone_map_path` NULL or NUL-terminated strings; `out` valid for a write.
+dfn_status dfn_rig_load_file(const char *path,
+                             const struct dfn_model *model,
+                             const char *skin_name,
+                             const char *bone_map_path,
+                             struct dfn_rig **out);
+
+// Like `dfn_rig_load_file`, from `len` bytes of a `.glb` (or a self-contained `.gltf` whose
+// buffers are `data:` URIs) held in memory. The bytes are only read during the call. A
+// `.gltf` with external buffer files fails with `DFN_ERR_FORMAT`: load it with
+// `dfn_rig_load_file`.
+//
+// Errors: as for `dfn_rig_load_file` (`DFN_ERR_IO` only for the bone map).
+//
+// # Safety
+// `bytes` must be valid for reads of `len` bytes; the other arguments as for
+// `dfn_rig_load_file`.
+dfn_status dfn_rig_load_bytes(const uint8_t *bytes,
+                              size_t len,
+                              const struct dfn_model *model,
+                              const char *skin_name,
+                              const char *bone_map_path,
+                              struct dfn_rig **out);
+
+// Release a rig handle. NULL is ignored. Scratches made from the rig may still be freed
+// afterwards (they keep the binding's memory until then).
+//
+// # Safety
+// `rig` must be NULL or a handle from `dfn_rig_load_*` not freed before; it must not be used
+// afterwards.
+void dfn_rig_free(struct dfn_rig *rig);
+
+// Store the number of joints of the rig's skin in `*count` (the length of every per-joint
+// buffer of the rig functions; glTF joint order, i.e. the order of the skin's `joints`).
+//
+// # Safety
+// `rig` must be a live rig handle; `count` valid for a write.
+dfn_status dfn_rig_joint_count(const struct dfn_rig *rig,
+                               size_t *count);
+
+// Copy the name of glTF joint `index` (its node's name, made unique and non-empty:
+// `joint<i>` when unnamed, `name#<i>` when repeated) into `buf` (`len` bytes), under the
+// string-copy rules of `dfn_last_error_message`.
+//
+// Errors: `DFN_ERR_NULL`, `DFN_ERR_INVALID_ARG` (index out of range),
+// `DFN_ERR_BUFFER_TOO_SMALL` (`*written` = size needed).
+//
+// # Safety
+// `rig` must be a live rig handle; `buf` valid for writes of `len` bytes (or NULL with `len`
+// 0); `written` valid for a write.
+dfn_status dfn_rig_joint_name(const struct dfn_rig *rig,
+                              size_t index,
+                              char *buf,
+                              size_t len,
+                              size_t *written);
+
+// Write the parent of every glTF joint into `parents` (`capacity` entries, at least the joint
+// count): the index of its nearest ancestor that is a joint of the skin, or `-1` for a root
+// joint (a skin may have several). Unlike the model's skeleton, glTF joint order does not
+// put parents first: a parent may have a larger index.
+//
+// Errors: `DFN_ERR_NULL`, `DFN_ERR_BUFFER_TOO_SMALL`.
+//
+// # Safety
+// `rig` must be a live rig handle; `parents` valid for writes of `capacity` values.
+dfn_status dfn_rig_joint_parents(const struct dfn_rig *rig,
+                                 int32_t *parents,
+                                 size_t capacity);
+
+// Write the rest local transform of every glTF joint (its node's TRS in the file) into
+// `joints` (`capacity` transforms, at least the joint count).
+//
+// Errors: `DFN_ERR_NULL`, `DFN_ERR_BUFFER_TOO_SMALL`.
+//
+// # Safety
+// `rig` must be a live rig handle; `joints` valid for writes of `capacity` transforms.
+dfn_status dfn_rig_rest_pose(const struct dfn_rig *rig,
+                             struct dfn_trs *joints,
+                             size_t capacity);
+
+// Copy the VRM humanoid bone name that glTF joint `index` is mapped to (`"hips"`,
+// `"leftUpperArm"`, ...; see docs/retarget.md), or an empty string for a joint that is not
+// mapped, into `buf` (`len` bytes), under the string-copy rules of `dfn_last_error_message`.
+//
+// Mapped joints are the ones `dfn_rig_apply` turns to follow the model's joints. The other
+// joints below the hips (extra spine or twist bones, fingers) keep their rest local rotation
+// and move with their parents; joints not below the hips keep their rest pose.
+//
+// Errors: `DFN_ERR_NULL`, `DFN_ERR_INVALID_ARG` (index out of range),
+// `DFN_ERR_BUFFER_TOO_SMALL` (`*written` = size needed).
+//
+// # Safety
+// `rig` must be a live rig handle; `buf` valid for writes of `len` bytes (or NULL with `len`
+// 0); `written` valid for a write.
+dfn_status dfn_rig_joint_bone(const struct dfn_rig *rig,
+                              size_t index,
+                              char *buf,
+                              size_t len,
+                              size_t *written);
+
+// Store the glTF joint index of the hips (the root of the joints `dfn_rig_apply` drives) in
+// `*index`.
+//
+// # Safety
+// `rig` must be a live rig handle; `index` valid for a write.
+dfn_status dfn_rig_hips_joint(const struct dfn_rig *rig,
+                              size_t *index);
+
+// Store the root-motion scale in `*scale`: the rig's hip height over the model skeleton's.
+// `dfn_rig_apply` multiplies the model's hips translation by it.
+//
+// # Safety
+// `rig` must be a live rig handle; `scale` valid for a write.
+dfn_status dfn_rig_root_scale(const struct dfn_rig *rig,
+                              float *scale);
+
+// Create working memory for `dfn_rig_apply` on `rig` (one per thread or per character; the
+// only allocation of driving a rig). On success stores the handle in `*out`.
+//
+// Errors: `DFN_ERR_NULL`.
+//
+// # Safety
+// `rig` must be a live rig handle; `out` valid for a write.
+dfn_status dfn_rig_scratch_new(const struct dfn_rig *rig,
+                               struct dfn_rig_scratch **out);
+
+// Release a scratch handle (and its reference to the rig). NULL is ignored.
+//
+// # Safety
+// `scratch` must be NULL or a handle from `dfn_rig_scratch_new` not freed before; it must not
+// be used afterwards.
+void dfn_rig_scratch_free(struct dfn_rig_scratch *scratch);
+
+// Retarget the character's pose onto the rig: write every glTF joint's local transform into
+// `out_local` (`capacity` transforms, at least `dfn_rig_joint_count`; glTF joint order) and,
+// when `out_skinning` is not NULL, its skinning matrix into `out_skinning`
+// (`skinning_capacity` matrices of 16 floats, at least the joint count).
+//
+// - `alpha` in `[0, 1]` (larger values are clamped to 1): the pose interpolated between the
+//   previous and the current tick, as `dfn_character_interpolated_pose` gives it (pass
+//   `dfn_character_alpha`); `alpha < 0` (e.g. `-1`): the current tick's pose
+//   (`dfn_character_pose`).
+// - Local transforms: mapped joints are turned so their bones point like the model's; the
+//   hips also get the root motion (scaled by `dfn_rig_root_scale`) in their parent node's
+//   frame; every joint keeps its rest translation and scale (except the hips' translation);
+//   joints not below the hips keep their rest transform. Set them as the joints' nodes'
+//   local TRS.
+// - Skinning matrices: `joint world * inverse bind matrix`, column-major, in the scene space
+//   of the file (a skinned mesh node's own transform is not applied, as glTF specifies), so
+//   the root motion is in them: upload them as the skin's joint matrices.
+//
+// `scratch` must have been made for this `rig`; the character's model must have the
+// skeleton of the model the rig was bound to. Allocation-free, also when it fails.
+//
+// Errors (nothing is written): `DFN_ERR_NULL` (`rig`, `scratch`, `character` or `out_local`),
+// `DFN_ERR_INVALID_ARG` (`alpha` NaN or infinite, a scratch of another rig, a character of
+// a model with another skeleton), `DFN_ERR_BUFFER_TOO_SMALL`.
+//
+// # Safety
+// `rig`, `scratch` and `character` must be live handles, `scratch` not in use by another
+// thread and `character` not being changed by another thread during the call; `out_local`
+// valid for writes of `capacity` transforms; `out_skinning` NULL or valid for writes of
+// `16 * skinning_capacity` floats. The output buffers must not overlap.
+dfn_status dfn_rig_apply(const struct dfn_rig *rig,
+                         struct dfn_rig_scratch *scratch,
+                         const struct dfn_character *character,
+                         float alpha,
+                         struct dfn_trs *out_local,
+                         size_t capacity,
+                         float *out_skinning,
+                         size_t skinning_capacity);
 
 #ifdef __cplusplus
 }  // extern "C"

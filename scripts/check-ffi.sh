@@ -13,8 +13,11 @@
 #    runs on a fixture model written by `dfn fixture` (the trained model comes later).
 # 5. Its BVH matches the BVH that `dfn generate` writes for the same seed (same stream through
 #    the C ABI and the Rust API; checks the example's own BVH/Euler code).
-# 6. It runs again under valgrind: 0 errors, 0 bytes definitely/indirectly/possibly lost.
-# 7. The header compiles as C++17 (examples/c/header_check.cpp) and as C99/C11/C17.
+# 6. examples/c/rig.c (issue #5) builds the same way and drives the project's
+#    assets/mannequin.glb: binds it, streams 5 s, retargets every frame.
+# 7. Both examples run again under valgrind: 0 errors, 0 bytes definitely/indirectly/possibly
+#    lost, and the same output.
+# 8. The header compiles as C++17 (examples/c/header_check.cpp) and as C99/C11/C17.
 #
 # Honours CARGO_TARGET_DIR. Needs cargo, cc, c++, valgrind (installed with apt-get if missing).
 set -euo pipefail
@@ -103,6 +106,15 @@ cc -std=c99 -Wall -Wextra -Werror -pedantic -O2 -Iinclude examples/c/stream.c "$
 "$work/stream" "$work/fixture.dfn" "$work/c.bvh" | tee "$work/stream.out"
 
 # ---------------------------------------------------------------------------------------------
+step "build and run examples/c/rig.c on assets/mannequin.glb"
+# shellcheck disable=SC2086 # $native is a list of flags
+cc -std=c99 -Wall -Wextra -Werror -pedantic -O2 -Iinclude examples/c/rig.c "$lib" $native \
+  -o "$work/rig"
+"$work/rig" "$work/fixture.dfn" assets/mannequin.glb | tee "$work/rig.out"
+grep -q '^current tick: hips translation' "$work/rig.out" ||
+  { echo "the rig example did not finish" >&2; exit 1; }
+
+# ---------------------------------------------------------------------------------------------
 step "cross-check the C example's BVH with dfn generate"
 # Character A starts from seed state 0 with RNG seed 1 and the C example records every tick,
 # so its frames are the ones `dfn generate` writes for that seed state and seed.
@@ -142,6 +154,15 @@ valgrind --leak-check=full --show-leak-kinds=definite,indirect,possible \
 grep -E "ERROR SUMMARY|definitely lost|indirectly lost|possibly lost|in use at exit" "$work/valgrind.log" |
   sed 's/^==[0-9]*== */valgrind: /'
 cmp -s "$work/c.bvh" "$work/valgrind.bvh" || { echo "the BVH differs under valgrind" >&2; exit 1; }
+valgrind --leak-check=full --show-leak-kinds=definite,indirect,possible \
+  --errors-for-leak-kinds=definite,indirect,possible --error-exitcode=1 \
+  "$work/rig" "$work/fixture.dfn" assets/mannequin.glb >"$work/valgrind-rig.out" \
+  2>"$work/valgrind-rig.log" ||
+  { cat "$work/valgrind-rig.log" >&2; echo "valgrind found errors or leaks in rig.c" >&2; exit 1; }
+grep -E "ERROR SUMMARY|definitely lost|indirectly lost|possibly lost|in use at exit" \
+  "$work/valgrind-rig.log" | sed 's/^==[0-9]*== */valgrind (rig): /'
+cmp -s "$work/rig.out" "$work/valgrind-rig.out" ||
+  { echo "the rig example's output differs under valgrind" >&2; exit 1; }
 
 # ---------------------------------------------------------------------------------------------
 step "header as C++17, C99, C11, C17"

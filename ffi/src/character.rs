@@ -17,7 +17,7 @@ use dfn_rt::{Character, Error};
 /// reading poses, priming, resetting, snapshot and restore allocate nothing, also when they
 /// fail.
 pub struct dfn_character {
-    inner: Character,
+    pub(crate) inner: Character,
 }
 
 fn boxed(c: Character) -> *mut dfn_character {

@@ -26,10 +26,10 @@ pub enum dfn_status {
     /// A caller buffer is too small. For the string-copy functions `*written` then holds the
     /// buffer size needed (including the NUL).
     DFN_ERR_BUFFER_TOO_SMALL = 3,
-    /// A model file could not be read.
+    /// A model, rig or bone map file could not be read.
     DFN_ERR_IO = 4,
     /// Model bytes are invalid: truncated, corrupted (checksum), wrong magic, inconsistent
-    /// layout, shapes or values.
+    /// layout, shapes or values; or a glTF rig or bone map is invalid or unusable.
     DFN_ERR_FORMAT = 5,
     /// No seed state with that index or name.
     DFN_ERR_UNKNOWN_SEED_STATE = 6,
@@ -42,6 +42,9 @@ pub enum dfn_status {
     DFN_ERR_PANIC = 9,
     /// The model file was written for a format version this library does not read.
     DFN_ERR_UNSUPPORTED_VERSION = 10,
+    /// A glTF rig cannot be driven: it lacks required humanoid bones (a quadruped, a prop, or
+    /// unknown names: pass a bone map). The message lists the missing bones and the joints.
+    DFN_ERR_NOT_HUMANOID = 11,
 }
 
 /// Size in bytes, including the terminating NUL, of a buffer that holds any last-error message

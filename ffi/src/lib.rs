@@ -16,7 +16,9 @@
 //! - Every body runs under `catch_unwind`; a panic becomes `DFN_ERR_PANIC`.
 //! - Handles: `dfn_model` wraps an `Arc<dfn::Model>` (immutable, usable from any number of
 //!   threads at once); `dfn_character` owns a `dfn::Character` (one thread at a time) and keeps
-//!   its model alive.
+//!   its model alive; `dfn_rig` wraps an `Arc<dfn::retarget::RigBinding>` (immutable, any
+//!   number of threads); `dfn_rig_scratch` owns a `BindingScratch` (one thread at a time) and
+//!   keeps its rig alive.
 
 // The exported names follow C conventions (`dfn_status`, `DFN_OK`), as in rustls-ffi.
 #![allow(non_camel_case_types)]
@@ -29,11 +31,14 @@ mod model;
 
 mod character;
 
+mod rig;
+
 mod ptr;
 
 pub use character::*;
 pub use error::{DFN_ERROR_MESSAGE_MAX, dfn_status};
 pub use model::*;
+pub use rig::*;
 
 use error::{Failure, fail, guard};
 use ptr::Out;
@@ -109,6 +114,7 @@ pub extern "C" fn dfn_status_name(status: u32) -> *const c_char {
         x if x == DFN_ERR_SNAPSHOT as u32 => "DFN_ERR_SNAPSHOT\0",
         x if x == DFN_ERR_PANIC as u32 => "DFN_ERR_PANIC\0",
         x if x == DFN_ERR_UNSUPPORTED_VERSION as u32 => "DFN_ERR_UNSUPPORTED_VERSION\0",
+        x if x == DFN_ERR_NOT_HUMANOID as u32 => "DFN_ERR_NOT_HUMANOID\0",
         _ => "DFN_UNKNOWN_STATUS\0",
     };
     s.as_ptr().cast()

@@ -142,6 +142,34 @@ pub(crate) unsafe fn utf8<'a>(p: *const c_char, name: &'static str) -> Result<&'
     })
 }
 
+/// A NUL-terminated path argument: any bytes on Unix, UTF-8 elsewhere.
+///
+/// # Safety
+/// As for [`c_str`].
+pub(crate) unsafe fn path<'a>(
+    p: *const c_char,
+    name: &'static str,
+) -> Result<&'a std::path::Path, Failure> {
+    // SAFETY: forwarded contract.
+    let s = unsafe { c_str(p, name)? };
+    #[cfg(unix)]
+    {
+        use std::os::unix::ffi::OsStrExt;
+        Ok(std::path::Path::new(std::ffi::OsStr::from_bytes(
+            s.to_bytes(),
+        )))
+    }
+    #[cfg(not(unix))]
+    {
+        s.to_str().map(std::path::Path::new).map_err(|_| {
+            fail(
+                dfn_status::DFN_ERR_INVALID_ARG,
+                format_args!("argument '{name}' is not valid UTF-8"),
+            )
+        })
+    }
+}
+
 /// A buffer for the string-copy functions: `buf` may be NULL only when `len` is 0 (a size
 /// query).
 pub(crate) fn string_buf(buf: *mut c_char, len: usize, name: &'static str) -> Result<(), Failure> {

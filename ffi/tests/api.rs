@@ -85,6 +85,7 @@ fn status_codes_match_the_header() {
         (DFN_ERR_SNAPSHOT, "DFN_ERR_SNAPSHOT"),
         (DFN_ERR_PANIC, "DFN_ERR_PANIC"),
         (DFN_ERR_UNSUPPORTED_VERSION, "DFN_ERR_UNSUPPORTED_VERSION"),
+        (DFN_ERR_NOT_HUMANOID, "DFN_ERR_NOT_HUMANOID"),
     ];
     assert_eq!(DFN_OK as u32, 0);
     for (i, (s, name)) in all.iter().enumerate() {

@@ -1,8 +1,10 @@
 //! Proof that the C ABI's per-tick surface allocates nothing: a counting global allocator wraps
 //! the system allocator; after `dfn_character_new`, the exported functions for advancing,
 //! ticking, reading poses and world positions, priming, resetting, settings, snapshot/restore,
-//! model queries and the last-error message, on their success *and* error paths (NULL
-//! arguments, bad numbers, small buffers, bad snapshots), must allocate zero times.
+//! model queries and the last-error message, and (after `dfn_rig_load_*` and
+//! `dfn_rig_scratch_new`) `dfn_rig_apply` and the rig queries, on their success *and* error
+//! paths (NULL arguments, bad numbers, small buffers, bad snapshots, a scratch of another rig),
+//! must allocate zero times.
 //!
 //! Allocations are counted per thread (the test harness's other threads do not count).
 
@@ -96,6 +98,34 @@ fn per_tick_surface_allocates_nothing() {
     let mut msg = [0u8; DFN_ERROR_MESSAGE_MAX];
     let mut name = [0u8; 64];
     let bad_name = b"jump\0";
+    // A glTF rig (the project's mannequin) driven by the character.
+    let glb = std::fs::read(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../assets/mannequin.glb"
+    ))
+    .expect("assets/mannequin.glb");
+    let (mut rig, mut other_rig, mut rs, mut other_rs) =
+        (null_mut(), null_mut(), null_mut(), null_mut());
+    // SAFETY: a valid slice, a live model, valid out pointers.
+    unsafe {
+        for r in [&mut rig, &mut other_rig] {
+            let s = dfn_rig_load_bytes(glb.as_ptr(), glb.len(), m, null(), null(), r);
+            assert_eq!(s, DFN_OK, "{}", last_error());
+        }
+        assert_eq!(dfn_rig_scratch_new(rig, &mut rs), DFN_OK);
+        assert_eq!(dfn_rig_scratch_new(other_rig, &mut other_rs), DFN_OK);
+    }
+    let mut rj = 0usize;
+    // SAFETY: a live rig, a valid out pointer.
+    unsafe { dfn_rig_joint_count(rig, &mut rj) };
+    let trs0 = dfn_trs {
+        translation: [0.0; 3],
+        rotation: [0.0, 0.0, 0.0, 1.0],
+        scale: [1.0; 3],
+    };
+    let mut trs = vec![trs0; rj];
+    let mut skin = vec![0.0f32; 16 * rj];
+    let mut rig_parents = vec![0i32; rj];
 
     // Warm up once outside the count: the first use of a thread-local on this thread.
     // SAFETY: live character; NaN is rejected.
@@ -134,6 +164,14 @@ fn per_tick_surface_allocates_nothing() {
                 );
                 assert_eq!(
                     dfn_character_world_positions(c, xyz.as_mut_ptr(), j),
+                    DFN_OK
+                );
+                assert_eq!(
+                    dfn_rig_apply(rig, rs, c, a, trs.as_mut_ptr(), rj, skin.as_mut_ptr(), rj),
+                    DFN_OK
+                );
+                assert_eq!(
+                    dfn_rig_apply(rig, rs, c, -1.0, trs.as_mut_ptr(), rj, null_mut(), 0),
                     DFN_OK
                 );
                 k += 1;
@@ -178,7 +216,41 @@ fn per_tick_surface_allocates_nothing() {
                 DFN_OK
             );
 
+            // Rig queries.
+            assert_eq!(dfn_rig_joint_count(rig, &mut z), DFN_OK);
+            assert_eq!(
+                dfn_rig_joint_parents(rig, rig_parents.as_mut_ptr(), rj),
+                DFN_OK
+            );
+            assert_eq!(dfn_rig_rest_pose(rig, trs.as_mut_ptr(), rj), DFN_OK);
+            assert_eq!(dfn_rig_hips_joint(rig, &mut z), DFN_OK);
+            assert_eq!(dfn_rig_root_scale(rig, &mut f), DFN_OK);
+            assert_eq!(
+                dfn_rig_joint_name(rig, 3, name.as_mut_ptr().cast(), 64, &mut z),
+                DFN_OK
+            );
+            assert_eq!(
+                dfn_rig_joint_bone(rig, 3, name.as_mut_ptr().cast(), 64, &mut z),
+                DFN_OK
+            );
+
             // Error paths, each recording its message, and reading the message.
+            let (t, sk) = (trs.as_mut_ptr(), skin.as_mut_ptr());
+            e(dfn_rig_apply(rig, rs, c, 0.5, t, rj - 1, sk, rj));
+            e(dfn_rig_apply(rig, rs, c, 0.5, t, rj, sk, 1));
+            e(dfn_rig_apply(rig, rs, c, f32::NAN, t, rj, sk, rj));
+            e(dfn_rig_apply(rig, other_rs, c, 0.5, t, rj, sk, rj));
+            e(dfn_rig_apply(rig, null_mut(), c, 0.5, t, rj, sk, rj));
+            e(dfn_rig_apply(rig, rs, null(), 0.5, t, rj, sk, rj));
+            e(dfn_rig_apply(null(), rs, c, 0.5, t, rj, sk, rj));
+            e(dfn_rig_joint_name(
+                rig,
+                rj,
+                name.as_mut_ptr().cast(),
+                64,
+                &mut z,
+            ));
+            e(dfn_rig_joint_parents(rig, rig_parents.as_mut_ptr(), 1));
             e(dfn_character_advance(c, f64::NAN, &mut q));
             e(dfn_character_advance(c, -1.0, &mut q));
             e(dfn_character_advance(c, f64::INFINITY, &mut q));
@@ -267,11 +339,15 @@ fn per_tick_surface_allocates_nothing() {
         n, 0,
         "the C ABI's per-tick surface allocated {n} times ({errors} error paths)"
     );
-    assert!(errors >= 25);
+    assert!(errors >= 34);
     // The last message is the one the error paths recorded (checked outside the count).
     assert!(last_error().starts_with("dfn_model_joint_parents: buffer too small"));
     // SAFETY: live handles, freed once.
     unsafe {
+        dfn_rig_scratch_free(rs);
+        dfn_rig_scratch_free(other_rs);
+        dfn_rig_free(rig);
+        dfn_rig_free(other_rig);
         dfn_character_free(c);
         dfn_model_free(m);
     }

@@ -53,8 +53,8 @@ const validator = require('gltf-validator');
 JS
 
 # 2. The CLI.
-(cd "$ROOT" && cargo build --quiet -p dfn-cli)
-DFN=$TARGET/debug/dfn
+(cd "$ROOT" && cargo build --quiet --release -p dfn-cli)
+DFN=$TARGET/release/dfn
 
 "$DFN" fixture --out "$OUT/fixture.dfn" >/dev/null
 "$DFN" mannequin --out "$OUT/mannequin.glb"

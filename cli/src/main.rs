@@ -1,15 +1,16 @@
 //! `dfn`: inspect models and generate motion from the command line.
 
+mod data_cmd;
+mod eval_cmd;
+
+mod filmstrip;
+mod generate;
+mod train_cmd;
+
 use clap::{Parser, Subcommand};
-use dfn::io::bvh::Bvh;
-use dfn::io::canonical::{self, Frame};
-use dfn::{Character, Model};
+use dfn::Model;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::Arc;
-
-/// The bundled model, relative to the workspace root.
-const DEFAULT_MODEL: &str = "assets/models/cmu-mixed.dfn";
 
 #[derive(Parser)]
 #[command(
@@ -24,35 +25,24 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Evaluate a model's rollouts against the data: stability, diversity, realism, foot
+    /// skating, transitions; writes eval.json and PNG figures (docs/evaluation.md).
+    Eval(eval_cmd::EvalArgs),
+    /// Train a model from a RON config (three stages, checkpoints, loss logs) and export it.
+    Train(train_cmd::TrainArgs),
+    /// Dataset tools (`dfn data check`).
+    Data(data_cmd::DataArgs),
     /// Print a model's manifest summary: dims, parameters, FLOPs per tick, seed states.
     Inspect {
         /// Model file (.dfn).
         model: PathBuf,
     },
-    /// Stream motion from a model and write it as BVH on the canonical skeleton.
-    Generate {
-        /// Model file (.dfn). Default: the bundled assets/models/cmu-mixed.dfn.
-        #[arg(long)]
-        model: Option<PathBuf>,
-        /// Seed state name (default: the model's first).
-        #[arg(long)]
-        seed_state: Option<String>,
-        /// Prime from this BVH on the canonical skeleton instead of a seed state.
-        #[arg(long, conflicts_with = "seed_state")]
-        prefix: Option<PathBuf>,
-        /// RNG seed.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// Seconds of motion.
-        #[arg(long, default_value_t = 10.0)]
-        seconds: f64,
-        /// Noise temperature (1 = the model's distribution).
-        #[arg(long, default_value_t = 1.0)]
-        temperature: f32,
-        /// Output file (.bvh).
-        #[arg(long)]
-        out: PathBuf,
-    },
+    /// Stream motion from a model and write it as BVH on the canonical skeleton, or retarget
+    /// it onto a glTF rig (--rig) and write the rig with the animation as GLB.
+    Generate(generate::GenerateArgs),
+    /// Write the project's procedural mannequin (canonical skeleton, a box per bone, skinned)
+    /// as GLB; the bundled copy is assets/mannequin.glb.
+    Mannequin(generate::MannequinArgs),
     /// Write a TEST FIXTURE model with seeded random weights at the real DFN sizes (for
     /// benchmarks and pipeline tests; it does not produce natural motion).
     Fixture {
@@ -123,89 +113,15 @@ fn inspect(path: &std::path::Path) -> Result<(), String> {
     Ok(())
 }
 
-#[allow(clippy::too_many_arguments)]
-fn generate(
-    model: Option<PathBuf>,
-    seed_state: Option<String>,
-    prefix: Option<PathBuf>,
-    seed: u64,
-    seconds: f64,
-    temperature: f32,
-    out: PathBuf,
-) -> Result<(), String> {
-    if !(seconds.is_finite() && seconds > 0.0 && seconds <= 86_400.0) {
-        return Err("--seconds must be within (0, 86400]".into());
-    }
-    let path = model.unwrap_or_else(|| {
-        let local = PathBuf::from(DEFAULT_MODEL);
-        if local.exists() {
-            local
-        } else {
-            PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-                .join("..")
-                .join(DEFAULT_MODEL)
-        }
-    });
-    let m = Arc::new(load(&path)?);
-    let mut c = match (&seed_state, &prefix) {
-        (_, Some(p)) => {
-            let b = Bvh::load(p).map_err(|e| format!("{}: {e}", p.display()))?;
-            let (rot, hips) = canonical::prefix_from_bvh(m.skeleton(), &b)
-                .map_err(|e| format!("{}: {e}", p.display()))?;
-            Character::from_prefix(m.clone(), &rot, &hips, seed).map_err(|e| e.to_string())?
-        }
-        (Some(name), None) => Character::with_seed_state(m.clone(), name, seed).map_err(|_| {
-            let names: Vec<&str> = m.seed_state_names().collect();
-            format!(
-                "unknown seed state {name:?}; the model has: {}",
-                names.join(", ")
-            )
-        })?,
-        (None, None) => Character::new(m.clone(), 0, seed).map_err(|e| e.to_string())?,
-    };
-    c.set_temperature(temperature).map_err(|e| e.to_string())?;
-    let ticks = (seconds * m.rate_hz() as f64).round().max(1.0) as usize;
-    let mut frames = Vec::with_capacity(ticks);
-    for i in 0..ticks {
-        if i > 0 {
-            c.tick();
-        }
-        frames.push(Frame {
-            root: c.root_transform(),
-            joints: c.pose().to_vec(),
-        });
-    }
-    let bvh = canonical::to_bvh(m.skeleton(), m.rate_hz(), &frames);
-    bvh.save(&out)
-        .map_err(|e| format!("{}: {e}", out.display()))?;
-    println!(
-        "wrote {} frames ({:.2} s at {} Hz) to {}{}",
-        ticks,
-        ticks as f64 / m.rate_hz() as f64,
-        m.rate_hz(),
-        out.display(),
-        if c.fault_ticks() > 0 {
-            format!(" ({} fault ticks)", c.fault_ticks())
-        } else {
-            String::new()
-        }
-    );
-    Ok(())
-}
-
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let r = match cli.command {
         Command::Inspect { model } => inspect(&model),
-        Command::Generate {
-            model,
-            seed_state,
-            prefix,
-            seed,
-            seconds,
-            temperature,
-            out,
-        } => generate(model, seed_state, prefix, seed, seconds, temperature, out),
+        Command::Eval(a) => eval_cmd::run(a),
+        Command::Data(a) => data_cmd::run(a),
+        Command::Train(a) => train_cmd::run(a),
+        Command::Generate(args) => generate::generate(args),
+        Command::Mannequin(args) => generate::mannequin(args),
         Command::Fixture { seed, out } => {
             let d = dfn::dfn::fixture::dfn_default_dims();
             let h = dfn::dfn::fixture::Hidden::dfn_default();

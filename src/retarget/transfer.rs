@@ -202,6 +202,22 @@ impl Retarget {
         align_rest: bool,
         root_scale: Option<f32>,
     ) -> Result<Retarget, RetargetError> {
+        Self::with_root_alignment(source, target, map, align_rest, align_rest, root_scale)
+    }
+
+    /// Like [`new`](Self::new), choosing separately whether the root is aligned. Skeletons
+    /// whose rest frames share one world orientation (every BVH: rest frames are world-aligned)
+    /// must not align the root: a root whose children sit on the other side of it (the Daz
+    /// `hip` lies *below* its thighs, the canonical hips above theirs) would be turned upside
+    /// down by the direction fit.
+    pub fn with_root_alignment(
+        source: &Skeleton,
+        target: &Skeleton,
+        map: &[Option<usize>],
+        align_rest: bool,
+        align_root: bool,
+        root_scale: Option<f32>,
+    ) -> Result<Retarget, RetargetError> {
         source
             .validate()
             .map_err(|e| RetargetError(format!("source: {e}")))?;
@@ -240,7 +256,7 @@ impl Retarget {
         // B: target rest world rotations, optionally aligned to the source's bone directions.
         let mut b = tr.clone();
         if align_rest {
-            for j in 0..n {
+            for j in usize::from(!align_root)..n {
                 let Some(s) = map[j] else { continue };
                 // Pairs (target rest direction, source rest direction) to every nearest mapped
                 // descendant (unmapped intermediates such as twist or extra spine bones keep
@@ -544,5 +560,37 @@ mod tests {
             let ds = hips * Vec3::from_array(src.offsets[k]);
             assert!(dt.angle_between(ds) < 1e-4, "{k}: {dt} vs {ds}");
         }
+    }
+
+    #[test]
+    fn root_alignment_can_be_disabled() {
+        // A source root below its legs' roots (like the Daz hip) and a target root above them
+        // (like the canonical hips): aligning the root would flip it; unaligned it copies.
+        // The target's spine joint sits on the root (zero offset, as the canonical LowerBack),
+        // so only the legs inform the fit.
+        let mk = |leg_y: f32, up: f32| Skeleton {
+            names: ["h", "up", "l", "r"].map(String::from).to_vec(),
+            parents: vec![-1, 0, 0, 0],
+            offsets: vec![
+                [0.0; 3],
+                [0.0, up, 0.0],
+                [0.1, leg_y, 0.0],
+                [-0.1, leg_y, 0.0],
+            ],
+            rest_rotations: vec![[0.0, 0.0, 0.0, 1.0]; 4],
+        };
+        let (src, tgt) = (mk(0.05, 0.3), mk(-0.1, 0.0));
+        let map = [Some(0), Some(1), Some(2), Some(3)];
+        let id = [0.0, 0.0, 0.0, 1.0];
+        let mut out = [[0.0; 4]; 4];
+        let r = Retarget::with_root_alignment(&src, &tgt, &map, true, false, Some(1.0)).unwrap();
+        r.apply(&[id; 4], [0.0; 3], &mut r.scratch(), &mut out)
+            .unwrap();
+        assert!(Quat::from_array(out[0]).dot(Quat::IDENTITY).abs() > 0.99999);
+        let flipped = Retarget::new(&src, &tgt, &map, true, Some(1.0)).unwrap();
+        flipped
+            .apply(&[id; 4], [0.0; 3], &mut flipped.scratch(), &mut out)
+            .unwrap();
+        assert!(Quat::from_array(out[0]).dot(Quat::IDENTITY).abs() < 0.99);
     }
 }

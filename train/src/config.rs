@@ -33,6 +33,10 @@ pub struct DynamicsConfig {
     pub td_weight: f32,
     /// Largest TD skip in frames.
     pub td_max_skip: usize,
+    /// Stop after this many steps of the `stage.steps` schedule (the learning-rate schedule
+    /// still spans `stage.steps`); `None` runs them all.
+    #[serde(default)]
+    pub stop_after: Option<usize>,
 }
 
 /// Sizes of the latent variables and the GRU.

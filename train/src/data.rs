@@ -124,7 +124,10 @@ pub fn read_index(dir: &Path, family: &str) -> Result<Vec<IndexEntry>, String> {
             class: get(ci).to_string(),
             clip: get(cc).to_string(),
             frames: get(cf).parse().unwrap_or(0),
-            path: dir.join(family).join(get(ci)).join(format!("{}.bvh", get(cc))),
+            path: dir
+                .join(family)
+                .join(get(ci))
+                .join(format!("{}.bvh", get(cc))),
         });
     }
     Ok(out)
@@ -200,7 +203,10 @@ impl Default for DataOptions {
 }
 
 fn rest_world(s: &Skeleton) -> Vec<Vec3> {
-    s.rest_positions().into_iter().map(Vec3::from_array).collect()
+    s.rest_positions()
+        .into_iter()
+        .map(Vec3::from_array)
+        .collect()
 }
 
 /// Map canonical joints to source indices.
@@ -306,6 +312,38 @@ pub fn tpose_lead(world: &[[f32; 3]], j: usize) -> usize {
         .count()
 }
 
+/// 5th percentile over frames of the lowest joint's height.
+pub fn lowest_joint_p5(world: &[[f32; 3]], j: usize) -> f32 {
+    let mut low: Vec<f32> = world
+        .chunks_exact(j)
+        .map(|f| f.iter().map(|p| p[1]).fold(f32::INFINITY, f32::min))
+        .collect();
+    if low.is_empty() {
+        return 0.0;
+    }
+    low.sort_by(f32::total_cmp);
+    low[low.len() / 20]
+}
+
+/// Leading frames (at most 10) whose step to the next frame moves some joint faster than
+/// 9 m/s (above the data's 99th percentile of about 7 m/s): calibration poses that jump into
+/// the motion (the first frame of every Daz clip).
+pub fn leading_jumps(world: &[[f32; 3]], j: usize) -> usize {
+    let frames = world.len() / j;
+    let speed = |f: usize| {
+        (0..j)
+            .map(|k| {
+                (Vec3::from_array(world[(f + 1) * j + k]) - Vec3::from_array(world[f * j + k]))
+                    .length()
+            })
+            .fold(0.0, f32::max)
+            * RATE_HZ as f32
+    };
+    (0..frames.saturating_sub(1).min(10))
+        .take_while(|&f| speed(f) > 9.0)
+        .count()
+}
+
 /// Features, quaternion targets and world positions of a canonical clip.
 pub fn clip_features(
     skel: &Skeleton,
@@ -371,7 +409,9 @@ pub fn load(dir: &Path, opt: &DataOptions) -> Result<Dataset, String> {
     let mut clips = Vec::new();
     let mut per_class: BTreeMap<String, usize> = BTreeMap::new();
     for (e, b, s, m) in raw {
-        let rt = Retarget::new(&s, &skel, &m, true, None)
+        // Rest directions aligned per bone, but not at the root: every BVH rest frame is
+        // world-aligned already, and the Daz hip sits below its thighs (aligning it flips it).
+        let rt = Retarget::with_root_alignment(&s, &skel, &m, true, false, None)
             .map_err(|er| format!("{}: {er}", e.path.display()))?;
         let mut sc = rt.scratch();
         let ns = s.len();
@@ -393,11 +433,11 @@ pub fn load(dir: &Path, opt: &DataOptions) -> Result<Dataset, String> {
         let (rot, hips) = resample(&rot, &hips, j, b.fps());
         let world = world_positions(&skel, &rot, &hips);
         let lead = tpose_lead(&world, j);
+        let lead = lead + leading_jumps(&world[lead * j..], j);
         let (rot, hips) = (rot[lead * j..].to_vec(), hips[lead..].to_vec());
         if hips.len() < 8 {
             continue;
         }
-        let (features, quats, world) = clip_features(&skel, &rot, &hips);
         let k = per_class.entry(e.class.clone()).or_default();
         *k += 1;
         clips.push(Clip {
@@ -406,12 +446,41 @@ pub fn load(dir: &Path, opt: &DataOptions) -> Result<Dataset, String> {
             name: e.clip,
             rotations: rot,
             hips,
-            features,
-            quats,
-            world,
+            features: vec![],
+            quats: vec![],
+            world: vec![],
             trimmed: lead,
             held_out: false,
         });
+    }
+    // Ground: the CMU family stands on y = 0 as captured; other families are shifted per clip
+    // so the 5th percentile of their lowest joint matches the CMU clips' mean (the Daz files'
+    // feet float 6-12 cm above y = 0).
+    let ground: Vec<f32> = clips
+        .iter()
+        .map(|c| lowest_joint_p5(&world_positions(&skel, &c.rotations, &c.hips), j))
+        .collect();
+    let cmu_ground: Vec<f32> = clips
+        .iter()
+        .zip(&ground)
+        .filter(|(c, _)| c.family == "cmu")
+        .map(|(_, g)| *g)
+        .collect();
+    let target = if cmu_ground.is_empty() {
+        0.05
+    } else {
+        cmu_ground.iter().sum::<f32>() / cmu_ground.len() as f32
+    };
+    for (c, g) in clips.iter_mut().zip(&ground) {
+        if c.family != "cmu" {
+            for h in c.hips.iter_mut() {
+                h[1] += target - g;
+            }
+        }
+        let (features, quats, world) = clip_features(&skel, &c.rotations, &c.hips);
+        c.features = features;
+        c.quats = quats;
+        c.world = world;
     }
     // Held-out split by clip: every n-th clip of classes with at least 3 clips.
     if opt.hold_out_every > 0 {
@@ -458,7 +527,11 @@ pub fn stats(clips: &[Clip], fd: usize) -> (Vec<f32>, Vec<f32>) {
     let pos = fd - 4;
     let max_pos = std[..pos].iter().cloned().fold(0.0, f32::max);
     for (i, s) in std.iter_mut().enumerate() {
-        let floor = if i < pos { (max_pos * 0.01).max(1e-3) } else { 1e-3 };
+        let floor = if i < pos {
+            (max_pos * 0.01).max(1e-3)
+        } else {
+            1e-3
+        };
         *s = s.max(floor);
     }
     (mean, std)

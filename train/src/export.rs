@@ -133,7 +133,11 @@ pub fn export(
         )
         .map_err(|e| e.to_string())?;
         let tensor = format!("seed.{class}");
-        w.add(&tensor, &[c.dims.h_layers, c.dims.h], ch.gru_state().to_vec());
+        w.add(
+            &tensor,
+            &[c.dims.h_layers, c.dims.h],
+            ch.gru_state().to_vec(),
+        );
         seeds.push(SeedStateEntry {
             name: class.to_string(),
             class: class.to_string(),

@@ -6,7 +6,10 @@
 
 pub mod config;
 pub mod data;
+pub mod eval;
 pub mod export;
+pub mod losses;
 pub mod nets;
+pub mod plot;
 pub mod stages;
 pub mod trainer;

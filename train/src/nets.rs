@@ -235,7 +235,7 @@ impl Fk {
         let mut pos: Vec<Tensor<2>> = Vec::with_capacity(j);
         rot.push(local[0].clone());
         pos.push(hips);
-        for k in 1..j {
+        for (k, lk) in local.iter().enumerate().skip(1) {
             let p = self.parents[k];
             let off = Tensor::<3>::from_data(
                 TensorData::new(self.offsets[k].to_vec(), [1, 1, 3]),
@@ -243,7 +243,7 @@ impl Fk {
             );
             let d = (rot[p].clone() * off).sum_dim(2).reshape([b, 3]);
             pos.push(pos[p].clone() + d);
-            rot.push(rot[p].clone().matmul(local[k].clone()));
+            rot.push(rot[p].clone().matmul(lk.clone()));
         }
         Tensor::cat(pos, 1)
     }

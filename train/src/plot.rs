@@ -457,6 +457,10 @@ impl Chart {
                 (lo, b + pad)
             }
         };
+        if self.x_range.is_none() && self.series.iter().any(|s| s.mark == Mark::Dots) {
+            let pad = (xr.1 - xr.0) * 0.05;
+            xr = (xr.0 - pad, xr.1 + pad);
+        }
         for r in [&mut xr, &mut yr] {
             if r.1 - r.0 < 1e-12 || !(r.1 - r.0).is_finite() {
                 let c = if r.0.is_finite() { r.0 } else { 0.0 };
@@ -500,13 +504,7 @@ impl Chart {
             c.line(x, top as f32, x, (top + ph) as f32, 1.0, GRID);
             c.line(x, (top + ph) as f32, x, (top + ph + 4) as f32, 1.0, BLACK);
             let l = tick_label(t, xs);
-            c.text(
-                x as i32 - text_width(&l, 1) / 2,
-                top + ph + 7,
-                &l,
-                1,
-                BLACK,
-            );
+            c.text(x as i32 - text_width(&l, 1) / 2, top + ph + 7, &l, 1, BLACK);
             t += xs;
         }
         let mut t = (y0 / ys).ceil() * ys;
@@ -564,7 +562,10 @@ impl Chart {
                 _ => {
                     for w in s.points.windows(2) {
                         let (a, b) = (w[0], w[1]);
-                        if !(a.0.is_finite() && a.1.is_finite() && b.0.is_finite() && b.1.is_finite())
+                        if !(a.0.is_finite()
+                            && a.1.is_finite()
+                            && b.0.is_finite()
+                            && b.1.is_finite())
                         {
                             continue;
                         }
@@ -729,7 +730,12 @@ pub fn filmstrip(
         .max()
         .unwrap_or(0)
         + 12;
-    let cols = rows.iter().map(|r| r.frames.len()).max().unwrap_or(0).max(1) as u32;
+    let cols = rows
+        .iter()
+        .map(|r| r.frames.len())
+        .max()
+        .unwrap_or(0)
+        .max(1) as u32;
     let (top, head) = (26i32, 14i32);
     let width = label_w as u32 + cols * cell + 4;
     let height = (top + head) as u32 + rows.len() as u32 * cell + 4;
@@ -834,7 +840,9 @@ mod tests {
             series: vec![Series {
                 label: "a".into(),
                 color: palette(0),
-                points: (0..50).map(|i| (i as f64, (i as f64 * 0.2).sin())).collect(),
+                points: (0..50)
+                    .map(|i| (i as f64, (i as f64 * 0.2).sin()))
+                    .collect(),
                 mark: Mark::Line,
             }],
             bands: vec![Band {

@@ -206,7 +206,11 @@ impl Dynamics {
     pub fn step_gru(&self, h: &[Tensor<2>], x: Tensor<2>) -> Vec<Tensor<2>> {
         let mut out: Vec<Tensor<2>> = Vec::with_capacity(h.len());
         for (l, g) in self.gru.iter().enumerate() {
-            let input = if l == 0 { x.clone() } else { out[l - 1].clone() };
+            let input = if l == 0 {
+                x.clone()
+            } else {
+                out[l - 1].clone()
+            };
             out.push(g.forward(input, h[l].clone()));
         }
         out
@@ -228,4 +232,32 @@ pub fn kl(mq: Tensor<2>, lq: Tensor<2>, mp: Tensor<2>, lp: Tensor<2>) -> Tensor<
     let vq = (lq.clone() * 2.0).exp();
     let vp = (lp.clone() * 2.0).exp();
     (lp - lq + (vq + (mq - mp).powi_scalar(2)) / (vp * 2.0) - 0.5).sum_dim(1)
+}
+
+impl Dynamics {
+    /// One generation step exactly as the runtime runs it (dfn-model.md §4): returns the new GRU
+    /// state, f, s and z. `eps_f`, `eps_s` are the standard normals; `temperature` scales them.
+    pub fn generate_step(
+        &self,
+        h: &[Tensor<2>],
+        eps_f: Tensor<2>,
+        eps_s: Tensor<2>,
+        temperature: f32,
+        clamp: [f32; 2],
+    ) -> (Vec<Tensor<2>>, Tensor<2>, Tensor<2>, Tensor<2>) {
+        let ht = h[h.len() - 1].clone();
+        let (mf, lf) = gaussian(self.prior_f.forward(ht.clone()), clamp);
+        let f = mf + lf.exp() * eps_f * temperature;
+        let m = self
+            .m_net
+            .forward(Tensor::cat(vec![f.clone(), ht.clone()], 1));
+        let (ms, ls) = gaussian(
+            self.prior_s.forward(Tensor::cat(vec![ht.clone(), m], 1)),
+            clamp,
+        );
+        let s = ms + ls.exp() * eps_s * temperature;
+        let z = self.z_net.forward(Tensor::cat(vec![s.clone(), ht], 1));
+        let h2 = self.step_gru(h, Tensor::cat(vec![s.clone(), f.clone()], 1));
+        (h2, f, s, z)
+    }
 }

@@ -60,7 +60,10 @@ impl Prepared {
             quats.extend(c.quats.iter().flatten());
             clips.push((start, c.frames(), ci));
         }
-        let w: Vec<f64> = frames_per_class.iter().map(|&n| (n as f64).sqrt()).collect();
+        let w: Vec<f64> = frames_per_class
+            .iter()
+            .map(|&n| (n as f64).sqrt())
+            .collect();
         let tot: f64 = w.iter().sum();
         Prepared {
             data,
@@ -182,7 +185,12 @@ impl Run {
 fn read_ckpt(path: &Path) -> Option<(usize, bool, Tensors)> {
     let f = dfn::model::ModelFile::load(path).ok()?;
     let notes = &f.manifest.provenance.notes;
-    let step = notes.strip_prefix("step=")?.split(';').next()?.parse().ok()?;
+    let step = notes
+        .strip_prefix("step=")?
+        .split(';')
+        .next()?
+        .parse()
+        .ok()?;
     let done = notes.contains("done");
     let t = f
         .manifest
@@ -271,7 +279,17 @@ pub fn train(c: &TrainConfig, command: &str, resume: bool) -> Result<PathBuf, St
     // ---- Latent frames of every training frame (frozen encoder).
     let z_all = encode_all(&ae, &p, &device, c);
     // ---- Stage 2: trajectory seq2seq.
-    let tr_t = stage_traj(c, &p, &run, &ad, &consts(&ad), &ae_t, &z_all, &mut rng, resume)?;
+    let tr_t = stage_traj(
+        c,
+        &p,
+        &run,
+        &ad,
+        &consts(&ad),
+        &ae_t,
+        &z_all,
+        &mut rng,
+        resume,
+    )?;
     let mut traj = Traj::new(c, &device);
     traj.enc.import("traj_enc", &tr_t, &device)?;
     let m_all = future_all(&traj, &p, &z_all, &device, c);
@@ -287,7 +305,13 @@ pub fn train(c: &TrainConfig, command: &str, resume: bool) -> Result<PathBuf, St
     Ok(out)
 }
 
-fn ae_batch(p: &Prepared, rng: &mut Pcg32, b: usize, j: usize, dev: &Device) -> (Tensor<2>, Tensor<3>) {
+fn ae_batch(
+    p: &Prepared,
+    rng: &mut Pcg32,
+    b: usize,
+    j: usize,
+    dev: &Device,
+) -> (Tensor<2>, Tensor<3>) {
     let fd = 3 * j + 4;
     let mut x = Vec::with_capacity(b * fd);
     let mut q = Vec::with_capacity(b * 4 * j);
@@ -384,7 +408,11 @@ fn encode_all(ae: &PoseAe, p: &Prepared, dev: &Device, c: &TrainConfig) -> Vec<f
     let mut out = Vec::with_capacity(n * zd);
     for chunk in p.feats.chunks(4096 * fd) {
         let b = chunk.len() / fd;
-        out.extend(values(ae.enc.forward(tensor2(chunk.to_vec(), [b, fd], dev))));
+        out.extend(values(ae.enc.forward(tensor2(
+            chunk.to_vec(),
+            [b, fd],
+            dev,
+        ))));
     }
     out
 }
@@ -494,7 +522,11 @@ fn stage_traj(
             .map(|kk| {
                 let v: Vec<f32> = starts
                     .iter()
-                    .flat_map(|&s| p.feats[(s + kk) * fd..(s + kk) * fd + 3 * j].iter().copied())
+                    .flat_map(|&s| {
+                        p.feats[(s + kk) * fd..(s + kk) * fd + 3 * j]
+                            .iter()
+                            .copied()
+                    })
                     .collect();
                 tensor2(v, [b, 3 * j], ad)
             })
@@ -506,7 +538,10 @@ fn stage_traj(
         let (_, x0) = ae.decode(zs[0].clone(), c.dims.z_pose, k);
         let mut prev = x0.narrow(1, 0, 3 * j);
         for (kk, zh) in dec.iter().enumerate() {
-            latent = latent + ((zh.clone() - zs[kk + 1].clone()) / zstd_t.clone()).powi_scalar(2).mean();
+            latent = latent
+                + ((zh.clone() - zs[kk + 1].clone()) / zstd_t.clone())
+                    .powi_scalar(2)
+                    .mean();
             let (_, xh) = ae.decode(zh.clone(), c.dims.z_pose, k);
             let ph = xh.narrow(1, 0, 3 * j);
             let vh = ph.clone() - prev;
@@ -586,8 +621,16 @@ fn stage_dyn(
     let zd = d.z_pose + d.z_vel;
     let (_, zstd) = moments(z_all, zd);
     let (_, mstd) = moments(m_all, d.m);
-    let zw = tensor2(zstd.iter().map(|s| 1.0 / (s * dc.z_sigma)).collect(), [1, zd], ad);
-    let mw = tensor2(mstd.iter().map(|s| 1.0 / (s * dc.m_sigma)).collect(), [1, d.m], ad);
+    let zw = tensor2(
+        zstd.iter().map(|s| 1.0 / (s * dc.z_sigma)).collect(),
+        [1, zd],
+        ad,
+    );
+    let mw = tensor2(
+        mstd.iter().map(|s| 1.0 / (s * dc.m_sigma)).collect(),
+        [1, d.m],
+        ad,
+    );
     let mut optim = AdamConfig::new()
         .with_grad_clipping(Some(GradientClippingConfig::Norm(c.grad_clip)))
         .init();
@@ -598,6 +641,7 @@ fn stage_dyn(
     )?;
     let t0 = Instant::now();
     let steps = dc.stage.steps;
+    let stop = dc.stop_after.unwrap_or(steps).min(steps);
     let b = dc.stage.batch;
     let tw = dc.window;
     let clamp = c.log_sigma_clamp;
@@ -615,7 +659,7 @@ fn stage_dyn(
         })
         .collect();
     let mut carry: Vec<Vec<f32>> = vec![vec![0.0; b * d.h]; d.h_layers];
-    for step in start..steps {
+    for step in start..stop {
         let starts: Vec<usize> = cursor.iter().map(|c| c.0).collect();
         let gather = |src: &[f32], w: usize, t: usize| -> Tensor<2> {
             let v: Vec<f32> = starts
@@ -643,15 +687,26 @@ fn stage_dyn(
             let ht = h[d.h_layers - 1].clone();
             let (mpf, lpf) = gaussian(model.prior_f.forward(ht.clone()), clamp);
             let (mqf, lqf) = gaussian(
-                model.post_f.forward(Tensor::cat(vec![ht.clone(), m.clone()], 1)),
+                model
+                    .post_f
+                    .forward(Tensor::cat(vec![ht.clone(), m.clone()], 1)),
                 clamp,
             );
             let ef = tensor2(normals(rng, b * d.f), [b, d.f], ad);
             let f = mqf.clone() + lqf.clone().exp() * ef;
-            let mh = model.m_net.forward(Tensor::cat(vec![f.clone(), ht.clone()], 1));
-            nll_m = nll_m + ((mh - m.clone()) * mw.clone()).powi_scalar(2).sum_dim(1).mean() * 0.5;
+            let mh = model
+                .m_net
+                .forward(Tensor::cat(vec![f.clone(), ht.clone()], 1));
+            nll_m = nll_m
+                + ((mh - m.clone()) * mw.clone())
+                    .powi_scalar(2)
+                    .sum_dim(1)
+                    .mean()
+                    * 0.5;
             let (mps, lps) = gaussian(
-                model.prior_s.forward(Tensor::cat(vec![ht.clone(), m.clone()], 1)),
+                model
+                    .prior_s
+                    .forward(Tensor::cat(vec![ht.clone(), m.clone()], 1)),
                 clamp,
             );
             let (mqs, lqs) = gaussian(
@@ -662,7 +717,9 @@ fn stage_dyn(
             );
             let es = tensor2(normals(rng, b * d.s), [b, d.s], ad);
             let s = mqs.clone() + lqs.clone().exp() * es;
-            let zh = model.z_net.forward(Tensor::cat(vec![s.clone(), ht.clone()], 1));
+            let zh = model
+                .z_net
+                .forward(Tensor::cat(vec![s.clone(), ht.clone()], 1));
             nll_z = nll_z + ((zh - z) * zw.clone()).powi_scalar(2).sum_dim(1).mean() * 0.5;
             let ks = kl(mqs.clone(), lqs.clone(), mps, lps).mean();
             let kf = kl(mqf, lqf, mpf, lpf).mean();
@@ -702,7 +759,10 @@ fn stage_dyn(
             Tensor::cat((0..n).map(|t| qs_stats[t].0.clone()).collect(), 0),
             Tensor::cat((0..n).map(|t| qs_stats[t].1.clone()).collect(), 0),
         );
-        let (mtd, ltd) = gaussian(model.td_q.forward(Tensor::cat(vec![s2.clone(), h1, h2], 1)), clamp);
+        let (mtd, ltd) = gaussian(
+            model.td_q.forward(Tensor::cat(vec![s2.clone(), h1, h2], 1)),
+            clamp,
+        );
         let e = tensor2(normals(rng, n * b * d.s), [n * b, d.s], ad);
         let s1 = mtd.clone() + ltd.clone().exp() * e;
         let td_kl = kl(mtd, ltd, mq1, lq1).mean();
@@ -734,7 +794,7 @@ fn stage_dyn(
             ]);
             progress("dyn", step, steps, t0, lv);
         }
-        if (step + 1) % c.checkpoint_every == 0 && step + 1 < steps {
+        if (step + 1) % c.checkpoint_every == 0 && step + 1 < stop {
             let mut t = Tensors::new();
             model.export(&mut t);
             write_ckpt(&run.ckpt("dyn"), c, &t, step + 1, false);
@@ -742,7 +802,7 @@ fn stage_dyn(
     }
     let mut t = Tensors::new();
     model.export(&mut t);
-    write_ckpt(&run.ckpt("dyn"), c, &t, steps, true);
+    write_ckpt(&run.ckpt("dyn"), c, &t, stop, stop == steps);
     Ok(t)
 }
 

@@ -5,6 +5,7 @@ use super::datastats::FrameFeat;
 use super::metrics::quantile;
 use crate::data::{Clip, Dataset, RATE_HZ, facing};
 use crate::plot::{FilmRow, StickSkeleton, View, filmstrip};
+use glam::{Quat, Vec3};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -31,7 +32,8 @@ pub struct ClassRow {
     pub held_out_clips: usize,
 }
 
-/// Body-shape statistics of one family (metres, over all its frames).
+/// Body-shape statistics of one family (metres, world frame, over all its frames), chosen to
+/// expose retarget errors: on the shared canonical skeleton both families should agree.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct FamilyRow {
     /// Family.
@@ -42,19 +44,28 @@ pub struct FamilyRow {
     pub minutes: f64,
     /// Median hips height.
     pub hips_median: f64,
-    /// 95th percentile of the head-end height (standing stature).
-    pub head_p95: f64,
-    /// 5th percentile of the toe heights (where the feet rest).
-    pub toe_p5: f64,
-    /// Median height of the hands relative to the hips (negative: hands below the hips).
-    pub hands_rel_hips_median: f64,
+    /// Median head-end height above the hips.
+    pub head_above_hips: f64,
+    /// Median height of the up-leg (hip) joints relative to the hips joint (the canonical rest
+    /// offset is about -0.10: the thighs hang below the pelvis).
+    pub upleg_rel_hips: f64,
+    /// Median tilt (degrees) of the hips' local +Y axis from world up (an upright pelvis is
+    /// near 0).
+    pub pelvis_tilt_deg: f64,
+    /// 5th percentile of the lowest foot joint's height (where the feet rest).
+    pub lowest_foot_p5: f64,
+    /// Median of the lowest foot joint's height.
+    pub lowest_foot_p50: f64,
+    /// Median shoulder (upper-arm joint) height above the hips.
+    pub shoulders_above_hips: f64,
     /// Fraction of frames upright: head above the hips above both ankles.
     pub upright: f64,
     /// Fraction of frames whose left hip is on the facing frame's left (+X).
     pub left_is_left: f64,
-    /// Median forward (facing +Z) offset of the toes from the ankles (positive: toes point
-    /// forward).
-    pub toe_forward_median: f64,
+    /// Median over clips of the largest joint speed (m/s) from frame 0 to frame 1.
+    pub start_speed_median: f64,
+    /// 99th percentile of the per-frame largest joint speed (m/s) over the other frames.
+    pub speed_p99: f64,
 }
 
 /// Per-class rows (sorted by class) and per-family rows.
@@ -84,10 +95,7 @@ pub fn summarize(ds: &Dataset) -> (Vec<ClassRow>, Vec<FamilyRow>) {
     let mut fams: Vec<String> = ds.clips.iter().map(|c| c.family.clone()).collect();
     fams.sort();
     fams.dedup();
-    let families = fams
-        .iter()
-        .map(|f| family_row(ds, f))
-        .collect();
+    let families = fams.iter().map(|f| family_row(ds, f)).collect();
     (classes.into_values().collect(), families)
 }
 
@@ -96,14 +104,18 @@ fn family_row(ds: &Dataset, family: &str) -> FamilyRow {
     let j = s.len();
     let idx = |n: &str| s.joint_index(n).unwrap_or(0);
     let (hips, head) = (0usize, idx("HeadEnd"));
-    let (lf, rf) = (idx("LeftFoot"), idx("RightFoot"));
-    let (lt, rt) = (idx("LeftToeBase"), idx("RightToeBase"));
-    let (lh, rh) = (idx("LeftHand"), idx("RightHand"));
-    let lhip = idx("LeftUpLeg");
+    let feet = [
+        idx("LeftFoot"),
+        idx("RightFoot"),
+        idx("LeftToeBase"),
+        idx("RightToeBase"),
+    ];
+    let (lul, rul) = (idx("LeftUpLeg"), idx("RightUpLeg"));
+    let (la, ra) = (idx("LeftArm"), idx("RightArm"));
     let clips: Vec<&Clip> = ds.clips.iter().filter(|c| c.family == family).collect();
     let mut ff = FrameFeat::new(facing(), j);
-    let (mut hv, mut headv, mut toev, mut handv, mut toef) =
-        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut v: [Vec<f64>; 7] = Default::default();
+    let (mut starts, mut speeds) = (Vec::new(), Vec::new());
     let (mut up, mut left, mut n) = (0usize, 0usize, 0usize);
     let mut frames = 0usize;
     for c in &clips {
@@ -111,18 +123,27 @@ fn family_row(ds: &Dataset, family: &str) -> FamilyRow {
         for f in 0..c.frames() {
             let w = &c.world[f * j..(f + 1) * j];
             let y = |k: usize| w[k][1] as f64;
-            hv.push(y(hips));
-            headv.push(y(head));
-            toev.push(y(lt));
-            toev.push(y(rt));
-            handv.push(y(lh) - y(hips));
-            handv.push(y(rh) - y(hips));
-            up += (y(head) > y(hips) && y(hips) > y(lf).max(y(rf))) as usize;
+            v[0].push(y(hips));
+            v[1].push(y(head) - y(hips));
+            v[2].push(0.5 * (y(lul) + y(rul)) - y(hips));
+            let q = Quat::from_array(c.rotations[f * j]);
+            v[3].push((q * Vec3::Y).angle_between(Vec3::Y).to_degrees() as f64);
+            v[4].push(feet.iter().map(|&k| y(k)).fold(f64::INFINITY, f64::min));
+            v[5].push(0.5 * (y(la) + y(ra)) - y(hips));
+            let ankles = y(feet[0]).max(y(feet[1]));
+            up += (y(head) > y(hips) && y(hips) > ankles) as usize;
             let (_, rel) = ff.rel(w);
-            left += (rel[3 * lhip] > 0.0) as usize;
-            toef.push((rel[3 * lt + 2] - rel[3 * lf + 2]) as f64);
-            toef.push((rel[3 * rt + 2] - rel[3 * rf + 2]) as f64);
+            left += (rel[3 * lul] > 0.0) as usize;
             n += 1;
+            if f > 0 {
+                let p = &c.world[(f - 1) * j..f * j];
+                let sp = super::metrics::max_joint_speed(p, w, RATE_HZ);
+                if f == 1 {
+                    starts.push(sp);
+                } else {
+                    speeds.push(sp);
+                }
+            }
         }
     }
     let n = n.max(1) as f64;
@@ -130,26 +151,96 @@ fn family_row(ds: &Dataset, family: &str) -> FamilyRow {
         family: family.to_string(),
         clips: clips.len(),
         minutes: frames as f64 / RATE_HZ / 60.0,
-        hips_median: quantile(&hv, 0.5),
-        head_p95: quantile(&headv, 0.95),
-        toe_p5: quantile(&toev, 0.05),
-        hands_rel_hips_median: quantile(&handv, 0.5),
+        hips_median: quantile(&v[0], 0.5),
+        head_above_hips: quantile(&v[1], 0.5),
+        upleg_rel_hips: quantile(&v[2], 0.5),
+        pelvis_tilt_deg: quantile(&v[3], 0.5),
+        lowest_foot_p5: quantile(&v[4], 0.05),
+        lowest_foot_p50: quantile(&v[4], 0.5),
+        shoulders_above_hips: quantile(&v[5], 0.5),
         upright: up as f64 / n,
         left_is_left: left as f64 / n,
-        toe_forward_median: quantile(&toef, 0.5),
+        start_speed_median: quantile(&starts, 0.5),
+        speed_p99: quantile(&speeds, 0.99),
     }
 }
 
-/// The summary as a text table.
+/// Warnings about likely retarget or trimming problems in the family rows.
+pub fn warnings(families: &[FamilyRow]) -> Vec<String> {
+    let mut w = Vec::new();
+    for f in families {
+        if f.upleg_rel_hips > -0.03 {
+            w.push(format!(
+                "{}: the up-leg (hip) joints sit {:+.3} m relative to the hips joint (expected about \
+                 -0.10: thighs below the pelvis); the pelvis is tilted {:.0} deg from upright, so the \
+                 legs are displaced upwards",
+                f.family, f.upleg_rel_hips, f.pelvis_tilt_deg
+            ));
+        } else if f.pelvis_tilt_deg > 45.0 {
+            w.push(format!(
+                "{}: the pelvis (hips joint) is tilted {:.0} deg from upright",
+                f.family, f.pelvis_tilt_deg
+            ));
+        }
+        if f.lowest_foot_p5 > 0.08 || f.lowest_foot_p50 > 0.12 {
+            w.push(format!(
+                "{}: the feet float: the lowest foot joint's height has median {:.3} m and 5th \
+                 percentile {:.3} m (expected a few cm)",
+                f.family, f.lowest_foot_p50, f.lowest_foot_p5
+            ));
+        }
+        if f.upright < 0.95 {
+            w.push(format!(
+                "{}: only {:.1}% of frames are upright (head > hips > ankles)",
+                f.family,
+                100.0 * f.upright
+            ));
+        }
+        if f.left_is_left < 0.95 {
+            w.push(format!(
+                "{}: the left hip is on the facing frame's left in only {:.1}% of frames",
+                f.family,
+                100.0 * f.left_is_left
+            ));
+        }
+        if f.start_speed_median > 1.5 * f.speed_p99 {
+            w.push(format!(
+                "{}: clips start with a pop: median largest joint speed from frame 0 to 1 is {:.1} \
+                 m/s, vs a 99th percentile of {:.1} m/s elsewhere (an untrimmed calibration frame?)",
+                f.family, f.start_speed_median, f.speed_p99
+            ));
+        }
+    }
+    if let [a, b] = families {
+        for (name, x, y) in [
+            ("head above hips", a.head_above_hips, b.head_above_hips),
+            (
+                "shoulders above hips",
+                a.shoulders_above_hips,
+                b.shoulders_above_hips,
+            ),
+        ] {
+            if (x - y).abs() > 0.05 {
+                w.push(format!(
+                    "families differ in {name}: {} {x:.3} m vs {} {y:.3} m",
+                    a.family, b.family
+                ));
+            }
+        }
+    }
+    w
+}
+
+/// The summary as a text table, followed by warnings.
 pub fn table(classes: &[ClassRow], families: &[FamilyRow]) -> String {
     let mut s = format!(
-        "{:<8} {:<16} {:>5} {:>8} {:>8} {:>8} {:>9} {:>8}\n",
+        "{:<8} {:<16} {:>5} {:>8} {:>8} {:>8} {:>11} {:>8}\n",
         "class", "families", "clips", "minutes", "frames", "train", "held-out", "trimmed"
     );
     let mut tot = ClassRow::default();
     for r in classes {
         s.push_str(&format!(
-            "{:<8} {:<16} {:>5} {:>8.2} {:>8} {:>8} {:>9} {:>8}\n",
+            "{:<8} {:<16} {:>5} {:>8.2} {:>8} {:>8} {:>11} {:>8}\n",
             r.class,
             r.families.join("+"),
             r.clips,
@@ -168,7 +259,7 @@ pub fn table(classes: &[ClassRow], families: &[FamilyRow]) -> String {
         tot.trimmed += r.trimmed;
     }
     s.push_str(&format!(
-        "{:<8} {:<16} {:>5} {:>8.2} {:>8} {:>8} {:>9} {:>8}\n",
+        "{:<8} {:<16} {:>5} {:>8.2} {:>8} {:>8} {:>11} {:>8}\n",
         "total",
         "",
         tot.clips,
@@ -179,33 +270,57 @@ pub fn table(classes: &[ClassRow], families: &[FamilyRow]) -> String {
         tot.trimmed
     ));
     s.push_str(
-        "\nheld-out: frames (clips). trimmed: leading calibration T-pose frames removed (30 Hz).\n\n",
+        "held-out: frames (clips); trimmed: leading calibration T-pose frames removed (30 Hz)\n\n",
     );
     s.push_str(&format!(
-        "{:<8} {:>5} {:>7} {:>6} {:>6} {:>7} {:>9} {:>8} {:>9} {:>8}\n",
-        "family", "clips", "minutes", "hips", "head", "toe p5", "hands-hip", "upright", "left=+X", "toe fwd"
+        "{:<8} {:>5} {:>7} {:>6} {:>9} {:>10} {:>7} {:>10} {:>10} {:>8} {:>8} {:>8} {:>11}\n",
+        "family",
+        "clips",
+        "minutes",
+        "hips",
+        "head-hips",
+        "upleg-hips",
+        "pelvis",
+        "foot p5/50",
+        "shldr-hips",
+        "upright",
+        "left=+X",
+        "start v",
+        "v p99"
     ));
     for f in families {
         s.push_str(&format!(
-            "{:<8} {:>5} {:>7.2} {:>6.3} {:>6.3} {:>7.3} {:>9.3} {:>7.1}% {:>8.1}% {:>8.3}\n",
+            "{:<8} {:>5} {:>7.2} {:>6.3} {:>9.3} {:>10.3} {:>6.0}d {:>10} {:>10.3} {:>7.1}% {:>7.1}% {:>8.1} {:>11.1}\n",
             f.family,
             f.clips,
             f.minutes,
             f.hips_median,
-            f.head_p95,
-            f.toe_p5,
-            f.hands_rel_hips_median,
+            f.head_above_hips,
+            f.upleg_rel_hips,
+            f.pelvis_tilt_deg,
+            format!("{:.3}/{:.3}", f.lowest_foot_p5, f.lowest_foot_p50),
+            f.shoulders_above_hips,
             100.0 * f.upright,
             100.0 * f.left_is_left,
-            f.toe_forward_median
+            f.start_speed_median,
+            f.speed_p99
         ));
     }
     s.push_str(
-        "\nmetres, world frame: hips = median hips height; head = 95th pct head-end height; toe p5 = \
-         5th pct toe height;\nhands-hip = median hand height minus hips height; upright = head > hips > \
-         both ankles; left=+X = left hip on the\nfacing frame's left; toe fwd = median forward offset of \
-         the toe from the ankle in the facing frame.\n",
+        "metres, world frame, medians unless noted: hips = hips height; head-hips, upleg-hips, \
+         shldr-hips = height of the head end, the\nup-leg joints, the upper-arm joints above the \
+         hips; pelvis = tilt of the hips' local +Y from up; foot p5/50 = lowest foot\njoint \
+         height; upright = head > hips > ankles; left=+X = left hip on the facing frame's left; \
+         start v = largest joint\nspeed frame 0 -> 1 (m/s); v p99 = 99th pct of the per-frame \
+         largest joint speed elsewhere\n",
     );
+    let w = warnings(families);
+    if !w.is_empty() {
+        s.push('\n');
+        for l in w {
+            s.push_str(&format!("WARNING {l}\n"));
+        }
+    }
     s
 }
 
@@ -225,18 +340,47 @@ fn second_frames(clip: &Clip, n: usize) -> Vec<usize> {
         .collect()
 }
 
-/// The clip shown for a family: its first walk clip of at least 6 s, else its longest clip.
+/// Median height of the lowest foot joint of a clip.
+fn foot_median(ds: &Dataset, c: &Clip) -> f64 {
+    let j = ds.skeleton.len();
+    let feet: Vec<usize> = ["LeftFoot", "RightFoot", "LeftToeBase", "RightToeBase"]
+        .iter()
+        .filter_map(|n| ds.skeleton.joint_index(n))
+        .collect();
+    let v: Vec<f64> = (0..c.frames())
+        .map(|f| {
+            feet.iter()
+                .map(|&k| c.world[f * j + k][1] as f64)
+                .fold(f64::INFINITY, f64::min)
+        })
+        .collect();
+    quantile(&v, 0.5)
+}
+
+/// The clip shown for a family: among its walk clips of at least 3 s the one whose feet are
+/// lowest (flat ground rather than uneven terrain), else its longest clip.
 fn pick_clip<'a>(ds: &'a Dataset, family: &str) -> Option<&'a Clip> {
-    let six = (6.0 * RATE_HZ) as usize;
+    let three = (3.0 * RATE_HZ) as usize;
     ds.clips
         .iter()
-        .find(|c| c.family == family && c.class == "walk" && c.frames() >= six)
+        .filter(|c| c.family == family && c.class == "walk" && c.frames() >= three)
+        .min_by(|a, b| foot_median(ds, a).total_cmp(&foot_median(ds, b)))
         .or_else(|| {
             ds.clips
                 .iter()
                 .filter(|c| c.family == family)
                 .max_by_key(|c| c.frames())
         })
+}
+
+/// `n` frames evenly spaced, at most 1 s apart, from the start of `clip`; and the spacing (s).
+fn spaced_frames(clip: &Clip, n: usize) -> (Vec<usize>, f64) {
+    let last = clip.frames() - 1;
+    let step = (RATE_HZ.round() as usize).min(last / (n - 1).max(1)).max(1);
+    (
+        (0..n).map(|k| (k * step).min(last)).collect(),
+        step as f64 / RATE_HZ,
+    )
 }
 
 /// Render `data-check.png` (one clip per family, 6 frames 1 s apart, front and side view) and
@@ -255,19 +399,17 @@ pub fn render(ds: &Dataset, out_dir: &Path) -> Result<Vec<PathBuf>, String> {
         let Some(c) = pick_clip(ds, fam) else {
             continue;
         };
-        let frames: Vec<Vec<[f32; 3]>> = second_frames(c, 6)
-            .into_iter()
-            .map(|f| rel_frame(c, f, j))
-            .collect();
+        let (at, step) = spaced_frames(c, 6);
+        let frames: Vec<Vec<[f32; 3]>> = at.into_iter().map(|f| rel_frame(c, f, j)).collect();
         for view in [View::Front, View::Side] {
             rows.push(FilmRow {
-                label: format!("{} {} {}", fam, c.class, c.name),
+                label: format!("{} {} {} DT={:.1}S", fam, c.class, c.name, step),
                 view,
                 frames: frames.clone(),
             });
         }
     }
-    let labels: Vec<String> = (0..6).map(|k| format!("T={k}S")).collect();
+    let labels: Vec<String> = (0..6).map(|k| format!("FRAME {k}")).collect();
     let mut written = Vec::new();
     let c = filmstrip(
         &sk,
@@ -305,6 +447,7 @@ pub fn render(ds: &Dataset, out_dir: &Path) -> Result<Vec<PathBuf>, String> {
             });
         }
     }
+    let labels: Vec<String> = (0..6).map(|k| format!("T={k}S")).collect();
     let c = filmstrip(
         &sk,
         &rows,

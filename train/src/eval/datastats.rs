@@ -20,6 +20,9 @@ pub const FOOT_JOINTS: [&str; 4] = ["LeftFoot", "LeftToeBase", "RightFoot", "Rig
 pub const CONTACT_THRESHOLD: f64 = 0.05;
 /// A foot joint's ground height is this quantile of its height over all data frames.
 pub const GROUND_QUANTILE: f64 = 0.05;
+/// The explosion detector's "data maximum" joint speed is this quantile of the per-frame largest
+/// joint speed (frames 2.. of every clip), robust to mocap glitches and clip-start pops.
+pub const SPEED_QUANTILE: f64 = 0.999;
 /// Tolerance (m) on the data's hips height range for the explosion detector.
 pub const HIPS_TOLERANCE: f64 = 0.05;
 /// Principal components kept for the Fréchet distance.
@@ -153,8 +156,10 @@ pub struct DataStats {
     pub rate_hz: f64,
     /// Per class, plus [`ALL`].
     pub classes: BTreeMap<String, ClassStats>,
-    /// Largest world joint speed (m/s) in the data.
+    /// Largest world joint speed (m/s) in the data (raw maximum over all frames).
     pub max_joint_speed: f64,
+    /// The robust data maximum: [`SPEED_QUANTILE`] of the per-frame largest joint speed.
+    pub robust_max_joint_speed: f64,
     /// Hips height range (m) of the data.
     pub hips_range: [f64; 2],
     /// The explosion limits derived from the data.
@@ -240,6 +245,7 @@ pub fn compute(data: &Dataset, facing: FacingJoints, rate_hz: f64) -> Result<Dat
     let mut ff = FrameFeat::new(facing, j);
     let mut views = Vec::with_capacity(data.clips.len());
     let mut max_speed = 0.0f64;
+    let mut frame_speeds = Vec::new();
     let (mut hips_lo, mut hips_hi) = (f64::INFINITY, f64::NEG_INFINITY);
     let mut foot_heights: Vec<Vec<f64>> = vec![Vec::new(); foot_joints.len()];
     for c in &data.clips {
@@ -252,7 +258,11 @@ pub fn compute(data: &Dataset, facing: FacingJoints, rate_hz: f64) -> Result<Dat
             rel.extend_from_slice(p);
             if f > 0 {
                 facing_velocity(w(f - 1), w(f), yaw, rate_hz, &mut vel[f * r..(f + 1) * r]);
-                max_speed = max_speed.max(max_joint_speed(w(f - 1), w(f), rate_hz));
+                let v = max_joint_speed(w(f - 1), w(f), rate_hz);
+                max_speed = max_speed.max(v);
+                if f > 1 {
+                    frame_speeds.push(v);
+                }
             }
             let h = c.world[f * j][1] as f64;
             hips_lo = hips_lo.min(h);
@@ -277,6 +287,8 @@ pub fn compute(data: &Dataset, facing: FacingJoints, rate_hz: f64) -> Result<Dat
         .map(|h| quantile(h, GROUND_QUANTILE))
         .collect();
     drop(foot_heights);
+    let robust_speed = quantile(&frame_speeds, SPEED_QUANTILE);
+    drop(frame_speeds);
     // Fréchet space from the training frames.
     let dim_in = 2 * r;
     let mut raw = GaussAcc::new(dim_in);
@@ -284,10 +296,11 @@ pub fn compute(data: &Dataset, facing: FacingJoints, rate_hz: f64) -> Result<Dat
     for v in views.iter().filter(|v| !v.held_out) {
         let n = v.rel.len() / r;
         for f in 1..n {
-            for (o, s) in x
-                .iter_mut()
-                .zip(v.rel[f * r..(f + 1) * r].iter().chain(&v.vel[f * r..(f + 1) * r]))
-            {
+            for (o, s) in x.iter_mut().zip(
+                v.rel[f * r..(f + 1) * r]
+                    .iter()
+                    .chain(&v.vel[f * r..(f + 1) * r]),
+            ) {
                 *o = *s as f64;
             }
             raw.push(&x);
@@ -348,7 +361,7 @@ pub fn compute(data: &Dataset, facing: FacingJoints, rate_hz: f64) -> Result<Dat
     for v in views.iter().filter(|v| !v.held_out) {
         let lab = names.iter().position(|n| *n == v.class).unwrap_or(0) as u16;
         for f in 0..v.rel.len() / r {
-            if k % stride == 0 {
+            if k.is_multiple_of(stride) {
                 refs.extend_from_slice(&v.rel[f * r..(f + 1) * r]);
                 labels.push(lab);
             }
@@ -372,8 +385,9 @@ pub fn compute(data: &Dataset, facing: FacingJoints, rate_hz: f64) -> Result<Dat
         rate_hz,
         classes,
         max_joint_speed: max_speed,
+        robust_max_joint_speed: robust_speed,
         hips_range: [hips_lo, hips_hi],
-        limits: ExplosionLimits::from_data(max_speed, hips_lo, hips_hi, HIPS_TOLERANCE),
+        limits: ExplosionLimits::from_data(robust_speed, hips_lo, hips_hi, HIPS_TOLERANCE),
         foot_joints,
         foot_ground,
         fd,

@@ -20,7 +20,12 @@ pub fn slug(name: &str) -> String {
         .collect()
 }
 
-fn save(c: &crate::plot::Canvas, dir: &Path, name: &str, out: &mut Vec<String>) -> Result<(), String> {
+fn save(
+    c: &crate::plot::Canvas,
+    dir: &Path,
+    name: &str,
+    out: &mut Vec<String>,
+) -> Result<(), String> {
     c.save_png(&dir.join(name))?;
     out.push(name.to_string());
     Ok(())
@@ -85,7 +90,10 @@ pub(super) fn write_all(
                 Band {
                     label: format!("DATA {} P5-P95", f9.data_class),
                     color: [90, 90, 90],
-                    points: vec![(0.0, f9.data_p5, f9.data_p95), (t_end, f9.data_p5, f9.data_p95)],
+                    points: vec![
+                        (0.0, f9.data_p5, f9.data_p95),
+                        (t_end, f9.data_p5, f9.data_p95),
+                    ],
                 },
                 Band {
                     label: "ROLLOUTS P5-P95".into(),
@@ -109,7 +117,12 @@ pub(super) fn write_all(
             ],
             ..Default::default()
         };
-        save(&ch.render(720, 420), dir, &format!("fig9_{s}.png"), &mut out)?;
+        save(
+            &ch.render(720, 420),
+            dir,
+            &format!("fig9_{s}.png"),
+            &mut out,
+        )?;
         // Fig. 9, long: per-second means of the stability rollouts.
         let len = fi.dist_per_s.iter().map(|v| v.len()).max().unwrap_or(0) as f64;
         let mut ch = Chart {
@@ -120,7 +133,10 @@ pub(super) fn write_all(
             bands: vec![Band {
                 label: format!("DATA {} P5-P95", f9.data_class),
                 color: [90, 90, 90],
-                points: vec![(0.0, f9.data_p5, f9.data_p95), (len, f9.data_p5, f9.data_p95)],
+                points: vec![
+                    (0.0, f9.data_p5, f9.data_p95),
+                    (len, f9.data_p5, f9.data_p95),
+                ],
             }],
             ..Default::default()
         };
@@ -136,7 +152,12 @@ pub(super) fn write_all(
                 mark: Mark::ThinLine,
             });
         }
-        save(&ch.render(900, 420), dir, &format!("fig9_long_{s}.png"), &mut out)?;
+        save(
+            &ch.render(900, 420),
+            dir,
+            &format!("fig9_long_{s}.png"),
+            &mut out,
+        )?;
         // Class occupancy over time.
         let tr = &rep.starts[i].transitions;
         let mut ch = Chart {
@@ -146,6 +167,7 @@ pub(super) fn write_all(
             ),
             x_label: "TIME (S)".into(),
             y_label: "FRACTION OF LABELS".into(),
+            x_range: Some((0.0, tr.occupancy_over_time.len() as f64 * tr.bin_s)),
             y_range: Some((0.0, 1.05)),
             ..Default::default()
         };
@@ -162,7 +184,12 @@ pub(super) fn write_all(
                 mark: Mark::Line,
             });
         }
-        save(&ch.render(720, 420), dir, &format!("occupancy_{s}.png"), &mut out)?;
+        save(
+            &ch.render(720, 420),
+            dir,
+            &format!("occupancy_{s}.png"),
+            &mut out,
+        )?;
         // Filmstrip: up to 4 rollouts (front) and the first from the side, one frame a second.
         let ticks = fi.div.first().map(|v| v.len() / r).unwrap_or(0);
         if ticks > 0 {
@@ -248,7 +275,12 @@ pub(super) fn write_all(
                     mark: Mark::Dots,
                 });
             }
-            save(&ch.render(560, 560), dir, &format!("latent_{name}.png"), &mut out)?;
+            save(
+                &ch.render(560, 560),
+                dir,
+                &format!("latent_{name}.png"),
+                &mut out,
+            )?;
         }
     }
     Ok(out)

@@ -206,8 +206,8 @@ impl GaussAcc {
                     + n * delta[i] * delta[j];
             }
         }
-        for i in 0..d {
-            self.sum[i] += other.sum[i] + n * delta[i];
+        for ((s, o), dl) in self.sum.iter_mut().zip(&other.sum).zip(&delta) {
+            *s += o + n * dl;
         }
         self.count += other.count;
     }

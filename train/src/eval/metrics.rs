@@ -177,13 +177,14 @@ impl StabilityMonitor {
         let mut speed_bad = false;
         if self.have_prev {
             let v = max_joint_speed(&self.prev_world, world, self.rate_hz);
-            speed_bad = !(v <= self.limits.max_joint_speed);
+            // NaN speeds count as too fast.
+            speed_bad = v.is_nan() || v > self.limits.max_joint_speed;
             let s = mean_joint_speed(&self.prev_rel, rel, self.rate_hz);
             self.win_sum += if s.is_finite() { s } else { 0.0 };
             self.win_n += 1;
             if self.win_n == self.window {
                 c.windows += 1;
-                if self.win_sum / self.window as f64 < self.frozen_speed {
+                if self.win_sum / (self.window as f64) < self.frozen_speed {
                     c.frozen_windows += 1;
                 }
                 self.win_sum = 0.0;
@@ -211,7 +212,12 @@ impl StabilityMonitor {
 
 /// Frozen windows of a whole sequence of root-relative poses (each `3 J` values): see
 /// [`StabilityMonitor`]. Returns `(frozen, windows)`.
-pub fn frozen_windows(rel: &[Vec<f32>], window: usize, frozen_speed: f64, rate_hz: f64) -> (u64, u64) {
+pub fn frozen_windows(
+    rel: &[Vec<f32>],
+    window: usize,
+    frozen_speed: f64,
+    rate_hz: f64,
+) -> (u64, u64) {
     let limits = ExplosionLimits {
         max_joint_speed: f64::INFINITY,
         hips_min: f64::NEG_INFINITY,
@@ -357,11 +363,19 @@ impl NearestClass {
             return None;
         }
         let mut best = (f32::INFINITY, 0usize);
+        let split = self.dim - self.dim % 8;
         for (i, r) in self.refs.chunks_exact(self.dim).enumerate() {
-            let mut d = 0.0f32;
-            for (a, b) in r.iter().zip(q) {
-                let e = a - b;
-                d += e * e;
+            // Eight independent lanes so the compiler vectorises the reduction.
+            let mut lanes = [0.0f32; 8];
+            for (ra, qa) in r[..split].chunks_exact(8).zip(q[..split].chunks_exact(8)) {
+                for l in 0..8 {
+                    let e = ra[l] - qa[l];
+                    lanes[l] += e * e;
+                }
+            }
+            let mut d: f32 = lanes.iter().sum();
+            for (a, b) in r[split..].iter().zip(&q[split..]) {
+                d += (a - b) * (a - b);
             }
             if d < best.0 {
                 best = (d, i);

@@ -118,11 +118,7 @@ pub fn default_threads() -> usize {
 }
 
 /// Run `f` over `jobs` on `threads` scoped threads; results in job order.
-pub fn par_map<T: Sync, R: Send>(
-    threads: usize,
-    jobs: &[T],
-    f: impl Fn(&T) -> R + Sync,
-) -> Vec<R> {
+pub fn par_map<T: Sync, R: Send>(threads: usize, jobs: &[T], f: impl Fn(&T) -> R + Sync) -> Vec<R> {
     let next = AtomicUsize::new(0);
     let mut out: Vec<(usize, R)> = std::thread::scope(|s| {
         let handles: Vec<_> = (0..threads.clamp(1, jobs.len().max(1)))
@@ -366,11 +362,7 @@ pub fn run(
         t.elapsed().as_secs_f64()
     );
     let prefix = match &opts.prefix {
-        Some(p) => Some(Arc::new(prefix::load_prefix(
-            p,
-            model.skeleton(),
-            rate,
-        )?)),
+        Some(p) => Some(Arc::new(prefix::load_prefix(p, model.skeleton(), rate)?)),
         None => None,
     };
     let starts = starts(&model, &stats, prefix.clone());
@@ -479,7 +471,15 @@ pub fn run(
     rep.all_pass = rep.targets.iter().all(|t| t.pass);
     if opts.plots {
         let t = Instant::now();
-        rep.plots = figures::write_all(&opts.out_dir, &model, &stats, &starts, &figure_inputs, &lat, &rep)?;
+        rep.plots = figures::write_all(
+            &opts.out_dir,
+            &model,
+            &stats,
+            &starts,
+            &figure_inputs,
+            &lat,
+            &rep,
+        )?;
         timing.insert("plots".to_string(), t.elapsed().as_secs_f64());
     }
     timing.insert("total".to_string(), t_all.elapsed().as_secs_f64());
@@ -500,7 +500,12 @@ struct FigureInput {
     dist_per_s: Vec<Vec<f64>>,
 }
 
-fn start_report(cx: &Ctx, st: &Start, so: &[StabOut], dv: &[Vec<f32>]) -> (StartReport, FigureInput) {
+fn start_report(
+    cx: &Ctx,
+    st: &Start,
+    so: &[StabOut],
+    dv: &[Vec<f32>],
+) -> (StartReport, FigureInput) {
     let stats = cx.stats;
     let opts = cx.opts;
     let rate = cx.rate;

@@ -44,16 +44,17 @@ pub fn resample(
     rate: f64,
 ) -> (Vec<[f32; 4]>, Vec<[f32; 3]>) {
     let n = hips.len();
-    if (fps - rate).abs() < 1e-6 || n < 2 || !(fps > 0.0) {
+    if (fps - rate).abs() < 1e-6 || n < 2 || fps.is_nan() || fps <= 0.0 {
         return (rot.to_vec(), hips.to_vec());
     }
-    let m = ((n - 1) as f64 / fps * rate).floor() as usize + 1;
+    // The small epsilon keeps the last frame when `fps` is a rounded rate (30.00003).
+    let m = ((n - 1) as f64 / fps * rate + 1e-3).floor() as usize + 1;
     let mut r = Vec::with_capacity(m * j);
     let mut h = Vec::with_capacity(m);
     for k in 0..m {
         let t = k as f64 / rate * fps;
         let i = (t.floor() as usize).min(n - 2);
-        let a = (t - i as f64) as f32;
+        let a = ((t - i as f64) as f32).clamp(0.0, 1.0);
         for q in 0..j {
             let qa = Quat::from_array(rot[i * j + q]);
             let qb = Quat::from_array(rot[(i + 1) * j + q]);

@@ -3,9 +3,7 @@
 use super::datastats::{DataStats, FD_COMPONENTS, FOOT_JOINTS};
 use super::linalg::{GaussAcc, Pca};
 use super::metrics::{ExplosionLimits, FootSkateResult, StabilityCounts};
-use super::{
-    EvalOptions, LATENT_TICKS, TARGET_APD_FRACTION, TARGET_FD, TARGET_FOOT_RATIO,
-};
+use super::{EvalOptions, LATENT_TICKS, TARGET_APD_FRACTION, TARGET_FD, TARGET_FOOT_RATIO};
 use crate::data::Dataset;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -133,8 +131,10 @@ pub struct DataInfo {
     pub minutes: f64,
     /// Per class (and `all`).
     pub classes: BTreeMap<String, DataClassInfo>,
-    /// Largest world joint speed (m/s).
+    /// Largest world joint speed (m/s), raw.
     pub max_joint_speed: f64,
+    /// Robust data maximum joint speed (m/s) the explosion limit is 2x of.
+    pub robust_max_joint_speed: f64,
     /// Hips height range (m).
     pub hips_range: [f64; 2],
     /// Explosion limits derived from the data.
@@ -203,6 +203,7 @@ impl DataInfo {
                 })
                 .collect(),
             max_joint_speed: s.max_joint_speed,
+            robust_max_joint_speed: s.robust_max_joint_speed,
             hips_range: s.hips_range,
             explosion_limits: s.limits,
             foot_joints: FOOT_JOINTS.iter().map(|n| n.to_string()).collect(),
@@ -370,11 +371,12 @@ pub fn latent_report(start: &str, lat: &[[(Vec<f32>, Vec<f32>); 2]]) -> Option<L
     if lat.len() < 2 {
         return None;
     }
-    let spread = |pick: &dyn Fn(&[(Vec<f32>, Vec<f32>); 2]) -> &Vec<f32>| -> f64 {
-        let d = pick(&lat[0]).len();
+    let spread = |slot: usize, z: bool| -> f64 {
+        let pick = |l: &(Vec<f32>, Vec<f32>)| if z { l.0.clone() } else { l.1.clone() };
+        let d = pick(&lat[0][slot]).len();
         let mut a = GaussAcc::new(d);
         for l in lat {
-            let v: Vec<f64> = pick(l).iter().map(|&x| x as f64).collect();
+            let v: Vec<f64> = pick(&l[slot]).iter().map(|&x| x as f64).collect();
             a.push(&v);
         }
         let g = a.finish();
@@ -384,8 +386,8 @@ pub fn latent_report(start: &str, lat: &[[(Vec<f32>, Vec<f32>); 2]]) -> Option<L
         start: start.to_string(),
         rollouts: lat.len(),
         ticks: LATENT_TICKS,
-        z_spread: [spread(&|l| &l[0].0), spread(&|l| &l[1].0)],
-        s_spread: [spread(&|l| &l[0].1), spread(&|l| &l[1].1)],
+        z_spread: [spread(0, true), spread(1, true)],
+        s_spread: [spread(0, false), spread(1, false)],
         z_pca_explained: latent_pca(lat, true).explained,
         s_pca_explained: latent_pca(lat, false).explained,
     })
@@ -436,7 +438,12 @@ pub fn targets(rep: &EvalReport) -> Vec<TargetRow> {
             })
         };
         let t = &s.stability.total;
-        row("nan ticks", t.nan_ticks.to_string(), "0".into(), t.nan_ticks == 0);
+        row(
+            "nan ticks",
+            t.nan_ticks.to_string(),
+            "0".into(),
+            t.nan_ticks == 0,
+        );
         row(
             "frozen windows",
             format!("{} / {}", t.frozen_windows, t.windows),
@@ -471,10 +478,14 @@ pub fn targets(rep: &EvalReport) -> Vec<TargetRow> {
         let f = &s.foot_skating;
         row(
             "foot skating gen/data",
-            format!(
-                "{:.3} / {:.3} m/s",
-                f.generated.mean_contact_speed, f.data.mean_contact_speed
-            ),
+            if f.generated.contacts == 0 {
+                format!("no contact / {:.3} m/s", f.data.mean_contact_speed)
+            } else {
+                format!(
+                    "{:.3} / {:.3} m/s",
+                    f.generated.mean_contact_speed, f.data.mean_contact_speed
+                )
+            },
             format!("<= {TARGET_FOOT_RATIO}x"),
             f.ratio <= TARGET_FOOT_RATIO,
         );

@@ -1,0 +1,69 @@
+//! `dfn eval MODEL`: stability, diversity, realism, foot skating and transitions of a model's
+//! rollouts against the data (see docs/evaluation.md); writes `eval.json` and PNG figures.
+
+use clap::Args;
+use dfn_train::data::{DataOptions, data_dir, load};
+use dfn_train::eval::{EvalOptions, report::targets_table, run as run_eval};
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Instant;
+
+/// Arguments of `dfn eval`.
+#[derive(Args, Debug)]
+pub struct EvalArgs {
+    /// Model file (.dfn).
+    pub model: PathBuf,
+    /// Output directory for eval.json and the PNG figures.
+    #[arg(long, default_value = "out/eval")]
+    pub out_dir: PathBuf,
+    /// Small counts for smoke tests (same JSON schema).
+    #[arg(long)]
+    pub quick: bool,
+    /// Also evaluate rollouts primed from this BVH (cmu 31-joint, cmu_daz 43-joint or
+    /// canonical skeleton).
+    #[arg(long)]
+    pub prefix: Option<PathBuf>,
+    /// Worker threads (default: available cores, at most 8).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Exit with an error when any target fails.
+    #[arg(long)]
+    pub strict: bool,
+}
+
+/// Run `dfn eval`.
+pub fn run(a: EvalArgs) -> Result<(), String> {
+    let t = Instant::now();
+    let model =
+        Arc::new(dfn::Model::load(&a.model).map_err(|e| format!("{}: {e}", a.model.display()))?);
+    let dir = data_dir();
+    let data = load(&dir, &DataOptions::default())
+        .map_err(|e| format!("loading the data from {}: {e}", dir.display()))?;
+    eprintln!(
+        "eval: loaded {} clips from {} in {:.1} s",
+        data.clips.len(),
+        dir.display(),
+        t.elapsed().as_secs_f64()
+    );
+    let mut opts = if a.quick {
+        EvalOptions::quick(&a.out_dir)
+    } else {
+        EvalOptions::full(&a.out_dir)
+    };
+    opts.prefix = a.prefix;
+    if let Some(n) = a.threads {
+        opts.threads = n.clamp(1, 64);
+    }
+    let rep = run_eval(model, &a.model, &data, &dir, &opts)?;
+    print!("{}", targets_table(&rep));
+    println!(
+        "wrote eval.json and {} figure(s) to {} in {:.1} s",
+        rep.plots.len(),
+        a.out_dir.display(),
+        t.elapsed().as_secs_f64()
+    );
+    if a.strict && !rep.all_pass {
+        return Err("some targets failed".into());
+    }
+    Ok(())
+}

@@ -1,0 +1,387 @@
+//! `dfn generate` (stream motion; write canonical BVH, or a rig's GLB with the motion
+//! retargeted onto it, and optionally a filmstrip PNG) and `dfn mannequin`.
+
+use crate::filmstrip::{self, Figure};
+use dfn::io::bvh::Bvh;
+use dfn::io::canonical::{self, Frame};
+use dfn::io::gltf_export::{self, Clip};
+use dfn::retarget::{BoneMapFile, GltfAsset, RigBinding, SkinSelect, Trs};
+use dfn::{Character, Model};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// The bundled model, relative to the workspace root.
+const DEFAULT_MODEL: &str = "assets/models/cmu-mixed.dfn";
+
+/// Arguments of `dfn generate`.
+#[derive(clap::Args)]
+pub struct GenerateArgs {
+    /// Model file (.dfn). Default: the bundled assets/models/cmu-mixed.dfn.
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// Seed state name (default: the model's first).
+    #[arg(long)]
+    seed_state: Option<String>,
+    /// Prime from this BVH on the canonical skeleton instead of a seed state.
+    #[arg(long, conflicts_with = "seed_state")]
+    prefix: Option<PathBuf>,
+    /// RNG seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Seconds of motion.
+    #[arg(long, default_value_t = 10.0)]
+    seconds: f64,
+    /// Noise temperature (1 = the model's distribution).
+    #[arg(long, default_value_t = 1.0)]
+    temperature: f32,
+    /// Retarget onto this glTF rig (.glb or .gltf; humanoid, see docs/retarget.md); the output
+    /// must then be .glb: the rig with the motion added as its first animation.
+    #[arg(long)]
+    rig: Option<PathBuf>,
+    /// Skin of the rig to drive: index or name (default: the first).
+    #[arg(long, requires = "rig")]
+    skin: Option<String>,
+    /// Explicit humanoid bone map (RON, VRM bone name -> joint name), overriding automatic
+    /// matching.
+    #[arg(long, requires = "rig")]
+    bone_map: Option<PathBuf>,
+    /// Also draw a filmstrip PNG (side view, stick figures: source skeleton on top, the
+    /// retargeted rig below when --rig is given).
+    #[arg(long)]
+    filmstrip: Option<PathBuf>,
+    /// Number of frames in the filmstrip.
+    #[arg(long, default_value_t = 8)]
+    filmstrip_frames: usize,
+    /// Output file: .bvh (canonical skeleton) or .glb (with --rig).
+    #[arg(long)]
+    out: PathBuf,
+}
+
+fn load(path: &Path) -> Result<Model, String> {
+    Model::load(path).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+fn ext(p: &Path) -> String {
+    p.extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase()
+}
+
+/// Run `dfn generate`.
+pub fn generate(a: GenerateArgs) -> Result<(), String> {
+    if !(a.seconds.is_finite() && a.seconds > 0.0 && a.seconds <= 86_400.0) {
+        return Err("--seconds must be within (0, 86400]".into());
+    }
+    let out_ext = ext(&a.out);
+    match (out_ext.as_str(), &a.rig) {
+        ("bvh", None) | ("glb", Some(_)) => {}
+        ("glb", None) => {
+            return Err(
+                "a .glb output needs --rig RIG.glb (e.g. --rig assets/mannequin.glb)".into(),
+            );
+        }
+        ("bvh", Some(_)) => {
+            return Err("--rig writes the rig with its animation: use a .glb output".into());
+        }
+        _ => {
+            return Err(format!(
+                "--out must end in .bvh or .glb: {}",
+                a.out.display()
+            ));
+        }
+    }
+    if a.filmstrip.is_some() && !(1..=64).contains(&a.filmstrip_frames) {
+        return Err("--filmstrip-frames must be within 1..=64".into());
+    }
+    let path = a.model.clone().unwrap_or_else(|| {
+        PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("..")
+            .join(DEFAULT_MODEL)
+    });
+    let m = Arc::new(load(&path)?);
+    let mut c = match (&a.seed_state, &a.prefix) {
+        (_, Some(p)) => {
+            let b = Bvh::load(p).map_err(|e| format!("{}: {e}", p.display()))?;
+            let (rot, hips) = canonical::prefix_from_bvh(m.skeleton(), &b)
+                .map_err(|e| format!("{}: {e}", p.display()))?;
+            Character::from_prefix(m.clone(), &rot, &hips, a.seed).map_err(|e| e.to_string())?
+        }
+        (Some(name), None) => {
+            Character::with_seed_state(m.clone(), name, a.seed).map_err(|_| {
+                let names: Vec<&str> = m.seed_state_names().collect();
+                format!(
+                    "unknown seed state {name:?}; the model has: {}",
+                    names.join(", ")
+                )
+            })?
+        }
+        (None, None) => Character::new(m.clone(), 0, a.seed).map_err(|e| e.to_string())?,
+    };
+    c.set_temperature(a.temperature)
+        .map_err(|e| e.to_string())?;
+
+    // The rig, bound before streaming so a refused rig fails fast.
+    let rig = match &a.rig {
+        Some(p) => {
+            let asset = GltfAsset::load(p).map_err(|e| e.to_string())?;
+            let skin = a
+                .skin
+                .as_deref()
+                .map_or(SkinSelect::First, SkinSelect::parse);
+            let r = asset
+                .rig(skin)
+                .map_err(|e| format!("{}: {e}", p.display()))?;
+            let map = match &a.bone_map {
+                Some(bm) => Some(BoneMapFile::load(bm).map_err(|e| e.to_string())?),
+                None => None,
+            };
+            let b = RigBinding::new(&r, m.skeleton(), map.as_ref())
+                .map_err(|e| format!("{}: {e}", p.display()))?;
+            print_binding(p, &b);
+            Some((asset, b))
+        }
+        None => None,
+    };
+
+    let ticks = (a.seconds * m.rate_hz() as f64).round().max(1.0) as usize;
+    let strip_at: Vec<usize> = match a.filmstrip {
+        Some(_) => {
+            let k = a.filmstrip_frames.min(ticks);
+            (0..k)
+                .map(|i| if k == 1 { 0 } else { i * (ticks - 1) / (k - 1) })
+                .collect()
+        }
+        None => Vec::new(),
+    };
+    let mut src_fig = Figure::new(
+        m.skeleton()
+            .parents
+            .iter()
+            .map(|&p| usize::try_from(p).ok())
+            .collect(),
+        m.skeleton()
+            .rest_positions()
+            .iter()
+            .map(|p| filmstrip::side_of(p[0]))
+            .collect(),
+    );
+    let mut rig_fig = rig.as_ref().map(|(_, b)| {
+        let r = b.rig();
+        // Joints above the hips keep their rest pose while the hips travel: do not draw the
+        // link between them.
+        let mut parents = r.parents();
+        parents[b.hips_joint()] = None;
+        Figure::new(
+            parents,
+            (0..r.joint_count())
+                .map(|j| filmstrip::side_of(r.rest_position(j)[0]))
+                .collect(),
+        )
+    });
+    let mut frames = Vec::with_capacity(ticks);
+    let mut trs: Vec<Trs> = Vec::new();
+    let mut scratch = rig.as_ref().map(|(_, b)| b.scratch());
+    let mut buf = rig
+        .as_ref()
+        .map(|(_, b)| vec![Trs::IDENTITY; b.joint_count()])
+        .unwrap_or_default();
+    if a.filmstrip.is_some() {
+        // Two leading columns: the source's rest pose (feet on the ground) and the rig driven
+        // by it, from the front and from the side.
+        let skel = m.skeleton();
+        let rest = skel.rest_positions();
+        let lift = -rest.iter().map(|p| p[1]).fold(f32::INFINITY, f32::min);
+        let src: Vec<[f32; 3]> = rest.iter().map(|p| [p[0], p[1] + lift, p[2]]).collect();
+        let mut pose: Vec<dfn::Transform> = skel
+            .offsets
+            .iter()
+            .zip(&skel.rest_rotations)
+            .map(|(o, r)| dfn::Transform {
+                rotation: *r,
+                translation: *o,
+            })
+            .collect();
+        pose[0].translation = [0.0, lift, 0.0];
+        for _ in 0..2 {
+            src_fig.frames.push(src.clone());
+        }
+        if let (Some((_, b)), Some(sc), Some(f)) = (&rig, &mut scratch, &mut rig_fig) {
+            b.apply(&dfn::Transform::IDENTITY, &pose, sc, &mut buf, None)
+                .map_err(|e| format!("retarget of the rest pose: {e}"))?;
+            let p: Vec<[f32; 3]> = (0..b.joint_count())
+                .map(|j| sc.world_position(j).unwrap_or([0.0; 3]))
+                .collect();
+            f.frames.push(p.clone());
+            f.frames.push(p);
+        }
+    }
+    for i in 0..ticks {
+        if i > 0 {
+            c.tick();
+        }
+        let root = c.root_transform();
+        frames.push(Frame {
+            root,
+            joints: c.pose().to_vec(),
+        });
+        if let (Some((_, b)), Some(sc)) = (&rig, &mut scratch) {
+            b.apply(&root, c.pose(), sc, &mut buf, None)
+                .map_err(|e| format!("retarget at tick {i}: {e}"))?;
+            trs.extend_from_slice(&buf);
+            if strip_at.contains(&i)
+                && let Some(f) = &mut rig_fig
+            {
+                f.frames.push(
+                    (0..b.joint_count())
+                        .map(|j| sc.world_position(j).unwrap_or([0.0; 3]))
+                        .collect(),
+                );
+            }
+        }
+        if strip_at.contains(&i) {
+            src_fig.frames.push(c.world_positions().to_vec());
+        }
+    }
+    let faults = if c.fault_ticks() > 0 {
+        format!(" ({} fault ticks)", c.fault_ticks())
+    } else {
+        String::new()
+    };
+    match &rig {
+        None => {
+            let bvh = canonical::to_bvh(m.skeleton(), m.rate_hz(), &frames);
+            bvh.save(&a.out)
+                .map_err(|e| format!("{}: {e}", a.out.display()))?;
+        }
+        Some((asset, b)) => {
+            let clip = Clip {
+                name: "dfn",
+                rate_hz: m.rate_hz(),
+                trs: &trs,
+            };
+            let bytes = gltf_export::animated_glb(asset, b, &clip).map_err(|e| e.to_string())?;
+            std::fs::write(&a.out, bytes).map_err(|e| format!("{}: {e}", a.out.display()))?;
+        }
+    }
+    println!(
+        "wrote {} frames ({:.2} s at {} Hz) to {}{}",
+        ticks,
+        ticks as f64 / m.rate_hz() as f64,
+        m.rate_hz(),
+        a.out.display(),
+        faults
+    );
+    if let Some(p) = &a.filmstrip {
+        let mut figs = vec![src_fig];
+        figs.extend(rig_fig);
+        let png = filmstrip::render(&figs, &[filmstrip::View::Front, filmstrip::View::Side])
+            .map_err(|e| format!("{}: {e}", p.display()))?;
+        std::fs::write(p, png).map_err(|e| format!("{}: {e}", p.display()))?;
+        println!(
+            "wrote filmstrip of the rest pose (front, side) and {} frames to {} (side view from \
+             -X, forward +Z to the right; top: source skeleton{}; blue = left, red = right)",
+            strip_at.len(),
+            p.display(),
+            if figs.len() > 1 {
+                ", bottom: retargeted rig"
+            } else {
+                ""
+            }
+        );
+    }
+    Ok(())
+}
+
+fn print_binding(p: &Path, b: &RigBinding) {
+    let r = b.rig();
+    println!(
+        "rig {}: skin {} {:?}, {} joints ({} driven), root scale {:.3}",
+        p.display(),
+        r.skin,
+        r.skin_name.as_deref().unwrap_or(""),
+        r.joint_count(),
+        b.driven_joints().len(),
+        b.root_scale()
+    );
+    for (bone, j, kind) in b.humanoid_map().iter() {
+        println!(
+            "  {:<14} <- {:<28} ({kind})",
+            bone.vrm_name(),
+            r.joints()[j].name
+        );
+    }
+}
+
+/// Arguments of `dfn mannequin`: the defaults write the bundled mannequin; the options make
+/// variants for testing (other naming conventions, A-pose, extra bones, a Z-up centimetre
+/// armature).
+#[derive(clap::Args)]
+pub struct MannequinArgs {
+    /// Output file (.glb).
+    #[arg(long)]
+    out: PathBuf,
+    /// Joint names: canonical, mixamo, unreal, rigify, daz or vrm.
+    #[arg(long, default_value = "canonical")]
+    names: String,
+    /// Lower the arms by this many degrees (45 = an A-pose).
+    #[arg(long, default_value_t = 0.0)]
+    arm_down: f32,
+    /// Extra (non-humanoid) joints in the lower spine.
+    #[arg(long, default_value_t = 0)]
+    extra_spine: usize,
+    /// Add a twist joint to each forearm.
+    #[arg(long)]
+    twist: bool,
+    /// Put the joints under a Z-up, centimetre "Armature" node.
+    #[arg(long)]
+    z_up_cm: bool,
+    /// Add a root joint on the ground above the hips.
+    #[arg(long)]
+    root_joint: bool,
+    /// Size relative to the default proportions.
+    #[arg(long, default_value_t = 1.0)]
+    scale: f32,
+}
+
+/// Run `dfn mannequin`.
+pub fn mannequin(a: MannequinArgs) -> Result<(), String> {
+    use gltf_export::{NameStyle, RigSpec};
+    let names = match a.names.to_ascii_lowercase().as_str() {
+        "canonical" => NameStyle::Canonical,
+        "mixamo" => NameStyle::Mixamo,
+        "unreal" => NameStyle::Unreal,
+        "rigify" => NameStyle::Rigify,
+        "daz" => NameStyle::Daz,
+        "vrm" => NameStyle::Vrm,
+        n => {
+            return Err(format!(
+                "unknown --names {n:?} (canonical, mixamo, unreal, rigify, daz, vrm)"
+            ));
+        }
+    };
+    if !(a.arm_down.is_finite() && (-90.0..=90.0).contains(&a.arm_down)) {
+        return Err("--arm-down must be within -90..=90 degrees".into());
+    }
+    if a.extra_spine > 8 {
+        return Err("--extra-spine must be at most 8".into());
+    }
+    let spec = RigSpec {
+        names,
+        height_scale: a.scale,
+        arm_down_deg: a.arm_down,
+        extra_spine: a.extra_spine,
+        forearm_twist: a.twist,
+        z_up_armature: a.z_up_cm,
+        root_joint: a.root_joint,
+        ..RigSpec::default()
+    };
+    let bytes = gltf_export::humanoid_rig_glb(&spec).map_err(|e| e.to_string())?;
+    std::fs::write(&a.out, &bytes).map_err(|e| format!("{}: {e}", a.out.display()))?;
+    println!(
+        "wrote a procedural humanoid ({} bytes, box per bone) to {}",
+        bytes.len(),
+        a.out.display()
+    );
+    Ok(())
+}

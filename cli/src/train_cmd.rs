@@ -1,0 +1,36 @@
+//! `dfn train --config FILE.ron [--resume]`: run the three training stages and export a model.
+
+use std::path::PathBuf;
+
+/// Arguments of `dfn train`.
+#[derive(clap::Args)]
+pub struct TrainArgs {
+    /// Training configuration (RON), e.g. train/configs/cmu-mixed.ron.
+    #[arg(long)]
+    pub config: PathBuf,
+    /// Continue from the checkpoints in the config's work_dir (finished stages are skipped; a
+    /// stage in progress restarts at its last checkpoint with fresh optimiser state).
+    #[arg(long)]
+    pub resume: bool,
+}
+
+/// Run `dfn train`.
+pub fn run(a: TrainArgs) -> Result<(), String> {
+    let c = dfn_train::config::TrainConfig::load(&a.config)?;
+    let command = format!(
+        "dfn train --config {}{}",
+        a.config.display(),
+        if a.resume { " --resume" } else { "" }
+    );
+    let out = dfn_train::trainer::train(&c, &command, a.resume)?;
+    for stage in ["ae", "traj", "dyn"] {
+        let p = PathBuf::from(&c.work_dir).join(format!("loss_{stage}.csv"));
+        if let Some((first, last)) = dfn_train::trainer::loss_trend(&p) {
+            println!("{stage:>4}: loss {first:.4} -> {last:.4} ({})", p.display());
+        }
+    }
+    let png = dfn_train::losses::plot_losses(std::path::Path::new(&c.work_dir))?;
+    println!("loss curves: {}", png.display());
+    println!("wrote {}", out.display());
+    Ok(())
+}

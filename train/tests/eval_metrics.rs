@@ -1,0 +1,129 @@
+//! The evaluation's sequence measures: APD, frozen windows, explosions, transitions, foot
+//! skating.
+
+use dfn_train::eval::metrics::{
+    ExplosionLimits, FootSkate, StabilityMonitor, apd, count_transitions, explosion_ticks,
+    frozen_windows, pose_distance,
+};
+
+const J: usize = 24;
+const RATE: f64 = 30.0;
+
+/// A standing figure: joint k at height k * 0.07, spread in x.
+fn pose(t: f64, amplitude: f32) -> Vec<f32> {
+    (0..J)
+        .flat_map(|k| {
+            let w = (t as f32 * 2.0 + k as f32 * 0.3).sin() * amplitude;
+            [0.05 * (k % 5) as f32 + w, 0.07 * k as f32, w * 0.5]
+        })
+        .collect()
+}
+
+fn world(p: &[f32]) -> Vec<[f32; 3]> {
+    p.chunks_exact(3)
+        .map(|c| [c[0], c[1] + 0.9, c[2]])
+        .collect()
+}
+
+#[test]
+fn apd_of_identical_rollouts_is_zero() {
+    let p = pose(0.3, 0.2);
+    let poses: Vec<&[f32]> = (0..8).map(|_| p.as_slice()).collect();
+    assert_eq!(apd(&poses), 0.0);
+    assert_eq!(apd(&poses[..1]), 0.0);
+    let q: Vec<f32> = p
+        .iter()
+        .enumerate()
+        .map(|(i, v)| v + if i % 3 == 0 { 0.1 } else { 0.0 })
+        .collect();
+    // Two poses 0.1 m apart in x at every joint: APD = 0.1.
+    assert!((apd(&[&p, &q]) - 0.1).abs() < 1e-6);
+    assert!((pose_distance(&p, &q) - 0.1).abs() < 1e-6);
+}
+
+#[test]
+fn frozen_detector_flags_a_constant_sequence_only() {
+    let still: Vec<Vec<f32>> = (0..300).map(|_| pose(0.0, 0.2)).collect();
+    let moving: Vec<Vec<f32>> = (0..300).map(|i| pose(i as f64 / RATE, 0.2)).collect();
+    let window = 60;
+    let threshold = 0.05; // m/s
+    let (f, w) = frozen_windows(&still, window, threshold, RATE);
+    assert_eq!(
+        (f, w),
+        (4, 4),
+        "the first tick has no speed, so 299 speeds make 4 windows"
+    );
+    let (f, w) = frozen_windows(&moving, window, threshold, RATE);
+    assert_eq!((f, w), (0, 4));
+    // Moving for 2 s then stopping: only the still windows are frozen.
+    let mixed: Vec<Vec<f32>> = (0..300)
+        .map(|i| pose((i.min(120)) as f64 / RATE, 0.2))
+        .collect();
+    let (f, _) = frozen_windows(&mixed, window, threshold, RATE);
+    assert_eq!(f, 2);
+}
+
+#[test]
+fn explosion_detector_flags_a_jump() {
+    let limits = ExplosionLimits::from_data(5.0, 0.5, 1.2, 0.05);
+    assert_eq!(limits.max_joint_speed, 10.0);
+    let smooth: Vec<Vec<[f32; 3]>> = (0..200)
+        .map(|i| world(&pose(i as f64 / RATE, 0.2)))
+        .collect();
+    assert_eq!(explosion_ticks(&smooth, limits, RATE), 0);
+    // One joint jumps 1 m in one tick (30 m/s) and back.
+    let mut jump = smooth.clone();
+    jump[100][11][0] += 1.0;
+    assert_eq!(explosion_ticks(&jump, limits, RATE), 2);
+    // The hips leave the data's height range.
+    let mut high = smooth.clone();
+    for f in &mut high[150..] {
+        for p in f.iter_mut() {
+            p[1] += 1.0;
+        }
+    }
+    assert!(explosion_ticks(&high, limits, RATE) >= 50);
+    // A non-finite position is a NaN tick (counted apart from explosions).
+    let mut m = StabilityMonitor::new(limits, 0.0, 60, RATE);
+    for (i, w) in smooth.iter().enumerate() {
+        let mut w = w.clone();
+        if i == 10 {
+            w[3][1] = f32::NAN;
+        }
+        let rel: Vec<f32> = w.iter().flatten().copied().collect();
+        m.push(&w, &rel, i == 20);
+    }
+    let c = m.counts();
+    assert_eq!((c.nan_ticks, c.first_nan_tick), (2, Some(11)));
+    assert_eq!(c.ticks, 200);
+}
+
+#[test]
+fn transitions_need_persistent_labels() {
+    assert_eq!(count_transitions(&[0, 0, 0, 0, 0, 0], 5), 0);
+    assert_eq!(count_transitions(&[0, 0, 0, 0, 0, 1, 1, 1, 1, 1], 5), 1);
+    // A short blip of another class is ignored and does not split the run.
+    assert_eq!(count_transitions(&[0, 0, 0, 0, 0, 1, 0, 0, 0, 0, 0], 5), 0);
+    assert_eq!(
+        count_transitions(&[0, 0, 0, 0, 0, 2, 2, 2, 2, 2, 0, 0, 0, 0, 0], 5),
+        2
+    );
+}
+
+#[test]
+fn foot_skating_counts_sliding_feet_on_the_ground() {
+    let mut fs = FootSkate::new(vec![0], vec![0.02], 0.05, RATE);
+    for i in 0..31 {
+        // On the ground (3 cm), sliding 1 m/s along x.
+        fs.push(&[[i as f32 / 30.0, 0.03, 0.0]]);
+    }
+    let r = fs.result();
+    assert_eq!(r.contacts, 30);
+    assert!((r.mean_contact_speed - 1.0).abs() < 1e-4, "{r:?}");
+    let mut air = FootSkate::new(vec![0], vec![0.02], 0.05, RATE);
+    for i in 0..31 {
+        air.push(&[[i as f32 / 30.0, 0.5, 0.0]]);
+    }
+    assert_eq!(air.result().contacts, 0);
+    assert!(air.result().mean_contact_speed.is_nan());
+}

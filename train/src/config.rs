@@ -60,6 +60,24 @@ pub struct DimsConfig {
     pub horizon: usize,
 }
 
+impl DimsConfig {
+    /// The model-file dims for a skeleton of `joints` joints.
+    pub fn dims(&self, joints: usize) -> dfn::model::Dims {
+        dfn::model::Dims {
+            joints,
+            feature: 3 * joints + 4,
+            z_pose: self.z_pose,
+            z_vel: self.z_vel,
+            m: self.m,
+            h: self.h,
+            h_layers: self.h_layers,
+            s: self.s,
+            f: self.f,
+            horizon: self.horizon,
+        }
+    }
+}
+
 /// Hidden widths of every network.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct HiddenConfig {

@@ -247,25 +247,26 @@ pub fn canonical_skeleton(cmu: &[(Skeleton, Vec<Option<usize>>)]) -> Skeleton {
     s
 }
 
-/// Resample `frames` of (rotations, hips) from `fps` to [`RATE_HZ`] (slerp / lerp).
-fn resample(
+/// Resample (rotations, hips) frames of `j` joints from `fps` to `rate` (slerp / lerp).
+pub fn resample(
     rot: &[[f32; 4]],
     hips: &[[f32; 3]],
     j: usize,
     fps: f64,
+    rate: f64,
 ) -> (Vec<[f32; 4]>, Vec<[f32; 3]>) {
     let n = hips.len();
-    if (fps - RATE_HZ).abs() < 1e-6 || n < 2 {
+    if (fps - rate).abs() < 1e-6 || n < 2 || fps.is_nan() || fps <= 0.0 {
         return (rot.to_vec(), hips.to_vec());
     }
-    let dur = (n - 1) as f64 / fps;
-    let m = (dur * RATE_HZ).floor() as usize + 1;
+    // The small epsilon keeps the last frame when `fps` is a rounded rate (30.00003).
+    let m = ((n - 1) as f64 / fps * rate + 1e-3).floor() as usize + 1;
     let mut r = Vec::with_capacity(m * j);
     let mut h = Vec::with_capacity(m);
     for k in 0..m {
-        let t = k as f64 / RATE_HZ * fps;
+        let t = k as f64 / rate * fps;
         let i = (t.floor() as usize).min(n - 2);
-        let a = (t - i as f64) as f32;
+        let a = ((t - i as f64) as f32).clamp(0.0, 1.0);
         for q in 0..j {
             let qa = Quat::from_array(rot[i * j + q]);
             let qb = Quat::from_array(rot[(i + 1) * j + q]);
@@ -379,6 +380,39 @@ pub fn clip_features(
     (feats, quats, world)
 }
 
+/// Retarget every frame of `b` (whose hierarchy is `src`, see [`bvh_skeleton`]) onto the
+/// canonical skeleton `skel` with the joint map `map` (canonical joint -> source joint): local
+/// rotations (`frames * J`, joint 0 = hips world rotation) and hips positions in metres, at the
+/// file's rate.
+pub fn retarget_bvh(
+    b: &Bvh,
+    src: &Skeleton,
+    map: &[Option<usize>],
+    skel: &Skeleton,
+) -> Result<dfn::io::canonical::Prefix, String> {
+    // Rest directions aligned per bone, but not at the root: every BVH rest frame is
+    // world-aligned already, and the Daz hip sits below its thighs (aligning it flips it).
+    let rt = Retarget::with_root_alignment(src, skel, map, true, false, None)
+        .map_err(|e| e.to_string())?;
+    let j = skel.len();
+    let mut sc = rt.scratch();
+    let mut q = vec![[0.0, 0.0, 0.0, 1.0]; src.len()];
+    let mut out = vec![[0.0; 4]; j];
+    let mut rot = Vec::with_capacity(b.frames * j);
+    let mut hips = Vec::with_capacity(b.frames);
+    for f in 0..b.frames {
+        for (k, r) in q.iter_mut().enumerate().take(b.joints.len()) {
+            *r = b.local_rotation(f, k);
+        }
+        let root = rt
+            .apply(&q, b.local_translation(f, 0), &mut sc, &mut out)
+            .ok_or("retarget buffers")?;
+        rot.extend_from_slice(&out);
+        hips.push(root);
+    }
+    Ok((rot, hips))
+}
+
 /// Run the whole pipeline.
 pub fn load(dir: &Path, opt: &DataOptions) -> Result<Dataset, String> {
     // Read every clip's BVH first (the canonical offsets need all CMU skeletons).
@@ -409,28 +443,9 @@ pub fn load(dir: &Path, opt: &DataOptions) -> Result<Dataset, String> {
     let mut clips = Vec::new();
     let mut per_class: BTreeMap<String, usize> = BTreeMap::new();
     for (e, b, s, m) in raw {
-        // Rest directions aligned per bone, but not at the root: every BVH rest frame is
-        // world-aligned already, and the Daz hip sits below its thighs (aligning it flips it).
-        let rt = Retarget::with_root_alignment(&s, &skel, &m, true, false, None)
-            .map_err(|er| format!("{}: {er}", e.path.display()))?;
-        let mut sc = rt.scratch();
-        let ns = s.len();
-        let nb = b.joints.len();
-        let mut src = vec![[0.0, 0.0, 0.0, 1.0]; ns];
-        let mut out = vec![[0.0; 4]; j];
-        let mut rot = Vec::with_capacity(b.frames * j);
-        let mut hips = Vec::with_capacity(b.frames);
-        for f in 0..b.frames {
-            for (k, q) in src.iter_mut().enumerate().take(nb) {
-                *q = b.local_rotation(f, k);
-            }
-            let root = rt
-                .apply(&src, b.local_translation(f, 0), &mut sc, &mut out)
-                .ok_or("retarget buffers")?;
-            rot.extend_from_slice(&out);
-            hips.push(root);
-        }
-        let (rot, hips) = resample(&rot, &hips, j, b.fps());
+        let (rot, hips) =
+            retarget_bvh(&b, &s, &m, &skel).map_err(|er| format!("{}: {er}", e.path.display()))?;
+        let (rot, hips) = resample(&rot, &hips, j, b.fps(), RATE_HZ);
         let world = world_positions(&skel, &rot, &hips);
         let lead = tpose_lead(&world, j);
         let lead = lead + leading_jumps(&world[lead * j..], j);

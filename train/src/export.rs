@@ -4,14 +4,13 @@ use crate::config::TrainConfig;
 use crate::data;
 use crate::nets::Tensors;
 use crate::trainer::Prepared;
-use dfn::model::{Dims, Manifest, ModelWriter, Provenance, SeedStateEntry};
+use dfn::model::{Manifest, ModelWriter, Provenance, SeedStateEntry};
 use std::path::Path;
 use std::sync::Arc;
 
 /// The manifest of a trained model (seed states and tensors filled in by [`export`]).
 pub fn manifest(c: &TrainConfig, p: &Prepared, command: &str, wall_s: f64) -> Manifest {
     let j = p.data.skeleton.len();
-    let d = &c.dims;
     let data_list: Vec<String> = p
         .data
         .clips
@@ -35,18 +34,7 @@ pub fn manifest(c: &TrainConfig, p: &Prepared, command: &str, wall_s: f64) -> Ma
     Manifest {
         name: c.name.clone(),
         rate_hz: data::RATE_HZ as f32,
-        dims: Dims {
-            joints: j,
-            feature: 3 * j + 4,
-            z_pose: d.z_pose,
-            z_vel: d.z_vel,
-            m: d.m,
-            h: d.h,
-            h_layers: d.h_layers,
-            s: d.s,
-            f: d.f,
-            horizon: d.horizon,
-        },
+        dims: c.dims.dims(j),
         leaky_slope: dfn::nn::LEAKY_SLOPE,
         log_sigma_clamp: c.log_sigma_clamp,
         skeleton: p.data.skeleton.clone(),

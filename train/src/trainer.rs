@@ -213,18 +213,7 @@ fn write_ckpt(path: &Path, c: &TrainConfig, t: &Tensors, step: usize, done: bool
     for (n, s, v) in t {
         w.add(n, s, v.clone());
     }
-    let dims = dfn::model::Dims {
-        joints: 24,
-        feature: 76,
-        z_pose: c.dims.z_pose,
-        z_vel: c.dims.z_vel,
-        m: c.dims.m,
-        h: c.dims.h,
-        h_layers: c.dims.h_layers,
-        s: c.dims.s,
-        f: c.dims.f,
-        horizon: c.dims.horizon,
-    };
+    let dims = c.dims.dims(dfn::skeleton::canonical::NAMES.len());
     let mut man = dfn::dfn::fixture::manifest(dims, &[]);
     man.name = format!("checkpoint of {}", c.name);
     man.provenance.notes = format!("step={step}{}", if done { ";done" } else { "" });

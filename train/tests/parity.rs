@@ -37,18 +37,7 @@ fn trainer_and_runtime_agree_over_100_ticks() {
     dy.export(&mut t);
     // Normalisation and seed state: any finite values.
     let d = &c.dims;
-    let dims = dfn::model::Dims {
-        joints: j,
-        feature: 3 * j + 4,
-        z_pose: d.z_pose,
-        z_vel: d.z_vel,
-        m: d.m,
-        h: d.h,
-        h_layers: d.h_layers,
-        s: d.s,
-        f: d.f,
-        horizon: d.horizon,
-    };
+    let dims = d.dims(j);
     let mut w = dfn::model::ModelWriter::new();
     for (n, s, v) in &t {
         w.add(n, s, v.clone());

@@ -5,12 +5,10 @@
 //! scale), resampled to the model rate and stripped of a leading calibration T-pose. A file
 //! already on the canonical skeleton (e.g. written by `dfn generate`) is read by name.
 
-use crate::data::{JointMap, bvh_skeleton, tpose_lead, world_positions};
+use crate::data::{JointMap, bvh_skeleton, leading_jumps, tpose_lead, world_positions};
 use dfn::io::bvh::Bvh;
 use dfn::io::canonical::prefix_from_bvh;
-use dfn::retarget::Retarget;
 use dfn::skeleton::Skeleton;
-use glam::{Quat, Vec3};
 use std::path::Path;
 
 /// A loaded prefix on the model's skeleton, at the model rate.
@@ -33,40 +31,6 @@ impl LoadedPrefix {
     pub fn frames(&self) -> usize {
         self.hips.len()
     }
-}
-
-/// Resample (rotations, hips) frames of `j` joints from `fps` to `rate` (slerp / lerp).
-pub fn resample(
-    rot: &[[f32; 4]],
-    hips: &[[f32; 3]],
-    j: usize,
-    fps: f64,
-    rate: f64,
-) -> (Vec<[f32; 4]>, Vec<[f32; 3]>) {
-    let n = hips.len();
-    if (fps - rate).abs() < 1e-6 || n < 2 || fps.is_nan() || fps <= 0.0 {
-        return (rot.to_vec(), hips.to_vec());
-    }
-    // The small epsilon keeps the last frame when `fps` is a rounded rate (30.00003).
-    let m = ((n - 1) as f64 / fps * rate + 1e-3).floor() as usize + 1;
-    let mut r = Vec::with_capacity(m * j);
-    let mut h = Vec::with_capacity(m);
-    for k in 0..m {
-        let t = k as f64 / rate * fps;
-        let i = (t.floor() as usize).min(n - 2);
-        let a = ((t - i as f64) as f32).clamp(0.0, 1.0);
-        for q in 0..j {
-            let qa = Quat::from_array(rot[i * j + q]);
-            let qb = Quat::from_array(rot[(i + 1) * j + q]);
-            r.push(qa.slerp(qb, a).to_array());
-        }
-        h.push(
-            Vec3::from_array(hips[i])
-                .lerp(Vec3::from_array(hips[i + 1]), a)
-                .to_array(),
-        );
-    }
-    (r, h)
 }
 
 /// Which family `src` (a BVH skeleton with `X_End` leaves) belongs to, with its map onto
@@ -108,28 +72,14 @@ pub fn load_prefix(path: &Path, target: &Skeleton, rate_hz: f64) -> Result<Loade
     } else {
         let s = bvh_skeleton(&b);
         let (fam, map) = detect(&s, target).map_err(|e| format!("{}: {e}", path.display()))?;
-        let rt = Retarget::new(&s, target, &map, true, None)
+        let (rot, hips) = crate::data::retarget_bvh(&b, &s, &map, target)
             .map_err(|e| format!("{}: {e}", path.display()))?;
-        let mut sc = rt.scratch();
-        let mut src = vec![[0.0, 0.0, 0.0, 1.0]; s.len()];
-        let mut out = vec![[0.0; 4]; j];
-        let mut rot = Vec::with_capacity(b.frames * j);
-        let mut hips = Vec::with_capacity(b.frames);
-        for f in 0..b.frames {
-            for (k, q) in src.iter_mut().enumerate().take(b.joints.len()) {
-                *q = b.local_rotation(f, k);
-            }
-            let root = rt
-                .apply(&src, b.local_translation(f, 0), &mut sc, &mut out)
-                .ok_or("retarget buffers")?;
-            rot.extend_from_slice(&out);
-            hips.push(root);
-        }
         (fam, rot, hips)
     };
-    let (rot, hips) = resample(&rot, &hips, j, b.fps(), rate_hz);
+    let (rot, hips) = crate::data::resample(&rot, &hips, j, b.fps(), rate_hz);
     let world = world_positions(target, &rot, &hips);
-    let lead = tpose_lead(&world, j).min(hips.len().saturating_sub(1));
+    let lead = tpose_lead(&world, j);
+    let lead = (lead + leading_jumps(&world[lead * j..], j)).min(hips.len().saturating_sub(1));
     Ok(LoadedPrefix {
         rotations: rot[lead * j..].to_vec(),
         hips: hips[lead..].to_vec(),

@@ -96,7 +96,12 @@ echo "all $(echo "$declared" | wc -l) functions of the header are in the library
 
 # ---------------------------------------------------------------------------------------------
 step "fixture model"
-cargo run -q -p dfn-cli --release -- fixture --out "$work/fixture.dfn"
+# Build the CLI with the whole workspace's feature set (the one `cargo test --workspace
+# --release` used): selecting `-p dfn-cli` alone unifies features differently and would
+# rebuild burn.
+cargo build -q --release --workspace --all-targets
+dfn_cli="$target_dir/release/dfn"
+"$dfn_cli" fixture --out "$work/fixture.dfn"
 
 # ---------------------------------------------------------------------------------------------
 step "build and run examples/c/stream.c"
@@ -120,7 +125,7 @@ step "cross-check the C example's BVH with dfn generate"
 # so its frames are the ones `dfn generate` writes for that seed state and seed.
 seed0=$(sed -n 's/^A: seed state \([^,]*\), RNG seed 1;.*/\1/p' "$work/stream.out")
 [ -n "$seed0" ] || { echo "the C example did not print A's seed state" >&2; exit 1; }
-cargo run -q -p dfn-cli --release -- generate --model "$work/fixture.dfn" \
+"$dfn_cli" generate --model "$work/fixture.dfn" \
   --seed-state "$seed0" --seed 1 --seconds 10 --out "$work/rust.bvh"
 tokens() { grep -v '^Frames:' "$1" | tr -s ' \t\r' '\n\n\n' | sed '/^$/d'; }
 tokens "$work/c.bvh" >"$work/c.tok"

@@ -53,7 +53,9 @@ const validator = require('gltf-validator');
 JS
 
 # 2. The CLI.
-(cd "$ROOT" && cargo build --quiet --release -p dfn-cli)
+# The whole workspace's feature set (as `cargo test --workspace --release`): `-p dfn-cli` alone
+# unifies features differently and would rebuild burn.
+(cd "$ROOT" && cargo build --quiet --release --workspace --all-targets)
 DFN=$TARGET/release/dfn
 
 "$DFN" fixture --out "$OUT/fixture.dfn" >/dev/null

@@ -34,5 +34,40 @@ fn bench_tick(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench_tick);
+fn bench_retarget(c: &mut Criterion) {
+    use dfn::retarget::{GltfAsset, RigBinding, SkinSelect, Trs};
+    let model = Arc::new(fixture::dfn_sized_model());
+    let mut ch = Character::new(model.clone(), 0, 1).unwrap();
+    ch.tick();
+    let glb = dfn::io::gltf_export::mannequin_glb().unwrap();
+    let asset = GltfAsset::from_slice(&glb, None).unwrap();
+    let rig = asset.rig(SkinSelect::First).unwrap();
+    let b = RigBinding::new(&rig, model.skeleton(), None).unwrap();
+    let mut sc = b.scratch();
+    let mut out = vec![
+        Trs {
+            translation: [0.0; 3],
+            rotation: [0.0, 0.0, 0.0, 1.0],
+            scale: [1.0; 3],
+        };
+        b.joint_count()
+    ];
+    let mut skin = vec![[0.0f32; 16]; b.joint_count()];
+    let root = ch.root_transform();
+    let pose = ch.pose().to_vec();
+    c.bench_function("retarget apply (mannequin, 24 joints, TRS)", |bn| {
+        bn.iter(|| {
+            b.apply(&root, black_box(&pose), &mut sc, &mut out, None)
+                .unwrap()
+        })
+    });
+    c.bench_function("retarget apply (mannequin, TRS + skinning)", |bn| {
+        bn.iter(|| {
+            b.apply(&root, black_box(&pose), &mut sc, &mut out, Some(&mut skin))
+                .unwrap()
+        })
+    });
+}
+
+criterion_group!(benches, bench_tick, bench_retarget);
 criterion_main!(benches);

@@ -61,6 +61,17 @@ fn load(path: &Path) -> Result<Model, String> {
     Model::load(path).map_err(|e| format!("{}: {e}", path.display()))
 }
 
+/// Create the directories above an output file (so `--out out/motion.bvh` works on a fresh
+/// clone).
+fn ensure_parent(p: &Path) -> Result<(), String> {
+    match p.parent() {
+        Some(d) if !d.as_os_str().is_empty() => {
+            std::fs::create_dir_all(d).map_err(|e| format!("{}: {e}", d.display()))
+        }
+        _ => Ok(()),
+    }
+}
+
 fn ext(p: &Path) -> String {
     p.extension()
         .and_then(|e| e.to_str())
@@ -243,6 +254,10 @@ pub fn generate(a: GenerateArgs) -> Result<(), String> {
             src_fig.frames.push(c.world_positions().to_vec());
         }
     }
+    ensure_parent(&a.out)?;
+    if let Some(p) = &a.filmstrip {
+        ensure_parent(p)?;
+    }
     let faults = if c.fault_ticks() > 0 {
         format!(" ({} fault ticks)", c.fault_ticks())
     } else {
@@ -377,6 +392,7 @@ pub fn mannequin(a: MannequinArgs) -> Result<(), String> {
         ..RigSpec::default()
     };
     let bytes = gltf_export::humanoid_rig_glb(&spec).map_err(|e| e.to_string())?;
+    ensure_parent(&a.out)?;
     std::fs::write(&a.out, &bytes).map_err(|e| format!("{}: {e}", a.out.display()))?;
     println!(
         "wrote a procedural humanoid ({} bytes, box per bone) to {}",

@@ -1,0 +1,79 @@
+//! The README's main commands, run against the built `dfn` binary with the bundled model.
+
+use std::process::Command;
+
+fn dfn() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_dfn"))
+}
+
+#[test]
+fn generate_with_the_bundled_model_writes_bvh_into_a_new_directory() {
+    let dir = std::env::temp_dir().join(format!("dfn-readme-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = dir.join("out").join("motion.bvh");
+    let st = dfn()
+        .args(["generate", "--seconds", "2", "--out"])
+        .arg(&out)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+    let b = dfn::io::bvh::Bvh::load(&out).unwrap();
+    assert_eq!(b.frames, 60);
+    assert_eq!(b.joints.len(), 24);
+    assert!(b.motion.iter().all(|v| v.is_finite()));
+    let glb = dir.join("motion.glb");
+    let st = dfn()
+        .args(["generate", "--seconds", "1", "--rig"])
+        .arg(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../assets/mannequin.glb"
+        ))
+        .arg("--out")
+        .arg(&glb)
+        .output()
+        .unwrap();
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+    assert!(std::fs::metadata(&glb).unwrap().len() > 1000);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn inspect_and_bad_arguments() {
+    let st = dfn()
+        .args([
+            "inspect",
+            concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/../assets/models/cmu-mixed.dfn"
+            ),
+        ])
+        .output()
+        .unwrap();
+    assert!(st.status.success());
+    let text = String::from_utf8_lossy(&st.stdout);
+    assert!(
+        text.contains("flops/tick") && text.contains("walk"),
+        "{text}"
+    );
+    let st = dfn()
+        .args(["generate", "--seed-state", "nope", "--out", "/tmp/x.bvh"])
+        .output()
+        .unwrap();
+    assert!(!st.status.success());
+    assert!(String::from_utf8_lossy(&st.stderr).contains("unknown seed state"));
+    let st = dfn()
+        .args(["inspect", "/nonexistent.dfn"])
+        .output()
+        .unwrap();
+    assert!(!st.status.success());
+    assert!(String::from_utf8_lossy(&st.stderr).contains("cannot read model file"));
+}

@@ -169,6 +169,28 @@ fn progress(stage: &str, step: usize, steps: usize, t0: Instant, loss: f64) {
     }
 }
 
+/// Every 10th step and the last one: append the row (step, loss, terms...) to the stage's log
+/// and print the progress line. The row is only computed then (it reads tensors back).
+fn report(
+    log: &mut Log,
+    stage: &str,
+    step: usize,
+    steps: usize,
+    t0: Instant,
+    row: impl FnOnce() -> Vec<f64>,
+) {
+    if step.is_multiple_of(10) || step + 1 == steps {
+        let r = row();
+        log.row(&r);
+        progress(stage, step, steps, t0, r[1]);
+    }
+}
+
+/// Whether a mid-stage checkpoint is due after `step` (not at `end`, which writes its own).
+fn checkpoint_due(c: &TrainConfig, step: usize, end: usize) -> bool {
+    (step + 1).is_multiple_of(c.checkpoint_every) && step + 1 < end
+}
+
 /// Paths of a run.
 pub struct Run {
     /// Work directory.
@@ -359,16 +381,15 @@ fn stage_ae(
         let lv = values(loss.clone())[0] as f64;
         let grads = GradientsParams::from_grads(loss.backward(), &model);
         model = optim.step(lr, model, grads);
-        if step % 10 == 0 || step + 1 == steps {
-            log.row(&[
+        report(&mut log, "ae", step, steps, t0, || {
+            vec![
                 step as f64,
                 lv,
                 values(recon)[0] as f64,
                 values(quat)[0] as f64,
-            ]);
-            progress("ae", step, steps, t0, lv);
-        }
-        if (step + 1) % c.checkpoint_every == 0 && step + 1 < steps {
+            ]
+        });
+        if checkpoint_due(c, step, steps) {
             let mut t = Tensors::new();
             model.export(&mut t);
             write_ckpt(&run.ckpt("ae"), c, &t, step + 1, false);
@@ -545,16 +566,15 @@ fn stage_traj(
         let lr = cosine_lr(c.traj.lr, step, steps);
         let grads = GradientsParams::from_grads(loss.backward(), &model);
         model = optim.step(lr, model, grads);
-        if step % 10 == 0 || step + 1 == steps {
-            log.row(&[
+        report(&mut log, "traj", step, steps, t0, || {
+            vec![
                 step as f64,
                 lv,
                 values(latent)[0] as f64,
                 values(smooth)[0] as f64,
-            ]);
-            progress("traj", step, steps, t0, lv);
-        }
-        if (step + 1) % c.checkpoint_every == 0 && step + 1 < steps {
+            ]
+        });
+        if checkpoint_due(c, step, steps) {
             write_ckpt(&run.ckpt("traj"), c, &export(&model), step + 1, false);
         }
     }
@@ -770,8 +790,8 @@ fn stage_dyn(
         let lr = cosine_lr(dc.stage.lr, step, steps);
         let grads = GradientsParams::from_grads(loss.backward(), &model);
         model = optim.step(lr, model, grads);
-        if step % 10 == 0 || step + 1 == steps {
-            log.row(&[
+        report(&mut log, "dyn", step, steps, t0, || {
+            vec![
                 step as f64,
                 lv,
                 values(nll_z)[0] as f64 / tf as f64,
@@ -780,10 +800,9 @@ fn stage_dyn(
                 kl_f_raw / tf as f64,
                 values(td)[0] as f64,
                 beta as f64,
-            ]);
-            progress("dyn", step, steps, t0, lv);
-        }
-        if (step + 1) % c.checkpoint_every == 0 && step + 1 < stop {
+            ]
+        });
+        if checkpoint_due(c, step, stop) {
             let mut t = Tensors::new();
             model.export(&mut t);
             write_ckpt(&run.ckpt("dyn"), c, &t, step + 1, false);

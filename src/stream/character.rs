@@ -401,8 +401,7 @@ impl Character {
         }
         let last = t_len - 1;
         let from = last.saturating_sub(1);
-        self.prime_encode(last, (from, last), yaw);
-        let root_vel = [self.feat[3 * j], self.feat[3 * j + 1], self.feat[3 * j + 2]];
+        let root_vel = self.prime_encode(last, (from, last), yaw);
         while done < t_len {
             self.prime_posterior(done, t_len);
             done += 1;
@@ -451,8 +450,9 @@ impl Character {
     }
 
     /// Features of prefix frame `k` (positions from slot `k % 2`, velocity from frame `vel.0`
-    /// to `vel.1`), normalised and encoded into the z ring.
-    fn prime_encode(&mut self, k: usize, vel: (usize, usize), yaw: [f32; 2]) {
+    /// to `vel.1`), normalised and encoded into the z ring. Returns the frame's raw root
+    /// velocity `(vx, vz, yaw rate)`.
+    fn prime_encode(&mut self, k: usize, vel: (usize, usize), yaw: [f32; 2]) -> [f32; 3] {
         let model = self.model.clone();
         let j = self.cur.len();
         let zd = model.dims().z();
@@ -465,17 +465,11 @@ impl Character {
             (&self.prime_pos[slot(vel.1)], yaw[vel.1 % 2]),
             &mut self.feat,
         );
-        let raw_root = [
-            self.feat[3 * j],
-            self.feat[3 * j + 1],
-            self.feat[3 * j + 2],
-            self.feat[3 * j + 3],
-        ];
+        let root_vel = [self.feat[3 * j], self.feat[3 * j + 1], self.feat[3 * j + 2]];
         step::normalise(&model, &mut self.feat);
         let r = (k % win) * zd;
         step::encode_pose(&model, &self.feat, &mut self.zring[r..r + zd], &mut self.sc);
-        // Keep the raw root values of the latest frame for the caller.
-        self.feat[3 * j..3 * j + 4].copy_from_slice(&raw_root);
+        root_vel
     }
 
     /// Posterior step for prefix frame `k`, with the future window `k .. min(k + H, encoded - 1)`.

@@ -13,20 +13,8 @@ use gltf::json::Value;
 use std::path::PathBuf;
 use std::sync::Arc;
 
-fn assets_dir() -> Option<PathBuf> {
-    let d = std::env::var_os("DFN_ASSETS_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/assets"));
-    if d.join("gltf").is_dir() {
-        Some(d)
-    } else {
-        eprintln!(
-            "SKIPPED: shared test rigs not found at {} (set DFN_ASSETS_DIR)",
-            d.display()
-        );
-        None
-    }
-}
+mod shared_assets;
+use shared_assets::assets_dir;
 
 /// Split GLB bytes into (JSON tree, binary chunk).
 fn split_glb(bytes: &[u8]) -> (Value, Vec<u8>) {

@@ -12,23 +12,10 @@ use dfn::retarget::{BindError, BindingScratch, GltfAsset, HumanBone, RigBinding,
 use dfn::skeleton::canonical;
 use dfn::{Character, Model, Transform};
 use glam::Vec3;
-use std::path::PathBuf;
 use std::sync::Arc;
 
-fn assets_dir() -> Option<PathBuf> {
-    let d = std::env::var_os("DFN_ASSETS_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/assets"));
-    if d.join("gltf").is_dir() {
-        Some(d)
-    } else {
-        eprintln!(
-            "SKIPPED: shared test rigs not found at {} (set DFN_ASSETS_DIR)",
-            d.display()
-        );
-        None
-    }
-}
+mod shared_assets;
+use shared_assets::assets_dir;
 
 fn shared_rig(name: &str) -> Option<GltfAsset> {
     let p = assets_dir()?.join(format!("gltf/{name}/{name}.glb"));

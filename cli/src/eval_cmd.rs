@@ -26,6 +26,9 @@ pub struct EvalArgs {
     /// Worker threads (default: available cores, at most 8).
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Sampling temperature of every rollout (1 = the model's distribution; for diagnosis).
+    #[arg(long, default_value_t = 1.0)]
+    pub temperature: f32,
     /// Exit with an error when any target fails.
     #[arg(long)]
     pub strict: bool,
@@ -51,17 +54,24 @@ pub fn run(a: EvalArgs) -> Result<(), String> {
         EvalOptions::full(&a.out_dir)
     };
     opts.prefix = a.prefix;
+    if !(a.temperature.is_finite() && (0.0..=10.0).contains(&a.temperature)) {
+        return Err(format!(
+            "--temperature {} must be finite and within 0..=10",
+            a.temperature
+        ));
+    }
+    opts.temperature = a.temperature;
     if let Some(n) = a.threads {
         opts.threads = n.clamp(1, 64);
     }
     let rep = run_eval(model, &a.model, &data, &dir, &opts)?;
-    print!("{}", targets_table(&rep));
-    println!(
-        "wrote eval.json and {} figure(s) to {} in {:.1} s",
+    crate::emit(&format!(
+        "{}wrote eval.json and {} figure(s) to {} in {:.1} s\n",
+        targets_table(&rep),
         rep.plots.len(),
         a.out_dir.display(),
         t.elapsed().as_secs_f64()
-    );
+    ))?;
     if a.strict && !rep.all_pass {
         return Err("some targets failed".into());
     }

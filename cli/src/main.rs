@@ -62,20 +62,24 @@ fn load(path: &std::path::Path) -> Result<Model, String> {
     })
 }
 
-fn inspect(path: &std::path::Path) -> Result<(), String> {
+/// The `dfn inspect` report of the model at `path`.
+fn inspect(path: &std::path::Path) -> Result<String, String> {
+    use std::fmt::Write;
     let m = load(path)?;
+    let mut o = String::new();
     let man = m.manifest();
     let d = m.dims();
-    println!("model        {}", man.name);
-    println!("file         {}", path.display());
-    println!("rate         {} Hz", m.rate_hz());
-    println!(
+    _ = writeln!(o, "model        {}", man.name);
+    _ = writeln!(o, "file         {}", path.display());
+    _ = writeln!(o, "rate         {} Hz", m.rate_hz());
+    _ = writeln!(
+        o,
         "dims         joints {} feature {} z {}+{} m {} h {}x{} s {} f {} horizon {}",
         d.joints, d.feature, d.z_pose, d.z_vel, d.m, d.h_layers, d.h, d.s, d.f, d.horizon
     );
-    println!("parameters   {}", m.parameter_count());
-    println!("tensors      {}", man.tensors.len());
-    println!("flops/tick   {}", m.flops_per_tick());
+    _ = writeln!(o, "parameters   {}", m.parameter_count());
+    _ = writeln!(o, "tensors      {}", man.tensors.len());
+    _ = writeln!(o, "flops/tick   {}", m.flops_per_tick());
     let net = m.networks();
     for (name, mlp) in [
         ("prior_f", &net.prior_f),
@@ -92,31 +96,43 @@ fn inspect(path: &std::path::Path) -> Result<(), String> {
             .chain(mlp.layers.iter().map(|l| l.output))
             .map(|w| w.to_string())
             .collect();
-        println!("  {name:<10} {}", widths.join(" -> "));
+        _ = writeln!(o, "  {name:<10} {}", widths.join(" -> "));
     }
-    println!(
+    _ = writeln!(
+        o,
         "skeleton     {} joints: {}",
         m.skeleton().len(),
         m.skeleton().names.join(" ")
     );
-    println!("seed states  {}", m.seed_state_count());
+    _ = writeln!(o, "seed states  {}", m.seed_state_count());
     for s in &man.seed_states {
-        println!("  {:<12} class {:<8} {}", s.name, s.class, s.source);
+        _ = writeln!(o, "  {:<12} class {:<8} {}", s.name, s.class, s.source);
     }
     let p = &man.provenance;
-    println!("command      {}", p.command);
-    println!("date         {}", p.date);
-    println!("data         {} item(s)", p.data.len());
+    _ = writeln!(o, "command      {}", p.command);
+    _ = writeln!(o, "date         {}", p.date);
+    _ = writeln!(o, "data         {} item(s)", p.data.len());
     if !p.notes.is_empty() {
-        println!("notes        {}", p.notes);
+        _ = writeln!(o, "notes        {}", p.notes);
     }
-    Ok(())
+    Ok(o)
+}
+
+/// Write `text` to stdout. A closed pipe (`dfn inspect m.dfn | head`) is not an error: the
+/// reader has what it wanted.
+fn emit(text: &str) -> Result<(), String> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(format!("stdout: {e}")),
+        _ => Ok(()),
+    }
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let r = match cli.command {
-        Command::Inspect { model } => inspect(&model),
+        Command::Inspect { model } => inspect(&model).and_then(|t| emit(&t)),
         Command::Eval(a) => eval_cmd::run(a),
         Command::Data(a) => data_cmd::run(a),
         Command::Train(a) => train_cmd::run(a),

@@ -77,3 +77,26 @@ fn inspect_and_bad_arguments() {
     assert!(!st.status.success());
     assert!(String::from_utf8_lossy(&st.stderr).contains("cannot read model file"));
 }
+
+#[test]
+fn inspect_into_a_closed_pipe_exits_cleanly() {
+    // `dfn inspect m.dfn | head -1`: the reader closes the pipe before dfn is done writing.
+    // Rust ignores SIGPIPE, so the write fails with BrokenPipe; dfn must not panic on it.
+    let mut child = dfn()
+        .args([
+            "inspect",
+            concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/../assets/models/cmu-mixed.dfn"
+            ),
+        ])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take()); // close the read end before anything is read
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "status {:?}: {err}", out.status);
+    assert!(!err.contains("panicked"), "{err}");
+}

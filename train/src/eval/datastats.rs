@@ -5,8 +5,8 @@
 
 use super::linalg::{GaussAcc, Gaussian, Pca};
 use super::metrics::{
-    ExplosionLimits, FootSkate, FootSkateResult, NearestClass, max_joint_speed, mean_joint_speed,
-    pose_distance, quantile,
+    ExplosionLimits, FootSkate, FootSkateResult, NearestClass, max_joint_speed, mean_joint_accel,
+    mean_joint_speed, pose_distance, quantile,
 };
 use crate::data::Dataset;
 use dfn::dfn::features::{facing_yaw, frame_features};
@@ -131,6 +131,8 @@ pub struct ClassStats {
     pub held_out_frames: usize,
     /// Mean root-relative joint speed (m/s) over all frames.
     pub mean_pose_speed: f64,
+    /// Mean root-relative joint acceleration (m/s², [`mean_joint_accel`]) over all frames.
+    pub mean_pose_accel: f64,
     /// APD (m) between random frame pairs.
     pub apd: f64,
     /// Mean root-relative pose over the class's training frames (`3 J`).
@@ -434,6 +436,7 @@ fn class_stats(
     let mean_pose: Vec<f32> = mean.iter().map(|m| (m / n.max(1) as f64) as f32).collect();
     // Speeds, distances to the mean pose, foot skating, Fréchet Gaussians.
     let (mut speed_sum, mut speed_n) = (0.0f64, 0usize);
+    let (mut accel_sum, mut accel_n) = (0.0f64, 0usize);
     let mut dists = Vec::with_capacity(frames);
     let mut foot = FootSkate::new(
         foot_joints.to_vec(),
@@ -456,6 +459,15 @@ fn class_stats(
             if f > 0 {
                 speed_sum += mean_joint_speed(&v.rel[(f - 1) * r..f * r], p, rate_hz);
                 speed_n += 1;
+                if f > 1 {
+                    accel_sum += mean_joint_accel(
+                        &v.rel[(f - 2) * r..(f - 1) * r],
+                        &v.rel[(f - 1) * r..f * r],
+                        p,
+                        rate_hz,
+                    );
+                    accel_n += 1;
+                }
                 fd.project(p, &v.vel[f * r..(f + 1) * r], &mut x, &mut y);
                 if v.held_out {
                     acc_held.push(&y);
@@ -493,6 +505,7 @@ fn class_stats(
         train_frames,
         held_out_frames: frames - train_frames,
         mean_pose_speed: speed_sum / speed_n.max(1) as f64,
+        mean_pose_accel: accel_sum / accel_n.max(1) as f64,
         apd: if pairs > 0 {
             apd_sum / pairs as f64
         } else {

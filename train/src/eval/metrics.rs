@@ -40,6 +40,24 @@ pub fn mean_joint_speed(prev: &[f32], cur: &[f32], rate_hz: f64) -> f64 {
     pose_distance(prev, cur) * rate_hz
 }
 
+/// Mean joint acceleration magnitude (m/s²) over three consecutive root-relative poses
+/// (`3 J` flat values each) at `rate_hz`: the mean over joints of the second difference's norm.
+/// It measures frame-to-frame jitter, which a mean speed does not separate from motion.
+pub fn mean_joint_accel(a: &[f32], b: &[f32], c: &[f32], rate_hz: f64) -> f64 {
+    let j = a.len() / 3;
+    let mut s = 0.0f64;
+    for k in 0..j {
+        let d: f64 = (0..3)
+            .map(|i| {
+                let x = c[3 * k + i] as f64 - 2.0 * b[3 * k + i] as f64 + a[3 * k + i] as f64;
+                x * x
+            })
+            .sum();
+        s += d.sqrt();
+    }
+    s / j.max(1) as f64 * rate_hz * rate_hz
+}
+
 /// Largest joint speed (m/s) between two consecutive frames of world positions.
 pub fn max_joint_speed(prev: &[[f32; 3]], cur: &[[f32; 3]], rate_hz: f64) -> f64 {
     prev.iter()
@@ -94,6 +112,14 @@ pub struct StabilityCounts {
     pub first_explosion_tick: Option<u64>,
     /// First tick with a non-finite output, if any.
     pub first_nan_tick: Option<u64>,
+    /// Sum over ticks of the mean root-relative joint speed (m/s), finite ticks only.
+    pub speed_sum: f64,
+    /// Ticks in `speed_sum`.
+    pub speed_ticks: u64,
+    /// Sum over ticks of [`mean_joint_accel`] (m/s²), finite ticks only.
+    pub accel_sum: f64,
+    /// Ticks in `accel_sum`.
+    pub accel_ticks: u64,
 }
 
 impl StabilityCounts {
@@ -112,6 +138,20 @@ impl StabilityCounts {
         };
         self.first_explosion_tick = min(self.first_explosion_tick, o.first_explosion_tick);
         self.first_nan_tick = min(self.first_nan_tick, o.first_nan_tick);
+        self.speed_sum += o.speed_sum;
+        self.speed_ticks += o.speed_ticks;
+        self.accel_sum += o.accel_sum;
+        self.accel_ticks += o.accel_ticks;
+    }
+
+    /// Mean root-relative joint speed (m/s) over the monitored ticks.
+    pub fn mean_speed(&self) -> f64 {
+        self.speed_sum / self.speed_ticks.max(1) as f64
+    }
+
+    /// Mean root-relative joint acceleration (m/s²) over the monitored ticks.
+    pub fn mean_accel(&self) -> f64 {
+        self.accel_sum / self.accel_ticks.max(1) as f64
     }
 }
 
@@ -131,7 +171,9 @@ pub struct StabilityMonitor {
     rate_hz: f64,
     prev_world: Vec<[f32; 3]>,
     prev_rel: Vec<f32>,
+    prev2_rel: Vec<f32>,
     have_prev: bool,
+    have_prev2: bool,
     win_sum: f64,
     win_n: usize,
     counts: StabilityCounts,
@@ -153,7 +195,9 @@ impl StabilityMonitor {
             rate_hz,
             prev_world: Vec::new(),
             prev_rel: Vec::new(),
+            prev2_rel: Vec::new(),
             have_prev: false,
+            have_prev2: false,
             win_sum: 0.0,
             win_n: 0,
             counts: StabilityCounts::default(),
@@ -181,6 +225,17 @@ impl StabilityMonitor {
             speed_bad = v.is_nan() || v > self.limits.max_joint_speed;
             let s = mean_joint_speed(&self.prev_rel, rel, self.rate_hz);
             self.win_sum += if s.is_finite() { s } else { 0.0 };
+            if s.is_finite() {
+                c.speed_sum += s;
+                c.speed_ticks += 1;
+            }
+            if self.have_prev2 {
+                let a = mean_joint_accel(&self.prev2_rel, &self.prev_rel, rel, self.rate_hz);
+                if a.is_finite() {
+                    c.accel_sum += a;
+                    c.accel_ticks += 1;
+                }
+            }
             self.win_n += 1;
             if self.win_n == self.window {
                 c.windows += 1;
@@ -199,6 +254,8 @@ impl StabilityMonitor {
         }
         self.prev_world.clear();
         self.prev_world.extend_from_slice(world);
+        std::mem::swap(&mut self.prev2_rel, &mut self.prev_rel);
+        self.have_prev2 = self.have_prev;
         self.prev_rel.clear();
         self.prev_rel.extend_from_slice(rel);
         self.have_prev = true;

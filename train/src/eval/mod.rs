@@ -72,6 +72,8 @@ pub struct EvalOptions {
     pub latent_rollouts: usize,
     /// Write PNG figures.
     pub plots: bool,
+    /// Sampling temperature of every rollout (1 = the model's distribution).
+    pub temperature: f32,
 }
 
 impl EvalOptions {
@@ -90,6 +92,7 @@ impl EvalOptions {
             diversity_ticks: 900,
             latent_rollouts: 1024,
             plots: true,
+            temperature: 1.0,
         }
     }
 
@@ -168,8 +171,14 @@ pub struct Start {
 }
 
 impl Start {
-    /// A character at this start with `rng_seed`, having generated at least one tick.
-    pub fn character(&self, model: &Arc<Model>, rng_seed: u64) -> Result<Character, String> {
+    /// A character at this start with `rng_seed` and `temperature`, having generated at
+    /// least one tick (the first tick after the start runs at the temperature).
+    pub fn character(
+        &self,
+        model: &Arc<Model>,
+        rng_seed: u64,
+        temperature: f32,
+    ) -> Result<Character, String> {
         let mut c = match &self.kind {
             StartKind::SeedState(i) => Character::new(model.clone(), *i, rng_seed),
             StartKind::Prefix(p) => {
@@ -177,6 +186,15 @@ impl Start {
             }
         }
         .map_err(|e| format!("start {}: {e}", self.name))?;
+        if temperature != 1.0 {
+            // The constructors ran their first tick at temperature 1: restart at this one.
+            c.set_temperature(temperature)
+                .and_then(|_| match &self.kind {
+                    StartKind::SeedState(i) => c.reset(*i, rng_seed),
+                    StartKind::Prefix(p) => c.prime(&p.rotations, &p.hips, rng_seed),
+                })
+                .map_err(|e| format!("start {}: {e}", self.name))?;
+        }
         if c.ticks() == 0 {
             c.tick();
         }
@@ -258,7 +276,7 @@ fn stability_rollout(cx: &Ctx, st: &Start, rng_seed: u64) -> Result<StabOut, Str
     let mut labels = Vec::new();
     let mut dist_per_s = Vec::new();
     let (mut dsum, mut dn) = (0.0, 0usize);
-    let mut c = st.character(cx.model, rng_seed)?;
+    let mut c = st.character(cx.model, rng_seed, cx.opts.temperature)?;
     let mut faults = c.fault_ticks();
     for k in 0..cx.opts.stability_ticks {
         if k > 0 {
@@ -303,7 +321,7 @@ fn diversity_rollout(cx: &Ctx, st: &Start, rng_seed: u64) -> Result<Vec<f32>, St
     let j = cx.stats.joints;
     let mut ff = FrameFeat::new(cx.model.manifest().facing, j);
     let mut out = Vec::with_capacity(cx.opts.diversity_ticks * 3 * j);
-    let mut c = st.character(cx.model, rng_seed)?;
+    let mut c = st.character(cx.model, rng_seed, cx.opts.temperature)?;
     for k in 0..cx.opts.diversity_ticks {
         if k > 0 {
             c.tick();
@@ -317,7 +335,7 @@ fn diversity_rollout(cx: &Ctx, st: &Start, rng_seed: u64) -> Result<Vec<f32>, St
 type LatentOut = [(Vec<f32>, Vec<f32>); 2];
 
 fn latent_rollout(cx: &Ctx, st: &Start, rng_seed: u64) -> Result<LatentOut, String> {
-    let mut c = st.character(cx.model, rng_seed)?;
+    let mut c = st.character(cx.model, rng_seed, cx.opts.temperature)?;
     let mut out: LatentOut = Default::default();
     for (slot, &t) in LATENT_TICKS.iter().enumerate() {
         while c.ticks() < t {

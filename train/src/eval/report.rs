@@ -86,6 +86,8 @@ pub struct OptionsInfo {
     pub diversity_ticks: usize,
     /// Rollouts of the latent scatter.
     pub latent_rollouts: usize,
+    /// Sampling temperature of the rollouts.
+    pub temperature: f32,
 }
 
 impl From<&EvalOptions> for OptionsInfo {
@@ -99,6 +101,7 @@ impl From<&EvalOptions> for OptionsInfo {
             diversity_rollouts: o.diversity_rollouts,
             diversity_ticks: o.diversity_ticks,
             latent_rollouts: o.latent_rollouts,
+            temperature: o.temperature,
         }
     }
 }
@@ -166,6 +169,8 @@ pub struct DataClassInfo {
     pub held_out_frames: usize,
     /// Mean root-relative joint speed (m/s).
     pub mean_pose_speed: f64,
+    /// Mean root-relative joint acceleration (m/s²): the jitter reference.
+    pub mean_pose_accel: f64,
     /// Random-frame APD (m).
     pub apd: f64,
     /// 5/50/95th percentiles of the distance to the class mean pose (m).
@@ -195,6 +200,7 @@ impl DataInfo {
                             train_frames: c.train_frames,
                             held_out_frames: c.held_out_frames,
                             mean_pose_speed: c.mean_pose_speed,
+                            mean_pose_accel: c.mean_pose_accel,
                             apd: c.apd,
                             dist_to_mean: c.dist_to_mean,
                             foot: c.foot,

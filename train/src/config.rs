@@ -29,6 +29,13 @@ pub struct DynamicsConfig {
     pub z_sigma: f32,
     /// Likelihood scale of m.
     pub m_sigma: f32,
+    /// Likelihood scale of the frame-to-frame change of z (in units of the per-dimension std
+    /// of `z_t - z_{t-1}` over the training clips): the term
+    /// `|((z'_t - z'_{t-1}) - (z_t - z_{t-1})) / (sigma std_dz)|^2 / 2` on the reconstructed z'
+    /// of consecutive frames of a window. It makes reconstruction errors smooth in time
+    /// instead of white, so the prior does not learn frame-to-frame jitter. `None`: off.
+    #[serde(default)]
+    pub dz_sigma: Option<f32>,
     /// Weight of the TD (temporal-difference) terms.
     pub td_weight: f32,
     /// Largest TD skip in frames.

@@ -640,12 +640,16 @@ fn stage_dyn(
         [1, d.m],
         ad,
     );
+    let dzw = dc.dz_sigma.map(|sig| {
+        let dstd = delta_std(z_all, zd, &p.clips);
+        tensor2(dstd.iter().map(|s| 1.0 / (s * sig)).collect(), [1, zd], ad)
+    });
     let mut optim = AdamConfig::new()
         .with_grad_clipping(Some(GradientClippingConfig::Norm(c.grad_clip)))
         .init();
     let mut log = Log::new(
         &run.dir.join("loss_dyn.csv"),
-        "step,loss,nll_z,nll_m,kl_s,kl_f,td,beta",
+        "step,loss,nll_z,nll_m,kl_s,kl_f,td,beta,nll_dz",
         start > 0,
     )?;
     let t0 = Instant::now();
@@ -683,6 +687,8 @@ fn stage_dyn(
             .collect();
         let mut nll_z = Tensor::<1>::zeros([1], ad);
         let mut nll_m = Tensor::<1>::zeros([1], ad);
+        let mut nll_dz = Tensor::<1>::zeros([1], ad);
+        let mut prev_z: Option<(Tensor<2>, Tensor<2>)> = None;
         let mut kl_s_sum = Tensor::<1>::zeros([1], ad);
         let mut kl_f_sum = Tensor::<1>::zeros([1], ad);
         let mut kl_s_raw = 0.0f64;
@@ -729,7 +735,19 @@ fn stage_dyn(
             let zh = model
                 .z_net
                 .forward(Tensor::cat(vec![s.clone(), ht.clone()], 1));
-            nll_z = nll_z + ((zh - z) * zw.clone()).powi_scalar(2).sum_dim(1).mean() * 0.5;
+            nll_z = nll_z
+                + ((zh.clone() - z.clone()) * zw.clone())
+                    .powi_scalar(2)
+                    .sum_dim(1)
+                    .mean()
+                    * 0.5;
+            if let Some(w) = &dzw {
+                if let Some((zh0, z0)) = prev_z.take() {
+                    let e = (zh.clone() - zh0) - (z.clone() - z0);
+                    nll_dz = nll_dz + (e * w.clone()).powi_scalar(2).sum_dim(1).mean() * 0.5;
+                }
+                prev_z = Some((zh, z));
+            }
             let ks = kl(mqs.clone(), lqs.clone(), mps, lps).mean();
             let kf = kl(mqf, lqf, mpf, lpf).mean();
             kl_s_raw += values(ks.clone())[0] as f64;
@@ -783,7 +801,7 @@ fn stage_dyn(
         let td = td_kl + td_nll;
         let beta = ((step + 1) as f32 / dc.kl_warmup.max(1) as f32).min(1.0);
         let tf = tw as f32;
-        let loss = (nll_z.clone() + nll_m.clone()) / tf
+        let loss = (nll_z.clone() + nll_m.clone() + nll_dz.clone()) / tf
             + (kl_s_sum + kl_f_sum) * (beta / tf)
             + td.clone() * dc.td_weight;
         let lv = values(loss.clone())[0] as f64;
@@ -800,6 +818,7 @@ fn stage_dyn(
                 kl_f_raw / tf as f64,
                 values(td)[0] as f64,
                 beta as f64,
+                values(nll_dz)[0] as f64 / tf as f64,
             ]
         });
         if checkpoint_due(c, step, stop) {
@@ -812,6 +831,29 @@ fn stage_dyn(
     model.export(&mut t);
     write_ckpt(&run.ckpt("dyn"), c, &t, stop, stop == steps);
     Ok(t)
+}
+
+/// Per-dimension std of `z_t - z_{t-1}` within the training clips (`clips` as in
+/// [`Prepared::clips`]), floored at 1e-4.
+pub fn delta_std(z_all: &[f32], d: usize, clips: &[(usize, usize, usize)]) -> Vec<f32> {
+    let mut s = vec![0.0f64; d];
+    let mut q = vec![0.0f64; d];
+    let mut n = 0.0f64;
+    for &(start, len, _) in clips {
+        for t in start + 1..start + len {
+            for i in 0..d {
+                let v = (z_all[t * d + i] - z_all[(t - 1) * d + i]) as f64;
+                s[i] += v;
+                q[i] += v * v;
+            }
+            n += 1.0;
+        }
+    }
+    let n = n.max(1.0);
+    s.iter()
+        .zip(&q)
+        .map(|(s, q)| ((q / n - (s / n).powi(2)).max(0.0).sqrt() as f32).max(1e-4))
+        .collect()
 }
 
 /// First and last logged losses of a stage's CSV (for smoke tests and docs).

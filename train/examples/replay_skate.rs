@@ -37,7 +37,14 @@ fn main() -> Result<(), String> {
     classes.sort();
     classes.dedup();
     for class in &classes {
-        let mk = || FootSkate::new(feet.clone(), stats.foot_ground.clone(), CONTACT_THRESHOLD, 30.0);
+        let mk = || {
+            FootSkate::new(
+                feet.clone(),
+                stats.foot_ground.clone(),
+                CONTACT_THRESHOLD,
+                30.0,
+            )
+        };
         let (mut sk_data, mut sk_replay, mut sk_ae) = (mk(), mk(), mk());
         let mut root_speed = [0.0f64; 2];
         let mut n = 0.0;

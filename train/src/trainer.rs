@@ -869,3 +869,21 @@ pub fn loss_trend(path: &Path) -> Option<(f64, f64)> {
     let last = rows.iter().rev().take(k).sum::<f64>() / k.min(rows.len()).max(1) as f64;
     Some((first, last))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::delta_std;
+
+    #[test]
+    fn delta_std_stays_within_clips() {
+        // Two clips of a 1-d latent: 0,1,2 (steps of 1) and 10,10,10 (no steps). The jump from
+        // 2 to 10 across the clip boundary must not count.
+        let z = [0.0, 1.0, 2.0, 10.0, 10.0, 10.0];
+        let clips = [(0, 3, 0), (3, 3, 0)];
+        // Differences 1, 1, 0, 0: mean 0.5, std 0.5.
+        let s = delta_std(&z, 1, &clips);
+        assert!((s[0] - 0.5).abs() < 1e-6, "{s:?}");
+        // A constant latent has its std floored instead of 0 (it divides a loss weight).
+        assert_eq!(delta_std(&[3.0; 4], 1, &[(0, 4, 0)]), vec![1e-4]);
+    }
+}

@@ -1,9 +1,9 @@
 //! The evaluation's sequence measures: APD, frozen windows, explosions, transitions, foot
-//! skating.
+//! skating, smoothness (speed and acceleration).
 
 use dfn_train::eval::metrics::{
     ExplosionLimits, FootSkate, StabilityMonitor, apd, count_transitions, explosion_ticks,
-    frozen_windows, pose_distance,
+    frozen_windows, mean_joint_accel, pose_distance,
 };
 
 const J: usize = 24;
@@ -126,4 +126,31 @@ fn foot_skating_counts_sliding_feet_on_the_ground() {
     }
     assert_eq!(air.result().contacts, 0);
     assert!(air.result().mean_contact_speed.is_nan());
+}
+
+#[test]
+fn acceleration_separates_jitter_from_motion() {
+    // Constant velocity: zero acceleration; a 1 cm alternating jitter: 2 cm second differences.
+    let at = |x: f32| -> Vec<f32> { (0..J).flat_map(|k| [x, 0.07 * k as f32, 0.0]).collect() };
+    let (a, b, c) = (at(0.0), at(0.01), at(0.02));
+    assert!(mean_joint_accel(&a, &b, &c, RATE).abs() < 1e-4);
+    let jitter = mean_joint_accel(&a, &b, &a, RATE);
+    assert!((jitter - 0.02 * RATE * RATE).abs() < 1e-3, "{jitter}");
+    // The monitor sums speed and acceleration over finite ticks; a jittering stream has the
+    // speed of the smooth one at the same step size but a far larger acceleration.
+    let limits = ExplosionLimits::from_data(50.0, 0.0, 5.0, 0.05);
+    let run = |frames: &[Vec<f32>]| {
+        let mut m = StabilityMonitor::new(limits, 0.0, 60, RATE);
+        for f in frames {
+            m.push(&world(f), f, false);
+        }
+        m.counts().clone()
+    };
+    let smooth: Vec<Vec<f32>> = (0..100).map(|i| at(0.01 * i as f32)).collect();
+    let shaky: Vec<Vec<f32>> = (0..100).map(|i| at(0.01 * (i % 2) as f32)).collect();
+    let (s, k) = (run(&smooth), run(&shaky));
+    assert_eq!((s.speed_ticks, s.accel_ticks), (99, 98));
+    assert!((s.mean_speed() - 0.3).abs() < 1e-3 && (k.mean_speed() - 0.3).abs() < 1e-3);
+    assert!(s.mean_accel() < 0.01, "{}", s.mean_accel());
+    assert!((k.mean_accel() - 18.0).abs() < 0.01, "{}", k.mean_accel());
 }

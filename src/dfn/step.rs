@@ -163,6 +163,14 @@ pub fn decode(model: &Model, sc: &mut StepScratch) {
     }
 }
 
+/// Decode a given latent pose feature `z` (length `z_pose + z_vel`) like [`decode`]: into
+/// `sc.quat` and `sc.root`. For tools that inspect the pose auto-encoder (encode with
+/// [`encode_pose`], decode here). Allocation-free.
+pub fn decode_latent(model: &Model, z: &[f32], sc: &mut StepScratch) {
+    sc.z.copy_from_slice(z);
+    decode(model, sc);
+}
+
 /// One generation tick: sample f and s, compute z, decode it into `sc.quat`/`sc.root`, and
 /// advance the GRU state `h`. Allocation-free.
 pub fn generate(
@@ -258,4 +266,24 @@ pub fn posterior_step(model: &Model, h: &mut [f32], z: &[f32], m: &[f32], sc: &m
     }
     cat(&mut sc.gru_in, &sc.s, &sc.f);
     gru_update(model, h, sc);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand_core::SeedableRng;
+
+    #[test]
+    fn decode_latent_reproduces_the_generated_decode() {
+        let model = crate::dfn::fixture::tiny_model();
+        let mut sc = StepScratch::new(&model);
+        let mut h = model.seed_state(0).unwrap().to_vec();
+        let mut rng = Pcg32::seed_from_u64(3);
+        generate(&model, &mut h, &mut sc, &mut rng, 1.0);
+        let (z, quat, root) = (sc.z().to_vec(), sc.quat.clone(), sc.root);
+        let mut other = StepScratch::new(&model);
+        decode_latent(&model, &z, &mut other);
+        assert_eq!(other.quat, quat);
+        assert_eq!(other.root, root);
+    }
 }

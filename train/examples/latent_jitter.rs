@@ -9,6 +9,7 @@
 use dfn::dfn::step::{StepScratch, encode_pose, normalise};
 use dfn::{Character, Model};
 use dfn_train::data::{DataOptions, data_dir, load};
+use dfn_train::trainer::moments;
 use std::sync::Arc;
 
 fn rms_delta(zs: &[Vec<f32>], std: &[f64], range: std::ops::Range<usize>) -> f64 {
@@ -45,21 +46,8 @@ fn main() -> Result<(), String> {
         }
         clips_z.push(zs);
     }
-    let all: Vec<&Vec<f32>> = clips_z.iter().flatten().collect();
-    let n = all.len() as f64;
-    let mean: Vec<f64> = (0..zd)
-        .map(|i| all.iter().map(|z| z[i] as f64).sum::<f64>() / n)
-        .collect();
-    let std: Vec<f64> = (0..zd)
-        .map(|i| {
-            (all.iter()
-                .map(|z| (z[i] as f64 - mean[i]).powi(2))
-                .sum::<f64>()
-                / n)
-                .sqrt()
-                .max(1e-6)
-        })
-        .collect();
+    let flat: Vec<f32> = clips_z.iter().flatten().flatten().copied().collect();
+    let std: Vec<f64> = moments(&flat, zd).1.iter().map(|&s| s as f64).collect();
     let pose = 0..d.z_pose;
     let vel = d.z_pose..zd;
     let (mut sp, mut sv, mut k) = (0.0, 0.0, 0.0);

@@ -5,7 +5,7 @@
 //! `cargo run --release -p dfn-train --example replay_skate -- MODEL.dfn`
 
 use dfn::Model;
-use dfn::dfn::step::{StepScratch, encode_pose, normalise};
+use dfn::dfn::step::{StepScratch, decode_latent, encode_pose, normalise};
 use dfn::skeleton::{RootMotion, forward_kinematics};
 use dfn_train::data::{DataOptions, data_dir, load};
 use dfn_train::eval::datastats::{CONTACT_THRESHOLD, FOOT_JOINTS, compute};
@@ -27,12 +27,8 @@ fn main() -> Result<(), String> {
         .iter()
         .map(|n| skel.joint_index(n).unwrap())
         .collect();
-    let net = model.networks();
-    let p = model.params();
+    let rate = model.rate_hz();
     let mut sc = StepScratch::new(&model);
-    let mut mlp = vec![0.0f32; 1 << 16];
-    let mean = &p[net.norm_mean.clone()];
-    let std = &p[net.norm_std.clone()];
     let mut classes: Vec<String> = data.clips.iter().map(|c| c.class.clone()).collect();
     classes.sort();
     classes.dedup();
@@ -42,7 +38,7 @@ fn main() -> Result<(), String> {
                 feet.clone(),
                 stats.foot_ground.clone(),
                 CONTACT_THRESHOLD,
-                30.0,
+                rate as f64,
             )
         };
         let (mut sk_data, mut sk_replay, mut sk_ae) = (mk(), mk(), mk());
@@ -74,16 +70,12 @@ fn main() -> Result<(), String> {
                 normalise(&model, &mut xn);
                 let mut z = vec![0.0f32; d.z()];
                 encode_pose(&model, &xn, &mut z, &mut sc);
-                let mut q = vec![0.0f32; 4 * j];
-                net.dec_quat.forward(p, &z[..d.z_pose], &mut q, &mut mlp);
-                let mut root = [0.0f32; 4];
-                net.dec_vel.forward(p, &z[d.z_pose..], &mut root, &mut mlp);
-                for i in 0..4 {
-                    root[i] = root[i] * std[3 * j + i] + mean[3 * j + i];
-                }
-                let mut local: Vec<Quat> = q
+                decode_latent(&model, &z, &mut sc);
+                let root = sc.root;
+                let mut local: Vec<Quat> = sc
+                    .quat
                     .chunks_exact(4)
-                    .map(|v| Quat::from_xyzw(v[0], v[1], v[2], v[3]).normalize())
+                    .map(|v| Quat::from_xyzw(v[0], v[1], v[2], v[3]))
                     .collect();
                 local[0] = Quat::from_rotation_y(r_ae.yaw) * local[0];
                 let hips = Vec3::from_array(r_ae.position) + Vec3::new(0.0, root[3], 0.0);
@@ -91,8 +83,8 @@ fn main() -> Result<(), String> {
                 let w: Vec<[f32; 3]> = pos.iter().map(|v| v.to_array()).collect();
                 sk_ae.push(&w);
                 r_ae.integrate(root[0], root[1], root[2]);
-                root_speed[0] += (x[3 * j].hypot(x[3 * j + 1]) * 30.0) as f64;
-                root_speed[1] += (root[0].hypot(root[1]) * 30.0) as f64;
+                root_speed[0] += (x[3 * j].hypot(x[3 * j + 1]) * rate) as f64;
+                root_speed[1] += (root[0].hypot(root[1]) * rate) as f64;
                 n += 1.0;
             }
         }

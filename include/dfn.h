@@ -553,6 +553,36 @@ dfn_status dfn_character_temperature(const struct dfn_character *character,
 dfn_status dfn_character_set_temperature(struct dfn_character *character,
                                          float temperature);
 
+// Store whether the foot lock runs in `*enabled` (1 = on, 0 = off). It is on by default for a
+// model with foot-contact information: feet touching the ground are pinned (root refit and
+// two-bone leg IK, see docs/foot-lock.md).
+//
+// # Safety
+// `character` must be a live character handle; `enabled` valid for a write.
+dfn_status dfn_character_foot_lock(const struct dfn_character *character,
+                                   int32_t *enabled);
+
+// Turn the foot lock on (`enabled` != 0) or off (0), from the next tick. Changing it releases
+// every pinned foot at once.
+//
+// Errors: `DFN_ERR_NULL`, `DFN_ERR_INVALID_ARG` when turning it on for a model without
+// foot-contact information (nothing changes).
+//
+// # Safety
+// `character` must be a live character handle not in use by another thread.
+dfn_status dfn_character_set_foot_lock(struct dfn_character *character,
+                                       int32_t enabled);
+
+// Store in `*pinned` whether foot `foot` (0 = left, 1 = right for the bundled model) is pinned
+// to the ground this tick (1) or not (0; also when the lock is off or `foot` is out of
+// range). Useful for footstep events.
+//
+// # Safety
+// `character` must be a live character handle; `pinned` valid for a write.
+dfn_status dfn_character_foot_pinned(const struct dfn_character *character,
+                                     uint32_t foot,
+                                     int32_t *pinned);
+
 // Store the cap on ticks run by one `dfn_character_advance` call in `*max_ticks`.
 //
 // # Safety

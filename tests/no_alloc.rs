@@ -27,17 +27,19 @@ fn tick_path_allocates_nothing() {
     let mut bad = rotations.clone();
     bad[5 * j + 3] = [f32::NAN, 0.0, 0.0, 1.0];
 
-    let ((), n) = counted(|| {
+    let (pinned, n) = counted(|| {
         c.prime(&rotations, &hips, 11).unwrap();
         let mut dt = 0.004;
         let mut total = 0u64;
         let mut k = 0;
+        let mut pinned = 0u64;
         while total < 10_000 {
             dt = if dt > 0.05 { 0.003 } else { dt * 1.37 };
             total += c.advance(dt).unwrap() as u64;
             c.interpolated_pose(c.alpha(), &mut pose).unwrap();
             let _ = c.pose();
             let _ = c.world_positions();
+            pinned += (c.foot_pinned(0) || c.foot_pinned(1)) as u64;
             k += 1;
             if k % 997 == 0 {
                 c.snapshot(&mut snap).unwrap();
@@ -45,6 +47,20 @@ fn tick_path_allocates_nothing() {
                 c.restore(&snap).unwrap();
             }
         }
+        pinned
+    });
+    assert_eq!(n, 0, "the tick path allocated {n} times");
+    // The foot lock ran (it is on by default for a model with contacts) and pinned feet, so
+    // its IK path was among the counted ticks.
+    assert!(c.foot_lock());
+    assert!(
+        pinned > 0,
+        "no foot was ever pinned: the IK path did not run"
+    );
+    let ((), n) = counted(|| {
+        assert!(c.set_foot_lock(false).is_ok());
+        c.advance(0.5).unwrap();
+        assert!(c.set_foot_lock(true).is_ok());
         c.set_temperature(0.5).unwrap();
         c.reset(1, 99).unwrap();
         // Error paths allocate nothing either.

@@ -29,6 +29,10 @@ pub struct EvalArgs {
     /// Sampling temperature of every rollout (1 = the model's distribution; for diagnosis).
     #[arg(long, default_value_t = 1.0)]
     pub temperature: f32,
+    /// Measure the model's raw output: turn off the runtime's foot lock (on by default for a
+    /// model with foot contacts).
+    #[arg(long)]
+    pub no_foot_lock: bool,
     /// Exit with an error when any target fails.
     #[arg(long)]
     pub strict: bool,
@@ -61,6 +65,7 @@ pub fn run(a: EvalArgs) -> Result<(), String> {
         ));
     }
     opts.temperature = a.temperature;
+    opts.foot_lock = !a.no_foot_lock;
     if let Some(n) = a.threads {
         opts.threads = n.clamp(1, 64);
     }

@@ -34,6 +34,10 @@ pub struct GenerateArgs {
     /// Noise temperature (1 = the model's distribution).
     #[arg(long, default_value_t = 1.0)]
     temperature: f32,
+    /// Turn off the foot lock (on by default for a model with foot contacts): the model's raw
+    /// output, feet free to slide.
+    #[arg(long)]
+    no_foot_lock: bool,
     /// Retarget onto this glTF rig (.glb or .gltf; humanoid, see docs/retarget.md); the output
     /// must then be .glb: the rig with the motion added as its first animation.
     #[arg(long)]
@@ -131,6 +135,9 @@ pub fn generate(a: GenerateArgs) -> Result<(), String> {
     };
     c.set_temperature(a.temperature)
         .map_err(|e| e.to_string())?;
+    if a.no_foot_lock {
+        c.set_foot_lock(false).map_err(|e| e.to_string())?;
+    }
 
     // The rig, bound before streaming so a refused rig fails fast.
     let rig = match &a.rig {

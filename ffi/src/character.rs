@@ -519,6 +519,70 @@ pub unsafe extern "C" fn dfn_character_set_temperature(
     })
 }
 
+/// Store whether the foot lock runs in `*enabled` (1 = on, 0 = off). It is on by default for a
+/// model with foot-contact information: feet touching the ground are pinned (root refit and
+/// two-bone leg IK, see docs/foot-lock.md).
+///
+/// # Safety
+/// `character` must be a live character handle; `enabled` valid for a write.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn dfn_character_foot_lock(
+    character: *const dfn_character,
+    enabled: *mut i32,
+) -> dfn_status {
+    run("dfn_character_foot_lock", || {
+        // SAFETY: the caller's contract above.
+        let (c, e) = unsafe {
+            (
+                &arg(character, "character")?.inner,
+                out(enabled, "enabled")?,
+            )
+        };
+        e.write(c.foot_lock() as i32);
+        Ok(())
+    })
+}
+
+/// Turn the foot lock on (`enabled` != 0) or off (0), from the next tick. Changing it releases
+/// every pinned foot at once.
+///
+/// Errors: `DFN_ERR_NULL`, `DFN_ERR_INVALID_ARG` when turning it on for a model without
+/// foot-contact information (nothing changes).
+///
+/// # Safety
+/// `character` must be a live character handle not in use by another thread.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn dfn_character_set_foot_lock(
+    character: *mut dfn_character,
+    enabled: i32,
+) -> dfn_status {
+    run("dfn_character_set_foot_lock", || {
+        // SAFETY: the caller's contract above.
+        let c = unsafe { &mut arg_mut(character, "character")?.inner };
+        Ok(c.set_foot_lock(enabled != 0)?)
+    })
+}
+
+/// Store in `*pinned` whether foot `foot` (0 = left, 1 = right for the bundled model) is pinned
+/// to the ground this tick (1) or not (0; also when the lock is off or `foot` is out of
+/// range). Useful for footstep events.
+///
+/// # Safety
+/// `character` must be a live character handle; `pinned` valid for a write.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn dfn_character_foot_pinned(
+    character: *const dfn_character,
+    foot: u32,
+    pinned: *mut i32,
+) -> dfn_status {
+    run("dfn_character_foot_pinned", || {
+        // SAFETY: the caller's contract above.
+        let (c, p) = unsafe { (&arg(character, "character")?.inner, out(pinned, "pinned")?) };
+        p.write(c.foot_pinned(foot as usize) as i32);
+        Ok(())
+    })
+}
+
 /// Store the cap on ticks run by one `dfn_character_advance` call in `*max_ticks`.
 ///
 /// # Safety

@@ -328,6 +328,26 @@ fn named_characters_resets_and_settings() {
         assert_eq!(dfn_character_set_temperature(a, 0.25), dfn_status::DFN_OK);
         assert_eq!(dfn_character_temperature(a, &mut t), dfn_status::DFN_OK);
         assert_eq!(t, 0.25);
+        let mut on = -1i32;
+        assert_eq!(dfn_character_foot_lock(a, &mut on), dfn_status::DFN_OK);
+        assert_eq!(on, 1, "on by default for a model with foot contacts");
+        assert_eq!(dfn_character_set_foot_lock(a, 0), dfn_status::DFN_OK);
+        assert_eq!(dfn_character_foot_lock(a, &mut on), dfn_status::DFN_OK);
+        assert_eq!(on, 0);
+        let mut pinned = -1i32;
+        assert_eq!(
+            dfn_character_foot_pinned(a, 0, &mut pinned),
+            dfn_status::DFN_OK
+        );
+        assert_eq!(pinned, 0, "nothing is pinned with the lock off");
+        assert_eq!(dfn_character_set_foot_lock(a, 7), dfn_status::DFN_OK);
+        assert_eq!(dfn_character_foot_lock(a, &mut on), dfn_status::DFN_OK);
+        assert_eq!(on, 1, "any non-zero value turns it on");
+        assert_eq!(
+            dfn_character_foot_pinned(a, 1000, &mut pinned),
+            dfn_status::DFN_OK
+        );
+        assert_eq!(pinned, 0, "an unknown foot is never pinned");
         let mut cap = 0u32;
         assert_eq!(
             dfn_character_max_ticks_per_advance(a, &mut cap),

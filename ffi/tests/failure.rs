@@ -96,6 +96,7 @@ fn null_for_every_pointer_argument_of_every_function() {
     let mut out_c = null_mut();
     let mut sz = 0usize;
     let mut u32_ = 0u32;
+    let mut i32_ = 0i32;
     let mut u64_ = 0u64;
     let mut f32_ = 0f32;
     let mut f64_ = 0f64;
@@ -365,6 +366,26 @@ fn null_for_every_pointer_argument_of_every_function() {
             fname,
             "character",
         );
+        let fname = "dfn_character_foot_lock";
+        null_arg(
+            dfn_character_foot_lock(null(), &mut i32_),
+            fname,
+            "character",
+        );
+        null_arg(dfn_character_foot_lock(c, null_mut()), fname, "enabled");
+        let fname = "dfn_character_set_foot_lock";
+        null_arg(
+            dfn_character_set_foot_lock(null_mut(), 1),
+            fname,
+            "character",
+        );
+        let fname = "dfn_character_foot_pinned";
+        null_arg(
+            dfn_character_foot_pinned(null(), 0, &mut i32_),
+            fname,
+            "character",
+        );
+        null_arg(dfn_character_foot_pinned(c, 0, null_mut()), fname, "pinned");
         let fname = "dfn_character_max_ticks_per_advance";
         null_arg(
             dfn_character_max_ticks_per_advance(null(), &mut u32_),

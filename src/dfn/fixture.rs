@@ -3,7 +3,10 @@
 //! not produce natural motion. Never ship one as a trained model: their provenance says
 //! `FIXTURE`.
 
-use crate::model::{Dims, FacingJoints, Manifest, ModelWriter, Provenance, SeedStateEntry};
+use crate::model::{
+    Dims, FacingJoints, FootContact, FootContacts, Manifest, ModelWriter, Provenance,
+    SeedStateEntry,
+};
 use crate::skeleton::canonical;
 use rand_core::Rng;
 use rand_pcg::Pcg32;
@@ -157,6 +160,23 @@ pub fn manifest(dims: Dims, seed_names: &[&str]) -> Manifest {
                 source: "FIXTURE: random".into(),
             })
             .collect(),
+        // Random weights put the feet far above a real ground: this ankle height lies inside
+        // the DFN-sized fixture's foot heights (about 0.70-0.92 m), so the foot lock engages and
+        // releases in tests; the toe ground is out of reach.
+        contacts: Some(FootContacts {
+            feet: canonical::LEGS
+                .iter()
+                .map(|&(upper, lower, ankle, toe)| FootContact {
+                    upper,
+                    lower,
+                    ankle,
+                    toe,
+                    ankle_ground: 0.8,
+                    toe_ground: 0.0,
+                })
+                .collect(),
+            threshold: 0.05,
+        }),
         provenance: Provenance {
             command: "dfn::dfn::fixture::model_bytes".into(),
             data: vec![],

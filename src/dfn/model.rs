@@ -1,7 +1,7 @@
 //! The user-facing frozen model: a validated model file plus its resolved networks.
 
 use super::net::Networks;
-use crate::model::{Dims, Manifest, ModelError, ModelFile};
+use crate::model::{Dims, FootContacts, MAX_FEET, Manifest, ModelError, ModelFile};
 use crate::skeleton::Skeleton;
 
 /// A frozen DFN: immutable after loading, `Send + Sync`, shared by any number of characters
@@ -57,6 +57,9 @@ impl Model {
             return Err(ModelError::Invalid(format!(
                 "facing joints {idx:?} are out of range or degenerate"
             )));
+        }
+        if let Some(c) = &m.contacts {
+            check_contacts(c, &m.skeleton)?;
         }
         if !(m.rate_hz.is_finite() && (1.0..=1000.0).contains(&m.rate_hz)) {
             return Err(ModelError::Invalid(format!(
@@ -188,6 +191,44 @@ impl Model {
     pub fn file(&self) -> &ModelFile {
         &self.file
     }
+}
+
+/// Foot contacts must name leg chains of the skeleton (`upper -> lower -> ankle -> toe`, each
+/// the parent of the next) with finite ground heights and a threshold in `(0, 0.5]`.
+fn check_contacts(c: &FootContacts, skel: &Skeleton) -> Result<(), ModelError> {
+    if !(c.threshold.is_finite() && c.threshold > 0.0 && c.threshold <= 0.5) {
+        return Err(ModelError::Invalid(format!(
+            "contacts.threshold {} is outside (0, 0.5]",
+            c.threshold
+        )));
+    }
+    if c.feet.len() > MAX_FEET {
+        return Err(ModelError::Invalid(format!(
+            "contacts name {} feet, at most {MAX_FEET} are supported",
+            c.feet.len()
+        )));
+    }
+    let parent = |j: usize| skel.parents.get(j).copied().unwrap_or(-1);
+    for (i, f) in c.feet.iter().enumerate() {
+        let chain = [f.upper, f.lower, f.ankle, f.toe];
+        let linked = chain.iter().all(|&j| j > 0 && j < skel.len())
+            && parent(f.lower) == f.upper as i32
+            && parent(f.ankle) == f.lower as i32
+            && parent(f.toe) == f.ankle as i32;
+        if !linked {
+            return Err(ModelError::Invalid(format!(
+                "contacts.feet[{i}] {chain:?} is not a chain upper -> lower -> ankle -> toe \
+                 of non-root joints"
+            )));
+        }
+        let h = [f.ankle_ground, f.toe_ground];
+        if h.iter().any(|v| !(v.is_finite() && v.abs() <= 2.0)) {
+            return Err(ModelError::Invalid(format!(
+                "contacts.feet[{i}] ground heights {h:?} must be finite and within +-2 m"
+            )));
+        }
+    }
+    Ok(())
 }
 
 #[cfg(test)]

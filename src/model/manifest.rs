@@ -73,6 +73,36 @@ pub struct FacingJoints {
     pub right_shoulder: usize,
 }
 
+/// One leg's joints and the foot's ground heights, for foot locking (see
+/// [`Character::set_foot_lock`](crate::stream::Character::set_foot_lock)).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FootContact {
+    /// Upper leg (hip joint) index.
+    pub upper: usize,
+    /// Lower leg (knee joint) index; its parent is `upper`.
+    pub lower: usize,
+    /// Foot (ankle joint) index; its parent is `lower`.
+    pub ankle: usize,
+    /// Toe joint index; its parent is `ankle`.
+    pub toe: usize,
+    /// Height (m) of the ankle joint when the foot stands on the ground.
+    pub ankle_ground: f32,
+    /// Height (m) of the toe joint when it touches the ground.
+    pub toe_ground: f32,
+}
+
+/// Most feet a model's [`FootContacts`] may name.
+pub const MAX_FEET: usize = 4;
+
+/// Foot-contact information of a model: which joints are the legs and where the ground is.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FootContacts {
+    /// The legs (usually left and right).
+    pub feet: Vec<FootContact>,
+    /// A foot joint within this height (m) of its ground height is in contact.
+    pub threshold: f32,
+}
+
 /// How the model was made.
 #[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Provenance {
@@ -105,6 +135,9 @@ pub struct Manifest {
     pub facing: FacingJoints,
     /// Named seed states.
     pub seed_states: Vec<SeedStateEntry>,
+    /// Foot-contact information (absent in older files: foot locking is then unavailable).
+    #[serde(default)]
+    pub contacts: Option<FootContacts>,
     /// Provenance.
     pub provenance: Provenance,
     /// Tensor table (filled in by the writer).

@@ -24,7 +24,10 @@ mod manifest;
 mod writer;
 
 pub use error::ModelError;
-pub use manifest::{Dims, FacingJoints, Manifest, Provenance, SeedStateEntry, TensorEntry};
+pub use manifest::{
+    Dims, FacingJoints, FootContact, FootContacts, MAX_FEET, Manifest, Provenance, SeedStateEntry,
+    TensorEntry,
+};
 pub use writer::ModelWriter;
 
 /// First 8 bytes of every model file.

@@ -51,6 +51,9 @@ pub const LEFT_SHOULDER: usize = 9;
 /// Index of the right upper arm.
 pub const RIGHT_SHOULDER: usize = 13;
 
+/// The legs as `(upper leg, lower leg, foot, toe)` joint indices: left, then right.
+pub const LEGS: [(usize, usize, usize, usize); 2] = [(16, 17, 18, 19), (20, 21, 22, 23)];
+
 /// Plausible adult proportions in metres (T-pose, arms along +-X, facing +Z, left = +X), used by
 /// fixtures and as the trainer's starting point.
 pub fn default_offsets() -> Vec<[f32; 3]> {

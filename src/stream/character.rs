@@ -1,5 +1,6 @@
 //! [`Character`]: one stream of generated motion.
 
+use super::foot_lock::{self, FootLock, POINTS};
 use super::pose::Transform;
 use crate::Error;
 use crate::dfn::Model;
@@ -14,6 +15,9 @@ use std::sync::Arc;
 /// Default cap on ticks run by one [`Character::advance`] call (one second at 30 Hz). Time
 /// beyond it is dropped, so a long hitch cannot make the game spiral.
 pub const DEFAULT_MAX_TICKS_PER_ADVANCE: u32 = 30;
+
+/// Contact points of the most feet a model may name.
+const MAX_POINTS: usize = crate::model::MAX_FEET * POINTS;
 
 /// One character's stream of generated motion.
 ///
@@ -52,6 +56,7 @@ pub struct Character {
     feat: Vec<f32>,
     zring: Vec<f32>,
     m_buf: Vec<f32>,
+    pub(super) lock: FootLock,
 }
 
 impl Character {
@@ -123,6 +128,7 @@ impl Character {
             feat: vec![0.0; d.feature],
             zring: vec![0.0; (d.horizon + 1) * d.z()],
             m_buf: vec![0.0; d.m],
+            lock: FootLock::new(model.manifest().contacts.is_some()),
             model,
         }
     }
@@ -151,6 +157,7 @@ impl Character {
         self.accumulator = 0.0;
         self.ticks = 0;
         self.faults = 0;
+        self.lock.clear();
     }
 
     /// The shared model.
@@ -172,6 +179,36 @@ impl Character {
         }
         self.temperature = t;
         Ok(())
+    }
+
+    /// Whether foot locking runs (see [`foot_lock`](super::foot_lock)): on by default for a
+    /// model with foot-contact information ([`Manifest::contacts`](crate::model::Manifest)).
+    pub fn foot_lock(&self) -> bool {
+        self.lock.enabled
+    }
+
+    /// Turn foot locking on or off, from the next tick. Turning it on fails with
+    /// [`Error::InvalidArgument`] for a model without foot-contact information. Changing the
+    /// setting releases every pinned foot at once (a pinned foot snaps to the animation).
+    pub fn set_foot_lock(&mut self, on: bool) -> Result<(), Error> {
+        if on && self.model.manifest().contacts.is_none() {
+            return Err(Error::InvalidArgument(
+                "foot lock needs a model with foot-contact information",
+            ));
+        }
+        if on != self.lock.enabled {
+            self.lock.enabled = on;
+            self.lock.clear();
+        }
+        Ok(())
+    }
+
+    /// Whether foot `foot` (an index into the model's
+    /// [`FootContacts::feet`](crate::model::FootContacts), left then right for the bundled
+    /// model) is pinned to the ground by the foot lock this tick; `false` when the lock is off
+    /// or the index is out of range. Useful for footstep events.
+    pub fn foot_pinned(&self, foot: usize) -> bool {
+        self.lock.enabled && self.lock.pins.get(foot).is_some_and(|p| p.locked)
     }
 
     /// Most ticks one [`advance`](Self::advance) call runs.
@@ -245,9 +282,179 @@ impl Character {
         }
         self.cur[0].translation = [0.0, r[3], 0.0];
         self.faults += fault as u64;
+        if self.lock.enabled {
+            self.refit_root();
+            self.lock.step = [r[0], r[1], r[2]];
+        }
         self.update_world();
+        if self.lock.enabled {
+            self.lock_legs();
+        }
+        self.root = self.cur_root;
         self.root.integrate(r[0], r[1], r[2]);
         self.ticks += 1;
+    }
+
+    /// Foot lock, part 1: replace the previous tick's root step by one fitted to the contact
+    /// points of the previous and the new pose, and place the new pose with it.
+    fn refit_root(&mut self) {
+        let model = self.model.clone();
+        let Some(c) = model.manifest().contacts.as_ref() else {
+            return;
+        };
+        // FK of the new pose in its facing frame (hips at (0, height, 0), no yaw).
+        for (l, t) in self.local.iter_mut().zip(&self.cur) {
+            *l = Quat::from_array(t.rotation);
+        }
+        let hips = Vec3::from_array(self.cur[0].translation);
+        forward_kinematics(
+            model.skeleton(),
+            &self.local,
+            hips,
+            &mut self.fk_pos,
+            &mut self.fk_rot,
+        );
+        let n = foot_lock::point_count(c);
+        let mut next = [Vec3::ZERO; MAX_POINTS];
+        let mut ground = [0.0f32; MAX_POINTS];
+        for (i, f) in c.feet.iter().take(n / POINTS).enumerate() {
+            next[POINTS * i] = self.fk_pos[f.ankle];
+            next[POINTS * i + 1] = self.fk_pos[f.toe];
+            ground[POINTS * i..POINTS * (i + 1)].copy_from_slice(&foot_lock::grounds(f));
+        }
+        if self.lock.has_prev {
+            let s = foot_lock::refit_step(
+                &self.lock.prev_points[..n],
+                &next[..n],
+                &ground[..n],
+                c.threshold,
+                self.lock.step,
+            );
+            self.cur_root = self.prev_root;
+            self.cur_root.integrate(s[0], s[1], s[2]);
+        }
+        self.lock.prev_points[..n].copy_from_slice(&next[..n]);
+        self.lock.has_prev = true;
+    }
+
+    /// Foot lock, part 2: pin feet in contact and bend the legs (two-bone IK) to hold them;
+    /// release lifted feet smoothly. Updates `cur` and the world positions.
+    fn lock_legs(&mut self) {
+        let model = self.model.clone();
+        let Some(c) = model.manifest().contacts.as_ref() else {
+            return;
+        };
+        let yaw = Quat::from_rotation_y(self.cur_root.yaw);
+        let mut changed = false;
+        for (f, pin) in c.feet.iter().zip(self.lock.pins.iter_mut()) {
+            let a = self.fk_pos[f.ankle];
+            let t = self.fk_pos[f.toe];
+            let depth = (a.y - f.ankle_ground).min(t.y - f.toe_ground);
+            let limit = c.threshold
+                + if pin.locked {
+                    foot_lock::RELEASE_BAND
+                } else {
+                    0.0
+                };
+            let axz = glam::Vec2::new(a.x, a.z);
+            if depth < limit {
+                if !pin.locked {
+                    pin.locked = true;
+                    pin.target = axz + pin.offset;
+                }
+                let mut o = pin.target - axz;
+                let len = o.length();
+                if len > foot_lock::MAX_REACH {
+                    o *= foot_lock::MAX_REACH / len;
+                    pin.target = axz + o;
+                }
+                pin.offset = o;
+            } else {
+                pin.locked = false;
+                pin.offset *= foot_lock::RELEASE_DECAY;
+                if pin.offset.length_squared() < 1e-8 {
+                    pin.offset = glam::Vec2::ZERO;
+                }
+            }
+            // The toe, where the animated foot would put it at the displayed ankle.
+            let d = t - a;
+            let toe0 = glam::Vec2::new(t.x + pin.offset.x, t.z + pin.offset.y);
+            let toe_depth = t.y - f.toe_ground;
+            let toe_limit = c.threshold
+                + if pin.toe_locked {
+                    foot_lock::RELEASE_BAND
+                } else {
+                    0.0
+                };
+            if toe_depth < toe_limit {
+                if !pin.toe_locked {
+                    pin.toe_locked = true;
+                    pin.toe_target = toe0 + pin.toe_offset;
+                }
+                let mut o = pin.toe_target - toe0;
+                let len = o.length();
+                if len > foot_lock::MAX_TOE_REACH {
+                    o *= foot_lock::MAX_TOE_REACH / len;
+                    pin.toe_target = toe0 + o;
+                }
+                pin.toe_offset = o;
+            } else {
+                pin.toe_locked = false;
+                pin.toe_offset *= foot_lock::RELEASE_DECAY;
+                if pin.toe_offset.length_squared() < 1e-8 {
+                    pin.toe_offset = glam::Vec2::ZERO;
+                }
+            }
+            if !(pin.offset.is_finite() && pin.toe_offset.is_finite() && pin.toe_target.is_finite())
+            {
+                *pin = Default::default();
+            }
+            if pin.offset == glam::Vec2::ZERO && pin.toe_offset == glam::Vec2::ZERO {
+                continue;
+            }
+            let goal = a + Vec3::new(pin.offset.x, 0.0, pin.offset.y);
+            let (h, k) = (self.fk_pos[f.upper], self.fk_pos[f.lower]);
+            let (up, lo) = if pin.offset == glam::Vec2::ZERO {
+                (Quat::IDENTITY, Quat::IDENTITY)
+            } else {
+                match foot_lock::two_bone_ik(h, k, a, goal, yaw * Vec3::Z) {
+                    Some(r) => r,
+                    None => (Quat::IDENTITY, Quat::IDENTITY),
+                }
+            };
+            let parent = model.skeleton().parents[f.upper].max(0) as usize;
+            let r_parent = self.fk_rot[parent];
+            let r_upper = up * self.fk_rot[f.upper];
+            let r_lower = up * lo * self.fk_rot[f.lower];
+            // Turn the foot about the ankle so the toe reaches its pin: the pinned x, z at the
+            // foot's length from the ankle (toe below the ankle as in the animation).
+            let reach = glam::Vec2::new(d.x + pin.toe_offset.x, d.z + pin.toe_offset.y);
+            let (len2, r2) = (d.length_squared(), reach.length_squared());
+            let aim = if r2 < len2 {
+                Vec3::new(reach.x, (len2 - r2).sqrt().copysign(d.y), reach.y)
+            } else {
+                d + Vec3::new(pin.toe_offset.x, 0.0, pin.toe_offset.y)
+            };
+            let turn = match (d.try_normalize(), aim.try_normalize()) {
+                (Some(from), Some(to)) => Quat::from_rotation_arc(from, to),
+                _ => Quat::IDENTITY,
+            };
+            let r_ankle = turn * self.fk_rot[f.ankle];
+            let locals = [
+                (f.upper, r_parent.inverse() * r_upper),
+                (f.lower, r_upper.inverse() * r_lower),
+                (f.ankle, r_lower.inverse() * r_ankle),
+            ];
+            if locals.iter().all(|(_, q)| q.is_finite()) {
+                for (j, q) in locals {
+                    self.cur[j].rotation = q.normalize().to_array();
+                }
+                changed = true;
+            }
+        }
+        if changed {
+            self.update_world();
+        }
     }
 
     /// World joint positions of the current pose from `cur` and `cur_root`.

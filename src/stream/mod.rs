@@ -1,6 +1,7 @@
 //! Streams: a [`Character`] owns one DFN stream's state and runs it at the model rate.
 
 mod character;
+pub mod foot_lock;
 mod pose;
 mod snapshot;
 

@@ -4,17 +4,30 @@
 //! state size (`u32` each), RNG state and stream (`u64`), tick and fault counters (`u64`),
 //! accumulator (`f64`), temperature (`f32`), tick cap (`u32`), three root transforms (next,
 //! current, previous: x, y, z, yaw as `f32`), the GRU state, the current and previous poses
-//! (7 `f32` per joint), the world positions (3 `f32` per joint), then an FNV-1a 64 checksum of
-//! everything before it. Restoring checks all of it before changing the character.
+//! (7 `f32` per joint), the world positions (3 `f32` per joint), the foot-lock state (enabled and
+//! has-history flags as `u32`, the last decoded root step (3 `f32`), the previous contact points
+//! (`MAX_FEET * 2 * 3` `f32`), and per foot a pin: locked flag, target x/z, offset x/z, toe
+//! locked flag, toe target x/z, toe offset x/z, as `f32`),
+//! then an FNV-1a 64 checksum of everything before it. Restoring checks all of it before changing
+//! the character.
 
 use super::character::Character;
+use super::foot_lock::{POINTS, Pin};
 use super::pose::Transform;
 use crate::Error;
+use crate::model::MAX_FEET;
 use crate::skeleton::RootMotion;
+use glam::{Vec2, Vec3};
 use rand_pcg::Pcg32;
 
-const MAGIC: [u8; 8] = *b"DFNSNAP1";
+const MAGIC: [u8; 8] = *b"DFNSNAP2";
 const FIXED: usize = 8 + 8 + 4 + 4 + 8 + 8 + 8 + 8 + 8 + 4 + 4 + 3 * 16;
+/// Foot-lock floats: step, previous contact points, pins.
+const LOCK_F32S: usize = 3 + MAX_FEET * POINTS * 3 + MAX_FEET * PIN_F32S;
+/// Floats per pin.
+const PIN_F32S: usize = 10;
+/// Foot-lock bytes: two `u32` flags and the floats.
+const LOCK: usize = 8 + 4 * LOCK_F32S;
 
 struct Writer<'a> {
     buf: &'a mut [u8],
@@ -75,16 +88,13 @@ impl Reader<'_> {
             self.f32s(&mut t.translation);
         }
     }
-    fn skip_f32s(&mut self, n: usize) {
-        self.at += 4 * n;
-    }
 }
 
 impl Character {
     /// Bytes needed by [`snapshot`](Self::snapshot) (fixed for a model).
     pub fn snapshot_len(&self) -> usize {
         let j = self.cur.len();
-        FIXED + 4 * (self.h.len() + 2 * 7 * j + 3 * j) + 8
+        FIXED + 4 * (self.h.len() + 2 * 7 * j + 3 * j) + LOCK + 8
     }
 
     /// Copy the complete state (GRU state, RNG, accumulator, counters, roots, poses, settings)
@@ -120,6 +130,19 @@ impl Character {
         }
         for p in &self.world {
             w.f32s(p);
+        }
+        let l = &self.lock;
+        w.put(&(l.enabled as u32).to_le_bytes());
+        w.put(&(l.has_prev as u32).to_le_bytes());
+        w.f32s(&l.step);
+        for p in &l.prev_points {
+            w.f32s(&p.to_array());
+        }
+        for p in &l.pins {
+            w.f32s(&[p.locked as u32 as f32, p.target.x, p.target.y]);
+            w.f32s(&[p.offset.x, p.offset.y]);
+            w.f32s(&[p.toe_locked as u32 as f32, p.toe_target.x, p.toe_target.y]);
+            w.f32s(&[p.toe_offset.x, p.toe_offset.y]);
         }
         let c = crate::model::checksum(&w.buf[..w.at]);
         w.put(&c.to_le_bytes());
@@ -163,14 +186,34 @@ impl Character {
         if !ok {
             return Err(Error::Snapshot("settings or accumulator out of range"));
         }
-        // Check all floats are finite before touching the character.
+        // Check all floats are finite and the flags valid before touching the character.
         let start = r.at;
-        let rest = &bytes[start..n - 8];
-        if rest
-            .chunks_exact(4)
-            .any(|c| !f32::from_le_bytes([c[0], c[1], c[2], c[3]]).is_finite())
-        {
+        let lock_at = n - 8 - LOCK;
+        let finite = |b: &[u8]| {
+            b.chunks_exact(4)
+                .all(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]).is_finite())
+        };
+        if !finite(&bytes[start..lock_at]) || !finite(&bytes[lock_at + 8..n - 8]) {
             return Err(Error::Snapshot("holds non-finite values"));
+        }
+        let flag = |at: usize| u32::from_le_bytes(bytes[at..at + 4].try_into().unwrap_or([9; 4]));
+        let (enabled, has_prev) = (flag(lock_at), flag(lock_at + 4));
+        if enabled > 1 || has_prev > 1 {
+            return Err(Error::Snapshot("foot-lock flags out of range"));
+        }
+        if enabled == 1 && self.model.manifest().contacts.is_none() {
+            return Err(Error::Snapshot("foot lock on for a model without contacts"));
+        }
+        let pins_at = lock_at + 8 + 4 * (3 + MAX_FEET * POINTS * 3);
+        let pin_flag_ok = (0..MAX_FEET).all(|i| {
+            [0, 5].iter().all(|k| {
+                let at = pins_at + 4 * (PIN_F32S * i + k);
+                let v = f32::from_le_bytes(bytes[at..at + 4].try_into().unwrap_or([0xff; 4]));
+                v == 0.0 || v == 1.0
+            })
+        });
+        if !pin_flag_ok {
+            return Err(Error::Snapshot("foot-lock pin flags out of range"));
         }
         self.rng = Pcg32::from_state(state, stream);
         self.ticks = ticks;
@@ -187,7 +230,22 @@ impl Character {
         for p in self.world.iter_mut() {
             r.f32s(p);
         }
-        r.skip_f32s(0);
+        self.lock.enabled = r.u32() == 1;
+        self.lock.has_prev = r.u32() == 1;
+        r.f32s(&mut self.lock.step);
+        for p in self.lock.prev_points.iter_mut() {
+            *p = Vec3::new(r.f32(), r.f32(), r.f32());
+        }
+        for p in self.lock.pins.iter_mut() {
+            *p = Pin {
+                locked: r.f32() == 1.0,
+                target: Vec2::new(r.f32(), r.f32()),
+                offset: Vec2::new(r.f32(), r.f32()),
+                toe_locked: r.f32() == 1.0,
+                toe_target: Vec2::new(r.f32(), r.f32()),
+                toe_offset: Vec2::new(r.f32(), r.f32()),
+            };
+        }
         Ok(())
     }
 }

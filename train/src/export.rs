@@ -2,9 +2,11 @@
 
 use crate::config::TrainConfig;
 use crate::data;
+use crate::eval::datastats::{CONTACT_THRESHOLD, ground_height};
 use crate::nets::Tensors;
 use crate::trainer::Prepared;
-use dfn::model::{Manifest, ModelWriter, Provenance, SeedStateEntry};
+use dfn::model::{FootContact, FootContacts, Manifest, ModelWriter, Provenance, SeedStateEntry};
+use dfn::skeleton::canonical;
 use std::path::Path;
 use std::sync::Arc;
 
@@ -40,6 +42,7 @@ pub fn manifest(c: &TrainConfig, p: &Prepared, command: &str, wall_s: f64) -> Ma
         skeleton: p.data.skeleton.clone(),
         facing: data::facing(),
         seed_states: vec![],
+        contacts: Some(foot_contacts(&p.data)),
         provenance: Provenance {
             command: command.to_string(),
             data: data_list,
@@ -51,6 +54,27 @@ pub fn manifest(c: &TrainConfig, p: &Prepared, command: &str, wall_s: f64) -> Ma
             ),
         },
         tensors: vec![],
+    }
+}
+
+/// The foot contacts of a model trained on `data`: the canonical legs, each foot joint's ground
+/// height the [`GROUND_QUANTILE`](crate::eval::datastats::GROUND_QUANTILE) of its world height over every frame of the data (the height
+/// the evaluation's foot-skating measure uses), threshold [`CONTACT_THRESHOLD`].
+pub fn foot_contacts(data: &data::Dataset) -> FootContacts {
+    let ground = |joint: usize| ground_height(data, joint) as f32;
+    FootContacts {
+        feet: canonical::LEGS
+            .iter()
+            .map(|&(upper, lower, ankle, toe)| FootContact {
+                upper,
+                lower,
+                ankle,
+                toe,
+                ankle_ground: ground(ankle),
+                toe_ground: ground(toe),
+            })
+            .collect(),
+        threshold: CONTACT_THRESHOLD as f32,
     }
 }
 

@@ -228,6 +228,19 @@ struct ClipView {
     vel: Vec<f32>,
 }
 
+/// The ground height of joint `joint`: the [`GROUND_QUANTILE`] of its world height over every
+/// frame of `data` (NaN for no frames).
+pub fn ground_height(data: &Dataset, joint: usize) -> f64 {
+    let j = data.skeleton.len();
+    let h: Vec<f64> = data
+        .clips
+        .iter()
+        .flat_map(|c| c.world.iter().skip(joint).step_by(j.max(1)))
+        .map(|p| p[1] as f64)
+        .collect();
+    quantile(&h, GROUND_QUANTILE)
+}
+
 /// Compute all data statistics of `data` at `rate_hz` (the data's rate).
 pub fn compute(data: &Dataset, facing: FacingJoints, rate_hz: f64) -> Result<DataStats, String> {
     let j = data.skeleton.len();
@@ -249,7 +262,6 @@ pub fn compute(data: &Dataset, facing: FacingJoints, rate_hz: f64) -> Result<Dat
     let mut max_speed = 0.0f64;
     let mut frame_speeds = Vec::new();
     let (mut hips_lo, mut hips_hi) = (f64::INFINITY, f64::NEG_INFINITY);
-    let mut foot_heights: Vec<Vec<f64>> = vec![Vec::new(); foot_joints.len()];
     for c in &data.clips {
         let n = c.frames();
         let w = |f: usize| &c.world[f * j..(f + 1) * j];
@@ -269,9 +281,6 @@ pub fn compute(data: &Dataset, facing: FacingJoints, rate_hz: f64) -> Result<Dat
             let h = c.world[f * j][1] as f64;
             hips_lo = hips_lo.min(h);
             hips_hi = hips_hi.max(h);
-            for (k, &fj) in foot_joints.iter().enumerate() {
-                foot_heights[k].push(c.world[f * j + fj][1] as f64);
-            }
         }
         if n > 1 {
             let (a, b) = vel.split_at_mut(r);
@@ -284,11 +293,10 @@ pub fn compute(data: &Dataset, facing: FacingJoints, rate_hz: f64) -> Result<Dat
             vel,
         });
     }
-    let foot_ground: Vec<f64> = foot_heights
+    let foot_ground: Vec<f64> = foot_joints
         .iter()
-        .map(|h| quantile(h, GROUND_QUANTILE))
+        .map(|&fj| ground_height(data, fj))
         .collect();
-    drop(foot_heights);
     let robust_speed = quantile(&frame_speeds, SPEED_QUANTILE);
     drop(frame_speeds);
     // Fréchet space from the training frames.

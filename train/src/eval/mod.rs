@@ -74,6 +74,9 @@ pub struct EvalOptions {
     pub plots: bool,
     /// Sampling temperature of every rollout (1 = the model's distribution).
     pub temperature: f32,
+    /// Run the characters' foot lock (when the model has foot contacts; the runtime default).
+    /// Off measures the model's raw output.
+    pub foot_lock: bool,
 }
 
 impl EvalOptions {
@@ -93,6 +96,7 @@ impl EvalOptions {
             latent_rollouts: 1024,
             plots: true,
             temperature: 1.0,
+            foot_lock: true,
         }
     }
 
@@ -171,14 +175,17 @@ pub struct Start {
 }
 
 impl Start {
-    /// A character at this start with `rng_seed` and `temperature`, having generated at
-    /// least one tick (the first tick after the start runs at the temperature).
+    /// A character at this start with `rng_seed`, the options' temperature and foot lock
+    /// (the lock only when the model has foot contacts), having generated at least one tick
+    /// (the first tick after the start runs with these settings).
     pub fn character(
         &self,
         model: &Arc<Model>,
         rng_seed: u64,
-        temperature: f32,
+        opts: &EvalOptions,
     ) -> Result<Character, String> {
+        let temperature = opts.temperature;
+        let foot_lock = opts.foot_lock && model.manifest().contacts.is_some();
         let mut c = match &self.kind {
             StartKind::SeedState(i) => Character::new(model.clone(), *i, rng_seed),
             StartKind::Prefix(p) => {
@@ -186,9 +193,10 @@ impl Start {
             }
         }
         .map_err(|e| format!("start {}: {e}", self.name))?;
-        if temperature != 1.0 {
-            // The constructors ran their first tick at temperature 1: restart at this one.
+        if temperature != 1.0 || foot_lock != c.foot_lock() {
+            // The constructors ran their first tick with the defaults: restart with these.
             c.set_temperature(temperature)
+                .and_then(|_| c.set_foot_lock(foot_lock))
                 .and_then(|_| match &self.kind {
                     StartKind::SeedState(i) => c.reset(*i, rng_seed),
                     StartKind::Prefix(p) => c.prime(&p.rotations, &p.hips, rng_seed),
@@ -276,7 +284,7 @@ fn stability_rollout(cx: &Ctx, st: &Start, rng_seed: u64) -> Result<StabOut, Str
     let mut labels = Vec::new();
     let mut dist_per_s = Vec::new();
     let (mut dsum, mut dn) = (0.0, 0usize);
-    let mut c = st.character(cx.model, rng_seed, cx.opts.temperature)?;
+    let mut c = st.character(cx.model, rng_seed, cx.opts)?;
     let mut faults = c.fault_ticks();
     for k in 0..cx.opts.stability_ticks {
         if k > 0 {
@@ -321,7 +329,7 @@ fn diversity_rollout(cx: &Ctx, st: &Start, rng_seed: u64) -> Result<Vec<f32>, St
     let j = cx.stats.joints;
     let mut ff = FrameFeat::new(cx.model.manifest().facing, j);
     let mut out = Vec::with_capacity(cx.opts.diversity_ticks * 3 * j);
-    let mut c = st.character(cx.model, rng_seed, cx.opts.temperature)?;
+    let mut c = st.character(cx.model, rng_seed, cx.opts)?;
     for k in 0..cx.opts.diversity_ticks {
         if k > 0 {
             c.tick();
@@ -335,7 +343,7 @@ fn diversity_rollout(cx: &Ctx, st: &Start, rng_seed: u64) -> Result<Vec<f32>, St
 type LatentOut = [(Vec<f32>, Vec<f32>); 2];
 
 fn latent_rollout(cx: &Ctx, st: &Start, rng_seed: u64) -> Result<LatentOut, String> {
-    let mut c = st.character(cx.model, rng_seed, cx.opts.temperature)?;
+    let mut c = st.character(cx.model, rng_seed, cx.opts)?;
     let mut out: LatentOut = Default::default();
     for (slot, &t) in LATENT_TICKS.iter().enumerate() {
         while c.ticks() < t {
@@ -454,6 +462,7 @@ pub fn run(
             name: man.name.clone(),
             fixture: man.name.contains("FIXTURE") || man.provenance.notes.contains("FIXTURE"),
             fingerprint: format!("{:016x}", model.fingerprint()),
+            foot_contacts: man.contacts.is_some(),
             rate_hz: rate,
             parameters: model.parameter_count(),
             seed_states: man

@@ -50,6 +50,8 @@ pub struct ModelInfo {
     pub fixture: bool,
     /// File checksum, hex.
     pub fingerprint: String,
+    /// Whether the model has foot contacts (so the foot lock can run).
+    pub foot_contacts: bool,
     /// Ticks per second.
     pub rate_hz: f64,
     /// Parameters.
@@ -88,6 +90,8 @@ pub struct OptionsInfo {
     pub latent_rollouts: usize,
     /// Sampling temperature of the rollouts.
     pub temperature: f32,
+    /// Whether the characters' foot lock was asked for (it runs when the model has contacts).
+    pub foot_lock: bool,
 }
 
 impl From<&EvalOptions> for OptionsInfo {
@@ -102,6 +106,7 @@ impl From<&EvalOptions> for OptionsInfo {
             diversity_ticks: o.diversity_ticks,
             latent_rollouts: o.latent_rollouts,
             temperature: o.temperature,
+            foot_lock: o.foot_lock,
         }
     }
 }

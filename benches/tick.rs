@@ -21,6 +21,16 @@ fn bench_tick(c: &mut Criterion) {
             black_box(ch.pose());
         })
     });
+    // The same stream without the foot lock (the fixture's feet are pinned on about 40 % of
+    // ticks, so the lock's IK runs often).
+    let mut raw = Character::new(model.clone(), 0, 1).unwrap();
+    raw.set_foot_lock(false).unwrap();
+    c.bench_function("tick/1 character (DFN sizes, foot lock off)", |b| {
+        b.iter(|| {
+            raw.tick();
+            black_box(raw.pose());
+        })
+    });
     let mut pose = vec![Transform::IDENTITY; model.joint_count()];
     c.bench_function("interpolated_pose (24 joints)", |b| {
         b.iter(|| black_box(ch.interpolated_pose(black_box(0.5), &mut pose).unwrap()))

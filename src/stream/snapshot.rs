@@ -1,6 +1,6 @@
 //! Snapshot and restore of a character's complete state into caller bytes.
 //!
-//! Layout (little-endian): magic `DFNSNAP1`, the model fingerprint (`u64`), joint count and GRU
+//! Layout (little-endian): magic `DFNSNAP2`, the model fingerprint (`u64`), joint count and GRU
 //! state size (`u32` each), RNG state and stream (`u64`), tick and fault counters (`u64`),
 //! accumulator (`f64`), temperature (`f32`), tick cap (`u32`), three root transforms (next,
 //! current, previous: x, y, z, yaw as `f32`), the GRU state, the current and previous poses

@@ -4,8 +4,7 @@
 //! `FIXTURE`.
 
 use crate::model::{
-    Dims, FacingJoints, FootContact, FootContacts, Manifest, ModelWriter, Provenance,
-    SeedStateEntry,
+    Dims, FacingJoints, FootContacts, Manifest, ModelWriter, Provenance, SeedStateEntry,
 };
 use crate::skeleton::canonical;
 use rand_core::Rng;
@@ -163,20 +162,16 @@ pub fn manifest(dims: Dims, seed_names: &[&str]) -> Manifest {
         // Random weights put the feet far above a real ground: this ankle height lies inside
         // the DFN-sized fixture's foot heights (about 0.70-0.92 m), so the foot lock engages and
         // releases in tests; the toe ground is out of reach.
-        contacts: Some(FootContacts {
-            feet: canonical::LEGS
-                .iter()
-                .map(|&(upper, lower, ankle, toe)| FootContact {
-                    upper,
-                    lower,
-                    ankle,
-                    toe,
-                    ankle_ground: 0.8,
-                    toe_ground: 0.0,
-                })
-                .collect(),
-            threshold: 0.05,
-        }),
+        contacts: Some(FootContacts::canonical(
+            |j| {
+                if canonical::LEGS.iter().any(|l| l.2 == j) {
+                    0.8
+                } else {
+                    0.0
+                }
+            },
+            0.05,
+        )),
         provenance: Provenance {
             command: "dfn::dfn::fixture::model_bytes".into(),
             data: vec![],

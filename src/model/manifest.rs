@@ -103,6 +103,27 @@ pub struct FootContacts {
     pub threshold: f32,
 }
 
+impl FootContacts {
+    /// Both legs of the canonical skeleton ([`canonical::LEGS`](crate::skeleton::canonical::LEGS)),
+    /// with each ankle's and toe's ground height given by `ground(joint index)`.
+    pub fn canonical(ground: impl Fn(usize) -> f32, threshold: f32) -> FootContacts {
+        FootContacts {
+            feet: crate::skeleton::canonical::LEGS
+                .iter()
+                .map(|&(upper, lower, ankle, toe)| FootContact {
+                    upper,
+                    lower,
+                    ankle,
+                    toe,
+                    ankle_ground: ground(ankle),
+                    toe_ground: ground(toe),
+                })
+                .collect(),
+            threshold,
+        }
+    }
+}
+
 /// How the model was made.
 #[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Provenance {

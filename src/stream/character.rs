@@ -208,7 +208,7 @@ impl Character {
     /// model) is pinned to the ground by the foot lock this tick; `false` when the lock is off
     /// or the index is out of range. Useful for footstep events.
     pub fn foot_pinned(&self, foot: usize) -> bool {
-        self.lock.enabled && self.lock.pins.get(foot).is_some_and(|p| p.locked)
+        self.lock.enabled && self.lock.pins.get(foot).is_some_and(|p| p.ankle.locked)
     }
 
     /// Most ticks one [`advance`](Self::advance) call runs.
@@ -350,71 +350,28 @@ impl Character {
             let a = self.fk_pos[f.ankle];
             let t = self.fk_pos[f.toe];
             let depth = (a.y - f.ankle_ground).min(t.y - f.toe_ground);
-            let limit = c.threshold
-                + if pin.locked {
-                    foot_lock::RELEASE_BAND
-                } else {
-                    0.0
-                };
-            let axz = glam::Vec2::new(a.x, a.z);
-            if depth < limit {
-                if !pin.locked {
-                    pin.locked = true;
-                    pin.target = axz + pin.offset;
-                }
-                let mut o = pin.target - axz;
-                let len = o.length();
-                if len > foot_lock::MAX_REACH {
-                    o *= foot_lock::MAX_REACH / len;
-                    pin.target = axz + o;
-                }
-                pin.offset = o;
-            } else {
-                pin.locked = false;
-                pin.offset *= foot_lock::RELEASE_DECAY;
-                if pin.offset.length_squared() < 1e-8 {
-                    pin.offset = glam::Vec2::ZERO;
-                }
-            }
+            pin.ankle.update(
+                glam::Vec2::new(a.x, a.z),
+                depth,
+                c.threshold,
+                foot_lock::MAX_REACH,
+            );
             // The toe, where the animated foot would put it at the displayed ankle.
             let d = t - a;
-            let toe0 = glam::Vec2::new(t.x + pin.offset.x, t.z + pin.offset.y);
-            let toe_depth = t.y - f.toe_ground;
-            let toe_limit = c.threshold
-                + if pin.toe_locked {
-                    foot_lock::RELEASE_BAND
-                } else {
-                    0.0
-                };
-            if toe_depth < toe_limit {
-                if !pin.toe_locked {
-                    pin.toe_locked = true;
-                    pin.toe_target = toe0 + pin.toe_offset;
-                }
-                let mut o = pin.toe_target - toe0;
-                let len = o.length();
-                if len > foot_lock::MAX_TOE_REACH {
-                    o *= foot_lock::MAX_TOE_REACH / len;
-                    pin.toe_target = toe0 + o;
-                }
-                pin.toe_offset = o;
-            } else {
-                pin.toe_locked = false;
-                pin.toe_offset *= foot_lock::RELEASE_DECAY;
-                if pin.toe_offset.length_squared() < 1e-8 {
-                    pin.toe_offset = glam::Vec2::ZERO;
-                }
-            }
-            if !(pin.offset.is_finite() && pin.toe_offset.is_finite() && pin.toe_target.is_finite())
-            {
-                *pin = Default::default();
-            }
-            if pin.offset == glam::Vec2::ZERO && pin.toe_offset == glam::Vec2::ZERO {
+            let shift = pin.ankle.offset;
+            pin.toe.update(
+                glam::Vec2::new(t.x + shift.x, t.z + shift.y),
+                t.y - f.toe_ground,
+                c.threshold,
+                foot_lock::MAX_TOE_REACH,
+            );
+            let toe_offset = pin.toe.offset;
+            if shift == glam::Vec2::ZERO && toe_offset == glam::Vec2::ZERO {
                 continue;
             }
-            let goal = a + Vec3::new(pin.offset.x, 0.0, pin.offset.y);
+            let goal = a + Vec3::new(shift.x, 0.0, shift.y);
             let (h, k) = (self.fk_pos[f.upper], self.fk_pos[f.lower]);
-            let (up, lo) = if pin.offset == glam::Vec2::ZERO {
+            let (up, lo) = if shift == glam::Vec2::ZERO {
                 (Quat::IDENTITY, Quat::IDENTITY)
             } else {
                 match foot_lock::two_bone_ik(h, k, a, goal, yaw * Vec3::Z) {
@@ -428,12 +385,12 @@ impl Character {
             let r_lower = up * lo * self.fk_rot[f.lower];
             // Turn the foot about the ankle so the toe reaches its pin: the pinned x, z at the
             // foot's length from the ankle (toe below the ankle as in the animation).
-            let reach = glam::Vec2::new(d.x + pin.toe_offset.x, d.z + pin.toe_offset.y);
+            let reach = glam::Vec2::new(d.x + toe_offset.x, d.z + toe_offset.y);
             let (len2, r2) = (d.length_squared(), reach.length_squared());
             let aim = if r2 < len2 {
                 Vec3::new(reach.x, (len2 - r2).sqrt().copysign(d.y), reach.y)
             } else {
-                d + Vec3::new(pin.toe_offset.x, 0.0, pin.toe_offset.y)
+                d + Vec3::new(toe_offset.x, 0.0, toe_offset.y)
             };
             let turn = match (d.try_normalize(), aim.try_normalize()) {
                 (Some(from), Some(to)) => Quat::from_rotation_arc(from, to),

@@ -40,21 +40,57 @@ pub const MAX_YAW_CORRECTION: f32 = 0.1;
 /// Contact points per foot: ankle and toe.
 pub(crate) const POINTS: usize = 2;
 
-/// One foot's pin.
+/// One held point (an ankle or a toe): where it is pinned and how far the displayed point is
+/// from where the animation puts it.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub(crate) struct Hold {
+    /// Whether the point is pinned.
+    pub locked: bool,
+    /// The pinned position (world x, z).
+    pub target: Vec2,
+    /// Displayed minus animated position (world x, z).
+    pub offset: Vec2,
+}
+
+impl Hold {
+    /// One tick for a point the animation puts at `here` (x, z), `depth` above its ground:
+    /// within `threshold` (plus [`RELEASE_BAND`] once pinned) it is pinned where it is
+    /// displayed and held there, at most `reach` from `here` (the pin is dragged beyond);
+    /// above, the offset decays by [`RELEASE_DECAY`].
+    pub fn update(&mut self, here: Vec2, depth: f32, threshold: f32, reach: f32) {
+        let limit = threshold + if self.locked { RELEASE_BAND } else { 0.0 };
+        if depth < limit {
+            if !self.locked {
+                self.locked = true;
+                self.target = here + self.offset;
+            }
+            let mut o = self.target - here;
+            let len = o.length();
+            if len > reach {
+                o *= reach / len;
+                self.target = here + o;
+            }
+            self.offset = o;
+        } else {
+            self.locked = false;
+            self.offset *= RELEASE_DECAY;
+            if self.offset.length_squared() < 1e-8 {
+                self.offset = Vec2::ZERO;
+            }
+        }
+        if !(self.offset.is_finite() && self.target.is_finite()) {
+            *self = Hold::default();
+        }
+    }
+}
+
+/// One foot's pins.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub(crate) struct Pin {
-    /// Whether the foot is pinned.
-    pub locked: bool,
-    /// The pinned ankle position (world x, z).
-    pub target: Vec2,
-    /// Displayed ankle minus animated ankle (world x, z).
-    pub offset: Vec2,
-    /// Whether the toe is pinned.
-    pub toe_locked: bool,
-    /// The pinned toe position (world x, z).
-    pub toe_target: Vec2,
-    /// Displayed toe minus the toe of the animated foot placed at the displayed ankle (x, z).
-    pub toe_offset: Vec2,
+    /// The ankle; its offset is what the leg IK applies.
+    pub ankle: Hold,
+    /// The toe, relative to the animated foot placed at the displayed ankle.
+    pub toe: Hold,
 }
 
 /// Per-character foot-lock state.
@@ -259,6 +295,36 @@ mod tests {
         let next = [Vec3::new(-0.1, y, 0.0)];
         let out = refit_step(&prev, &next, &[0.08], 0.05, [0.0, 0.0, 0.0]);
         assert!((out[0] - 0.05).abs() < 1e-5, "{out:?}");
+    }
+
+    #[test]
+    fn a_hold_pins_drags_and_releases_smoothly() {
+        let mut h = Hold::default();
+        // Touch down at (1, 0): pinned there; the animation moves on, the display stays.
+        h.update(Vec2::new(1.0, 0.0), 0.0, 0.05, 0.25);
+        assert!(h.locked && h.offset == Vec2::ZERO);
+        h.update(Vec2::new(1.1, 0.0), 0.06, 0.05, 0.25); // within the release band: held
+        assert!(h.locked);
+        assert!((h.offset - Vec2::new(-0.1, 0.0)).length() < 1e-6);
+        // Pulled beyond the reach: dragged along at the reach.
+        h.update(Vec2::new(1.5, 0.0), 0.0, 0.05, 0.25);
+        assert!((h.offset.length() - 0.25).abs() < 1e-6);
+        assert!((h.target - Vec2::new(1.25, 0.0)).length() < 1e-6);
+        // Lifted: released, the offset decays instead of popping.
+        h.update(Vec2::new(1.5, 0.0), 0.2, 0.05, 0.25);
+        assert!(!h.locked);
+        assert!((h.offset.length() - 0.25 * RELEASE_DECAY).abs() < 1e-6);
+        // Touching down again continues from the displayed position.
+        h.update(Vec2::new(1.6, 0.0), 0.0, 0.05, 0.25);
+        assert!(h.locked);
+        assert!((h.target - Vec2::new(1.6 - 0.25 * RELEASE_DECAY, 0.0)).length() < 1e-6);
+        // Non-finite input never sticks.
+        h.update(Vec2::splat(f32::NAN), 0.0, 0.05, 0.25);
+        assert_eq!(h, Hold::default());
+        for _ in 0..100 {
+            h.update(Vec2::ZERO, 1.0, 0.05, 0.25);
+        }
+        assert_eq!(h.offset, Vec2::ZERO);
     }
 
     #[test]

@@ -12,7 +12,7 @@
 //! the character.
 
 use super::character::Character;
-use super::foot_lock::{POINTS, Pin};
+use super::foot_lock::{Hold, POINTS};
 use super::pose::Transform;
 use crate::Error;
 use crate::model::MAX_FEET;
@@ -138,11 +138,9 @@ impl Character {
         for p in &l.prev_points {
             w.f32s(&p.to_array());
         }
-        for p in &l.pins {
-            w.f32s(&[p.locked as u32 as f32, p.target.x, p.target.y]);
-            w.f32s(&[p.offset.x, p.offset.y]);
-            w.f32s(&[p.toe_locked as u32 as f32, p.toe_target.x, p.toe_target.y]);
-            w.f32s(&[p.toe_offset.x, p.toe_offset.y]);
+        for h in l.pins.iter().flat_map(|p| [&p.ankle, &p.toe]) {
+            w.f32s(&[h.locked as u32 as f32, h.target.x, h.target.y]);
+            w.f32s(&[h.offset.x, h.offset.y]);
         }
         let c = crate::model::checksum(&w.buf[..w.at]);
         w.put(&c.to_le_bytes());
@@ -237,14 +235,13 @@ impl Character {
             *p = Vec3::new(r.f32(), r.f32(), r.f32());
         }
         for p in self.lock.pins.iter_mut() {
-            *p = Pin {
-                locked: r.f32() == 1.0,
-                target: Vec2::new(r.f32(), r.f32()),
-                offset: Vec2::new(r.f32(), r.f32()),
-                toe_locked: r.f32() == 1.0,
-                toe_target: Vec2::new(r.f32(), r.f32()),
-                toe_offset: Vec2::new(r.f32(), r.f32()),
-            };
+            for h in [&mut p.ankle, &mut p.toe] {
+                *h = Hold {
+                    locked: r.f32() == 1.0,
+                    target: Vec2::new(r.f32(), r.f32()),
+                    offset: Vec2::new(r.f32(), r.f32()),
+                };
+            }
         }
         Ok(())
     }

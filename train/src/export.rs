@@ -5,8 +5,7 @@ use crate::data;
 use crate::eval::datastats::{CONTACT_THRESHOLD, ground_height};
 use crate::nets::Tensors;
 use crate::trainer::Prepared;
-use dfn::model::{FootContact, FootContacts, Manifest, ModelWriter, Provenance, SeedStateEntry};
-use dfn::skeleton::canonical;
+use dfn::model::{FootContacts, Manifest, ModelWriter, Provenance, SeedStateEntry};
 use std::path::Path;
 use std::sync::Arc;
 
@@ -61,21 +60,10 @@ pub fn manifest(c: &TrainConfig, p: &Prepared, command: &str, wall_s: f64) -> Ma
 /// height the [`GROUND_QUANTILE`](crate::eval::datastats::GROUND_QUANTILE) of its world height over every frame of the data (the height
 /// the evaluation's foot-skating measure uses), threshold [`CONTACT_THRESHOLD`].
 pub fn foot_contacts(data: &data::Dataset) -> FootContacts {
-    let ground = |joint: usize| ground_height(data, joint) as f32;
-    FootContacts {
-        feet: canonical::LEGS
-            .iter()
-            .map(|&(upper, lower, ankle, toe)| FootContact {
-                upper,
-                lower,
-                ankle,
-                toe,
-                ankle_ground: ground(ankle),
-                toe_ground: ground(toe),
-            })
-            .collect(),
-        threshold: CONTACT_THRESHOLD as f32,
-    }
+    FootContacts::canonical(
+        |joint| ground_height(data, joint) as f32,
+        CONTACT_THRESHOLD as f32,
+    )
 }
 
 fn today() -> String {

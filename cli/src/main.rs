@@ -32,7 +32,8 @@ enum Command {
     Train(train_cmd::TrainArgs),
     /// Dataset tools (`dfn data check`).
     Data(data_cmd::DataArgs),
-    /// Print a model's manifest summary: dims, parameters, FLOPs per tick, seed states.
+    /// Print a model's manifest summary: dims, parameters, FLOPs per tick, seed states, foot
+    /// contacts.
     Inspect {
         /// Model file (.dfn).
         model: PathBuf,
@@ -107,6 +108,25 @@ fn inspect(path: &std::path::Path) -> Result<String, String> {
     _ = writeln!(o, "seed states  {}", m.seed_state_count());
     for s in &man.seed_states {
         _ = writeln!(o, "  {:<12} class {:<8} {}", s.name, s.class, s.source);
+    }
+    match &man.contacts {
+        Some(c) => {
+            _ = writeln!(
+                o,
+                "foot lock    {} feet, contact within {} m of the ground",
+                c.feet.len(),
+                c.threshold
+            );
+            let names = &m.skeleton().names;
+            for f in &c.feet {
+                _ = writeln!(
+                    o,
+                    "  {:<12} ground {:.3} m, {} {:.3} m",
+                    names[f.ankle], f.ankle_ground, names[f.toe], f.toe_ground
+                );
+            }
+        }
+        None => _ = writeln!(o, "foot lock    unavailable (no foot contacts in the file)"),
     }
     let p = &man.provenance;
     _ = writeln!(o, "command      {}", p.command);

@@ -64,6 +64,11 @@ fn inspect_and_bad_arguments() {
         text.contains("flops/tick") && text.contains("walk"),
         "{text}"
     );
+    // The bundled model carries foot contacts, so its foot lock is available.
+    assert!(
+        text.contains("foot lock    2 feet") && text.contains("LeftFoot"),
+        "{text}"
+    );
     let st = dfn()
         .args(["generate", "--seed-state", "nope", "--out", "/tmp/x.bvh"])
         .output()

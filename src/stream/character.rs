@@ -303,17 +303,7 @@ impl Character {
             return;
         };
         // FK of the new pose in its facing frame (hips at (0, height, 0), no yaw).
-        for (l, t) in self.local.iter_mut().zip(&self.cur) {
-            *l = Quat::from_array(t.rotation);
-        }
-        let hips = Vec3::from_array(self.cur[0].translation);
-        forward_kinematics(
-            model.skeleton(),
-            &self.local,
-            hips,
-            &mut self.fk_pos,
-            &mut self.fk_rot,
-        );
+        self.pose_fk(RootMotion::default());
         let n = foot_lock::point_count(c);
         let mut next = [Vec3::ZERO; MAX_POINTS];
         let mut ground = [0.0f32; MAX_POINTS];
@@ -374,10 +364,8 @@ impl Character {
             let (up, lo) = if shift == glam::Vec2::ZERO {
                 (Quat::IDENTITY, Quat::IDENTITY)
             } else {
-                match foot_lock::two_bone_ik(h, k, a, goal, yaw * Vec3::Z) {
-                    Some(r) => r,
-                    None => (Quat::IDENTITY, Quat::IDENTITY),
-                }
+                foot_lock::two_bone_ik(h, k, a, goal, yaw * Vec3::Z)
+                    .unwrap_or((Quat::IDENTITY, Quat::IDENTITY))
             };
             let parent = model.skeleton().parents[f.upper].max(0) as usize;
             let r_parent = self.fk_rot[parent];
@@ -414,17 +402,25 @@ impl Character {
         }
     }
 
-    /// World joint positions of the current pose from `cur` and `cur_root`.
-    fn update_world(&mut self) {
-        let skel = self.model.skeleton();
+    /// FK of the current pose `cur` standing at `root` into `fk_pos` / `fk_rot`.
+    fn pose_fk(&mut self, root: RootMotion) {
         for (l, t) in self.local.iter_mut().zip(&self.cur) {
             *l = Quat::from_array(t.rotation);
         }
-        let yaw = Quat::from_rotation_y(self.cur_root.yaw);
-        self.local[0] = yaw * self.local[0];
-        let hips =
-            Vec3::from_array(self.cur_root.position) + Vec3::from_array(self.cur[0].translation);
-        forward_kinematics(skel, &self.local, hips, &mut self.fk_pos, &mut self.fk_rot);
+        self.local[0] = Quat::from_rotation_y(root.yaw) * self.local[0];
+        let hips = Vec3::from_array(root.position) + Vec3::from_array(self.cur[0].translation);
+        forward_kinematics(
+            self.model.skeleton(),
+            &self.local,
+            hips,
+            &mut self.fk_pos,
+            &mut self.fk_rot,
+        );
+    }
+
+    /// World joint positions of the current pose from `cur` and `cur_root`.
+    fn update_world(&mut self) {
+        self.pose_fk(self.cur_root);
         for (w, p) in self.world.iter_mut().zip(&self.fk_pos) {
             *w = p.to_array();
         }

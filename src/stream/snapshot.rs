@@ -12,7 +12,7 @@
 //! the character.
 
 use super::character::Character;
-use super::foot_lock::{Hold, POINTS};
+use super::foot_lock::{FootLock, Hold, POINTS};
 use super::pose::Transform;
 use crate::Error;
 use crate::model::MAX_FEET;
@@ -81,6 +81,30 @@ impl Reader<'_> {
             position: [self.f32(), self.f32(), self.f32()],
             yaw: self.f32(),
         }
+    }
+    /// The foot-lock state, or `None` when a flag is neither 0 nor 1.
+    fn lock(&mut self) -> Option<FootLock> {
+        let flag = |v: u32| (v <= 1).then_some(v == 1);
+        let mut l = FootLock::new(flag(self.u32())?);
+        l.has_prev = flag(self.u32())?;
+        self.f32s(&mut l.step);
+        for p in l.prev_points.iter_mut() {
+            *p = Vec3::new(self.f32(), self.f32(), self.f32());
+        }
+        for p in l.pins.iter_mut() {
+            for h in [&mut p.ankle, &mut p.toe] {
+                let locked = self.f32();
+                if locked != 0.0 && locked != 1.0 {
+                    return None;
+                }
+                *h = Hold {
+                    locked: locked == 1.0,
+                    target: Vec2::new(self.f32(), self.f32()),
+                    offset: Vec2::new(self.f32(), self.f32()),
+                };
+            }
+        }
+        Some(l)
     }
     fn pose(&mut self, out: &mut [Transform]) {
         for t in out {
@@ -194,24 +218,14 @@ impl Character {
         if !finite(&bytes[start..lock_at]) || !finite(&bytes[lock_at + 8..n - 8]) {
             return Err(Error::Snapshot("holds non-finite values"));
         }
-        let flag = |at: usize| u32::from_le_bytes(bytes[at..at + 4].try_into().unwrap_or([9; 4]));
-        let (enabled, has_prev) = (flag(lock_at), flag(lock_at + 4));
-        if enabled > 1 || has_prev > 1 {
-            return Err(Error::Snapshot("foot-lock flags out of range"));
+        let lock = Reader {
+            buf: bytes,
+            at: lock_at,
         }
-        if enabled == 1 && self.model.manifest().contacts.is_none() {
+        .lock()
+        .ok_or(Error::Snapshot("foot-lock flags out of range"))?;
+        if lock.enabled && self.model.manifest().contacts.is_none() {
             return Err(Error::Snapshot("foot lock on for a model without contacts"));
-        }
-        let pins_at = lock_at + 8 + 4 * (3 + MAX_FEET * POINTS * 3);
-        let pin_flag_ok = (0..MAX_FEET).all(|i| {
-            [0, 5].iter().all(|k| {
-                let at = pins_at + 4 * (PIN_F32S * i + k);
-                let v = f32::from_le_bytes(bytes[at..at + 4].try_into().unwrap_or([0xff; 4]));
-                v == 0.0 || v == 1.0
-            })
-        });
-        if !pin_flag_ok {
-            return Err(Error::Snapshot("foot-lock pin flags out of range"));
         }
         self.rng = Pcg32::from_state(state, stream);
         self.ticks = ticks;
@@ -228,21 +242,7 @@ impl Character {
         for p in self.world.iter_mut() {
             r.f32s(p);
         }
-        self.lock.enabled = r.u32() == 1;
-        self.lock.has_prev = r.u32() == 1;
-        r.f32s(&mut self.lock.step);
-        for p in self.lock.prev_points.iter_mut() {
-            *p = Vec3::new(r.f32(), r.f32(), r.f32());
-        }
-        for p in self.lock.pins.iter_mut() {
-            for h in [&mut p.ankle, &mut p.toe] {
-                *h = Hold {
-                    locked: r.f32() == 1.0,
-                    target: Vec2::new(r.f32(), r.f32()),
-                    offset: Vec2::new(r.f32(), r.f32()),
-                };
-            }
-        }
+        self.lock = lock;
         Ok(())
     }
 }

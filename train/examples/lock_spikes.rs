@@ -9,18 +9,15 @@ use dfn::Model;
 use dfn::stream::Character;
 use dfn_train::data::{DataOptions, data_dir, load};
 use dfn_train::eval::datastats::compute;
+use dfn_train::eval::metrics::max_joint_speed;
 use std::sync::Arc;
 
-fn speeds(a: &[[f32; 3]], b: &[[f32; 3]], rate: f64) -> (usize, f64) {
-    let mut best = (0, 0.0);
-    for (k, (p, q)) in a.iter().zip(b).enumerate() {
-        let d = ((q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2) + (q[2] - p[2]).powi(2)).sqrt();
-        let v = d as f64 * rate;
-        if v > best.1 {
-            best = (k, v);
-        }
-    }
-    best
+/// The joint moving fastest from `a` to `b`.
+fn fastest(a: &[[f32; 3]], b: &[[f32; 3]]) -> usize {
+    let d2 = |(p, q): (&[f32; 3], &[f32; 3])| (0..3).map(|i| (q[i] - p[i]).powi(2)).sum::<f32>();
+    (0..a.len())
+        .max_by(|&i, &j| d2((&a[i], &b[i])).total_cmp(&d2((&a[j], &b[j]))))
+        .unwrap_or(0)
 }
 
 fn main() -> Result<(), String> {
@@ -48,13 +45,14 @@ fn main() -> Result<(), String> {
             for t in 0..ticks {
                 on.tick();
                 off.tick();
-                let (k_on, v_on) = speeds(&w_on, on.world_positions(), rate);
-                let (_, v_off) = speeds(&w_off, off.world_positions(), rate);
+                // The evaluation's own measure of the explosion detector.
+                let v_on = max_joint_speed(&w_on, on.world_positions(), rate);
+                let v_off = max_joint_speed(&w_off, off.world_positions(), rate);
                 let pins = [on.foot_pinned(0), on.foot_pinned(1)];
                 if v_on > limit && v_off <= limit {
                     println!(
                         "seed state {si} rng {seed} tick {t}: {} {v_on:.2} m/s (raw max {v_off:.2}); pins {pins_prev:?} -> {pins:?}",
-                        names[k_on]
+                        names[fastest(&w_on, on.world_positions())]
                     );
                 }
                 pins_prev = pins;

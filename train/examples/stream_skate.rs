@@ -1,20 +1,18 @@
 //! Diagnosis: where the foot skating of generated streams comes from. For every seed state,
 //! streams at temperatures 0 and 1: root planar speed, |yaw rate|, and the horizontal speed of
 //! feet in contact split into the root-translation part and the pose part (foot motion in the
-//! facing frame, including the yaw turn), against the same figures on data.
+//! facing frame, including the yaw turn), against the same figures on data; then the same
+//! streams with the runtime's root refit alone (`fixed`) and with the whole foot lock (`lock`).
 //!
 //! `cargo run --release -p dfn-train --example stream_skate -- [MODEL.dfn] [TICKS]`
 
 use dfn::Model;
 use dfn::stream::Character;
+use dfn::stream::foot_lock::refit_step;
 use dfn_train::data::{DataOptions, data_dir, load};
 use dfn_train::eval::datastats::{CONTACT_THRESHOLD, FOOT_JOINTS, compute};
 use glam::{Quat, Vec3};
 use std::sync::Arc;
-
-/// Height band (m) above the contact threshold over which the correction fades out.
-const BAND: f32 = 0.03;
-const ROT: bool = true;
 
 #[derive(Default)]
 struct Acc {
@@ -172,42 +170,11 @@ fn main() -> Result<(), String> {
                     let dw = dfn::skeleton::wrap_angle(r1.yaw - r0.yaw);
                     let (f1, w1) = local(&ch);
                     a.push([v.x, v.z], dw, r0.yaw, &f0, &f1, &w0, &w1, g, rate);
-                    // Corrected root step: a weighted rigid 2-D fit (yaw + planar shift) that
-                    // keeps feet near the ground where they were.
-                    let mut wsum = 0.0f32;
-                    let (mut ab, mut bb) = (Vec3::ZERO, Vec3::ZERO);
-                    let mut cs = Vec::new();
-                    for i in 0..f0.len() {
-                        let lim = (g[i] + CONTACT_THRESHOLD) as f32 + BAND;
-                        let h = f0[i].y.max(f1[i].y);
-                        let c = ((lim - h) / BAND).clamp(0.0, 1.0);
-                        cs.push(c);
-                        ab += f0[i] * c;
-                        bb += f1[i] * c;
-                        wsum += c;
-                    }
-                    let mut vc = v;
-                    let mut wc = dw;
-                    if wsum > 0.0 {
-                        ab /= wsum;
-                        bb /= wsum;
-                        let (mut sd, mut sx, mut spread) = (0.0f32, 0.0f32, 0.0f32);
-                        for i in 0..f0.len() {
-                            let (a, b) = (f0[i] - ab, f1[i] - bb);
-                            sd += cs[i] * (a.x * b.x + a.z * b.z);
-                            sx += cs[i] * (a.x * b.z - a.z * b.x);
-                            spread += cs[i] * (b.x * b.x + b.z * b.z);
-                        }
-                        let k = wsum.min(1.0);
-                        if ROT && spread > 1e-6 {
-                            let th = sx.atan2(sd);
-                            let kr = k * (spread / wsum / 0.01).min(1.0);
-                            wc = dw + kr * dfn::skeleton::wrap_angle(th - dw);
-                        }
-                        let target = ab - Quat::from_rotation_y(wc) * bb;
-                        vc = v * (1.0 - k) + target * k;
-                    }
-                    vc.y = 0.0;
+                    // The runtime foot lock's root refit alone (no leg pins).
+                    let ground: Vec<f32> = g.iter().map(|&x| x as f32).collect();
+                    let [vx, vz, wc] =
+                        refit_step(&f0, &f1, &ground, CONTACT_THRESHOLD as f32, [v.x, v.z, dw]);
+                    let vc = Vec3::new(vx, 0.0, vz);
                     pc += Quat::from_rotation_y(yc) * vc;
                     yc += wc;
                     let wc1: Vec<Vec3> = f1

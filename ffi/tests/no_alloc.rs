@@ -166,6 +166,8 @@ fn per_tick_surface_allocates_nothing() {
                     dfn_character_world_positions(c, xyz.as_mut_ptr(), j),
                     DFN_OK
                 );
+                let mut pinned = 0;
+                assert_eq!(dfn_character_foot_pinned(c, 0, &mut pinned), DFN_OK);
                 assert_eq!(
                     dfn_rig_apply(rig, rs, c, a, trs.as_mut_ptr(), rj, skin.as_mut_ptr(), rj),
                     DFN_OK
@@ -194,6 +196,10 @@ fn per_tick_surface_allocates_nothing() {
             assert_eq!(dfn_character_joint_count(c, &mut z), DFN_OK);
             assert_eq!(dfn_character_temperature(c, &mut f), DFN_OK);
             assert_eq!(dfn_character_set_temperature(c, 0.5), DFN_OK);
+            let mut lock = 0;
+            assert_eq!(dfn_character_foot_lock(c, &mut lock), DFN_OK);
+            assert_eq!(dfn_character_set_foot_lock(c, 0), DFN_OK);
+            assert_eq!(dfn_character_set_foot_lock(c, 1), DFN_OK);
             assert_eq!(dfn_character_max_ticks_per_advance(c, &mut q), DFN_OK);
             assert_eq!(dfn_character_set_max_ticks_per_advance(c, 5), DFN_OK);
             assert_eq!(dfn_character_snapshot_size(c, &mut z), DFN_OK);

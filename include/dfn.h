@@ -342,6 +342,16 @@ dfn_status dfn_model_parameter_count(const struct dfn_model *model,
 dfn_status dfn_model_fingerprint(const struct dfn_model *model,
                                  uint64_t *fingerprint);
 
+// Store the model's sampling scales (the noise scale of the future latent f and of the
+// current latent s at temperature 1; `dfn_character_set_temperature` multiplies both) in
+// `*future` and `*current`. A model file that states none samples the plain prior (1, 1).
+//
+// # Safety
+// `model` must be a live model handle; `future` and `current` valid for a write.
+dfn_status dfn_model_sampling(const struct dfn_model *model,
+                              float *future,
+                              float *current);
+
 // Create a character starting from seed state `seed_state_index` (see
 // `dfn_model_seed_state_count` / `_name`) with RNG seed `rng_seed` and temperature 1. Runs the
 // first tick, so a pose is available at once. Allocates the character's memory (the only
@@ -536,7 +546,8 @@ dfn_status dfn_character_world_positions(const struct dfn_character *character,
                                          float *xyz,
                                          size_t capacity_joints);
 
-// Store the noise temperature (1 = the model's distribution, 0 = its mean path) in
+// Store the noise temperature (1, the default, = the model's own sampling scales, see
+// `dfn_model_sampling`; 0 = its mean path; both latents' scales are multiplied by it) in
 // `*temperature`.
 //
 // # Safety

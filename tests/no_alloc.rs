@@ -75,4 +75,21 @@ fn tick_path_allocates_nothing() {
     });
     assert_eq!(n, 0, "the tick path allocated {n} times");
     assert!(c.ticks() > 0);
+    // A model stating its own sampling scales (the bundled model's kind) ticks the same way.
+    let scaled = Arc::new(
+        model
+            .with_sampling(dfn::model::Sampling {
+                future: 0.8,
+                current: 0.0,
+            })
+            .unwrap(),
+    );
+    let mut c = Character::new(scaled, 0, 7).unwrap();
+    let ((), n) = counted(|| {
+        for _ in 0..2_000 {
+            c.tick();
+        }
+        let _ = c.sampling();
+    });
+    assert_eq!(n, 0, "the tick path allocated {n} times");
 }

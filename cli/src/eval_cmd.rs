@@ -26,9 +26,14 @@ pub struct EvalArgs {
     /// Worker threads (default: available cores, at most 8).
     #[arg(long)]
     pub threads: Option<usize>,
-    /// Sampling temperature of every rollout (1 = the model's distribution; for diagnosis).
+    /// Sampling temperature of every rollout (1 = the model's own sampling scales; for
+    /// diagnosis).
     #[arg(long, default_value_t = 1.0)]
     pub temperature: f32,
+    /// Replace the model's sampling scales: FUTURE,CURRENT noise scales of the two latents at
+    /// temperature 1 (e.g. `1,1`: the plain prior; default: the model's own, `dfn inspect`).
+    #[arg(long, value_parser = crate::parse_sampling)]
+    pub sampling: Option<dfn::model::Sampling>,
     /// Measure the model's raw output: turn off the runtime's foot lock (on by default for a
     /// model with foot contacts).
     #[arg(long)]
@@ -65,6 +70,7 @@ pub fn run(a: EvalArgs) -> Result<(), String> {
         ));
     }
     opts.temperature = a.temperature;
+    opts.sampling = a.sampling;
     opts.foot_lock = !a.no_foot_lock;
     if let Some(n) = a.threads {
         opts.threads = n.clamp(1, 64);

@@ -31,9 +31,13 @@ pub struct GenerateArgs {
     /// Seconds of motion.
     #[arg(long, default_value_t = 10.0)]
     seconds: f64,
-    /// Noise temperature (1 = the model's distribution).
+    /// Noise temperature (1 = the model's own sampling scales, 0 = its mean path).
     #[arg(long, default_value_t = 1.0)]
     temperature: f32,
+    /// Replace the model's sampling scales: FUTURE,CURRENT noise scales of the two latents at
+    /// temperature 1 (e.g. `1,1`: the plain prior; default: the model's own, `dfn inspect`).
+    #[arg(long, value_parser = crate::parse_sampling)]
+    sampling: Option<dfn::model::Sampling>,
     /// Turn off the foot lock (on by default for a model with foot contacts): the model's raw
     /// output, feet free to slide.
     #[arg(long)]
@@ -114,13 +118,21 @@ pub fn generate(a: GenerateArgs) -> Result<(), String> {
             .join("..")
             .join(DEFAULT_MODEL)
     });
-    let m = Arc::new(load(&path)?);
+    let mut m = load(&path)?;
+    if let Some(s) = a.sampling {
+        m = m.with_sampling(s).map_err(|e| e.to_string())?;
+    }
+    let m = Arc::new(m);
+    let mut prefix = None;
     let mut c = match (&a.seed_state, &a.prefix) {
         (_, Some(p)) => {
             let b = Bvh::load(p).map_err(|e| format!("{}: {e}", p.display()))?;
             let (rot, hips) = canonical::prefix_from_bvh(m.skeleton(), &b)
                 .map_err(|e| format!("{}: {e}", p.display()))?;
-            Character::from_prefix(m.clone(), &rot, &hips, a.seed).map_err(|e| e.to_string())?
+            let c = Character::from_prefix(m.clone(), &rot, &hips, a.seed)
+                .map_err(|e| e.to_string())?;
+            prefix = Some((rot, hips));
+            c
         }
         (Some(name), None) => {
             Character::with_seed_state(m.clone(), name, a.seed).map_err(|_| {
@@ -137,6 +149,20 @@ pub fn generate(a: GenerateArgs) -> Result<(), String> {
         .map_err(|e| e.to_string())?;
     if a.no_foot_lock {
         c.set_foot_lock(false).map_err(|e| e.to_string())?;
+    }
+    if a.temperature != 1.0 || a.no_foot_lock {
+        // The constructor ran the first tick with the defaults: start again with these.
+        match &prefix {
+            Some((rot, hips)) => c.prime(rot, hips, a.seed),
+            None => {
+                let i = match &a.seed_state {
+                    Some(name) => m.seed_state_index(name).unwrap_or(0),
+                    None => 0,
+                };
+                c.reset(i, a.seed)
+            }
+        }
+        .map_err(|e| e.to_string())?;
     }
 
     // The rig, bound before streaming so a refused rig fails fast.

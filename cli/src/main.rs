@@ -128,6 +128,18 @@ fn inspect(path: &std::path::Path) -> Result<String, String> {
         }
         None => _ = writeln!(o, "foot lock    unavailable (no foot contacts in the file)"),
     }
+    let sm = m.sampling();
+    _ = writeln!(
+        o,
+        "sampling     future {} current {} (noise scales at temperature 1{})",
+        sm.future,
+        sm.current,
+        if man.sampling.is_none() {
+            "; none in the file: the plain prior"
+        } else {
+            ""
+        }
+    );
     let p = &man.provenance;
     _ = writeln!(o, "command      {}", p.command);
     _ = writeln!(o, "date         {}", p.date);
@@ -136,6 +148,17 @@ fn inspect(path: &std::path::Path) -> Result<String, String> {
         _ = writeln!(o, "notes        {}", p.notes);
     }
     Ok(o)
+}
+
+/// Parse `--sampling FUTURE,CURRENT` (noise scales of the future and current latents).
+fn parse_sampling(text: &str) -> Result<dfn::model::Sampling, String> {
+    let err = || format!("{text:?}: expected FUTURE,CURRENT, e.g. 0.8,0 (each within 0..=10)");
+    let (f, c) = text.split_once(',').ok_or_else(err)?;
+    let s = dfn::model::Sampling {
+        future: f.trim().parse().map_err(|_| err())?,
+        current: c.trim().parse().map_err(|_| err())?,
+    };
+    if s.is_valid() { Ok(s) } else { Err(err()) }
 }
 
 /// Write `text` to stdout. A closed pipe (`dfn inspect m.dfn | head`) is not an error: the
@@ -174,6 +197,18 @@ fn main() -> ExitCode {
         Err(e) => {
             eprintln!("dfn: {e}");
             ExitCode::FAILURE
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn sampling_flag_parses_and_rejects() {
+        let s = super::parse_sampling("0.8, 0").unwrap();
+        assert_eq!((s.future, s.current), (0.8, 0.0));
+        for bad in ["", "1", "1,", "a,1", "1,-0.5", "11,0", "nan,1", "1,inf"] {
+            assert!(super::parse_sampling(bad).is_err(), "{bad:?}");
         }
     }
 }

@@ -478,7 +478,8 @@ pub unsafe extern "C" fn dfn_character_world_positions(
     })
 }
 
-/// Store the noise temperature (1 = the model's distribution, 0 = its mean path) in
+/// Store the noise temperature (1, the default, = the model's own sampling scales, see
+/// `dfn_model_sampling`; 0 = its mean path; both latents' scales are multiplied by it) in
 /// `*temperature`.
 ///
 /// # Safety

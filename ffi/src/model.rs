@@ -422,3 +422,31 @@ pub unsafe extern "C" fn dfn_model_fingerprint(
         Ok(())
     })
 }
+
+/// Store the model's sampling scales (the noise scale of the future latent f and of the
+/// current latent s at temperature 1; `dfn_character_set_temperature` multiplies both) in
+/// `*future` and `*current`. A model file that states none samples the plain prior (1, 1).
+///
+/// # Safety
+/// `model` must be a live model handle; `future` and `current` valid for a write.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn dfn_model_sampling(
+    model: *const dfn_model,
+    future: *mut f32,
+    current: *mut f32,
+) -> dfn_status {
+    run("dfn_model_sampling", || {
+        // SAFETY: the caller's contract above.
+        let (m, f, c) = unsafe {
+            (
+                arg(model, "model")?,
+                out(future, "future")?,
+                out(current, "current")?,
+            )
+        };
+        let s = m.inner.sampling();
+        f.write(s.future);
+        c.write(s.current);
+        Ok(())
+    })
+}

@@ -182,6 +182,41 @@ fn model_queries_match_the_rust_model() {
         let mut fp = 0u64;
         assert_eq!(dfn_model_fingerprint(m, &mut fp), dfn_status::DFN_OK);
         assert_eq!(fp, rust.fingerprint());
+        let (mut future, mut current) = (-1.0f32, -1.0f32);
+        assert_eq!(
+            dfn_model_sampling(m, &mut future, &mut current),
+            dfn_status::DFN_OK
+        );
+        assert_eq!(
+            (future, current),
+            (1.0, 1.0),
+            "no sampling in the file: the prior"
+        );
+        dfn_model_free(m);
+    }
+}
+
+#[test]
+fn model_sampling_reports_the_file_scales() {
+    let s = dfn_rt::model::Sampling {
+        future: 0.8,
+        current: 0.0,
+    };
+    let bytes = {
+        let f = dfn_rt::model::ModelFile::from_bytes(&tiny_bytes()).unwrap();
+        let mut man = f.manifest.clone();
+        man.sampling = Some(s);
+        f.to_bytes_with(&man)
+    };
+    let m = load(&bytes);
+    // SAFETY: `m` is a live model; the out pointers are valid.
+    unsafe {
+        let (mut future, mut current) = (-1.0f32, -1.0f32);
+        assert_eq!(
+            dfn_model_sampling(m, &mut future, &mut current),
+            dfn_status::DFN_OK
+        );
+        assert_eq!((future, current), (s.future, s.current));
         dfn_model_free(m);
     }
 }

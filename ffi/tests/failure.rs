@@ -210,6 +210,24 @@ fn null_for_every_pointer_argument_of_every_function() {
         let fname = "dfn_model_fingerprint";
         null_arg(dfn_model_fingerprint(null(), &mut u64_), fname, "model");
         null_arg(dfn_model_fingerprint(m, null_mut()), fname, "fingerprint");
+        let fname = "dfn_model_sampling";
+        let mut f32_ = 0.0f32;
+        let mut f32b = 0.0f32;
+        null_arg(
+            dfn_model_sampling(null(), &mut f32_, &mut f32b),
+            fname,
+            "model",
+        );
+        null_arg(
+            dfn_model_sampling(m, null_mut(), &mut f32b),
+            fname,
+            "future",
+        );
+        null_arg(
+            dfn_model_sampling(m, &mut f32_, null_mut()),
+            fname,
+            "current",
+        );
         // Character creation.
         let fname = "dfn_character_new";
         null_arg(dfn_character_new(null(), 0, 1, &mut out_c), fname, "model");

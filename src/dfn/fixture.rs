@@ -172,6 +172,7 @@ pub fn manifest(dims: Dims, seed_names: &[&str]) -> Manifest {
             },
             0.05,
         )),
+        sampling: None,
         provenance: Provenance {
             command: "dfn::dfn::fixture::model_bytes".into(),
             data: vec![],

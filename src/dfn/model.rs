@@ -1,7 +1,7 @@
 //! The user-facing frozen model: a validated model file plus its resolved networks.
 
 use super::net::Networks;
-use crate::model::{Dims, FootContacts, MAX_FEET, Manifest, ModelError, ModelFile};
+use crate::model::{Dims, FootContacts, MAX_FEET, Manifest, ModelError, ModelFile, Sampling};
 use crate::skeleton::Skeleton;
 
 /// A frozen DFN: immutable after loading, `Send + Sync`, shared by any number of characters
@@ -61,6 +61,14 @@ impl Model {
         if let Some(c) = &m.contacts {
             check_contacts(c, &m.skeleton)?;
         }
+        if let Some(s) = m.sampling
+            && !s.is_valid()
+        {
+            return Err(ModelError::Invalid(format!(
+                "sampling {s:?}: both scales must be finite and within 0..={}",
+                Sampling::MAX
+            )));
+        }
         if !(m.rate_hz.is_finite() && (1.0..=1000.0).contains(&m.rate_hz)) {
             return Err(ModelError::Invalid(format!(
                 "rate_hz {} is outside 1..=1000",
@@ -105,6 +113,22 @@ impl Model {
             fingerprint,
             seeds,
         })
+    }
+
+    /// The noise scales of the two latents at temperature 1 (the manifest's `sampling`, or
+    /// [`Sampling::PRIOR`] when the file states none).
+    pub fn sampling(&self) -> Sampling {
+        self.file.manifest.sampling.unwrap_or_default()
+    }
+
+    /// A copy of this model sampling with `sampling` instead (same networks and seed states; a
+    /// different model: its file bytes, hence its [`fingerprint`](Self::fingerprint), change,
+    /// so snapshots of one do not restore into the other). Fails with [`ModelError::Invalid`]
+    /// for scales that are not finite or not within `0..=`[`Sampling::MAX`].
+    pub fn with_sampling(&self, sampling: Sampling) -> Result<Model, ModelError> {
+        let mut m = self.file.manifest.clone();
+        m.sampling = Some(sampling);
+        Self::from_bytes(&self.file.to_bytes_with(&m))
     }
 
     /// The manifest (dims, skeleton, provenance, tensor table...).

@@ -1,14 +1,16 @@
 //! One DFN step: the generation path (per tick) and the inference path (priming).
 //!
 //! Generation, dfn-model.md §4, with `h` the top layer of the dynamics GRU:
-//! 1. `[mu_f, log_sigma_f] = prior_f(h)`, `f = mu_f + T * exp(clamp(log_sigma_f)) * eps`
+//! 1. `[mu_f, log_sigma_f] = prior_f(h)`, `f = mu_f + T_f * exp(clamp(log_sigma_f)) * eps`
 //! 2. `m = m_net([f, h])`
-//! 3. `[mu_s, log_sigma_s] = prior_s([h, m])`, `s = mu_s + T * exp(clamp(log_sigma_s)) * eps`
+//! 3. `[mu_s, log_sigma_s] = prior_s([h, m])`, `s = mu_s + T_s * exp(clamp(log_sigma_s)) * eps`
 //! 4. `z = z_net([s, h])`
 //! 5. `quats = normalise(dec_quat(z_pose))`, `root = dec_vel(z_vel) * std + mean`
 //! 6. `h' = GRU_stack(h, [s, f])`
 //!
-//! `T` is the temperature; eps are standard normals drawn f first, then s. The mean of
+//! `T_f`, `T_s` are the noise scales ([`Sampling`]: the model's sampling times the character's
+//! temperature); eps are standard normals drawn f first, then s, every tick whatever the
+//! scales (so the noise sequence does not depend on them). The mean of
 //! p(m | f, h) and p(z | s, h) is used (their networks output the mean directly).
 //!
 //! Priming (inference): per prefix frame t, `z_t = pose_enc(normalised X_t)`,
@@ -19,6 +21,7 @@
 
 use super::gaussian::fill_normal;
 use super::model::Model;
+use crate::model::Sampling;
 use rand_pcg::Pcg32;
 
 /// Scratch buffers for stepping one character, sized for one model at creation.
@@ -178,7 +181,7 @@ pub fn generate(
     h: &mut [f32],
     sc: &mut StepScratch,
     rng: &mut Pcg32,
-    temperature: f32,
+    scale: Sampling,
 ) {
     let p = model.params();
     let net = model.networks();
@@ -189,13 +192,13 @@ pub fn generate(
     {
         let ht = &h[top..];
         net.prior_f.forward(p, ht, &mut sc.stats_f, &mut sc.mlp);
-        sample(&sc.stats_f, &sc.eps[..d.f], temperature, clamp, &mut sc.f);
+        sample(&sc.stats_f, &sc.eps[..d.f], scale.future, clamp, &mut sc.f);
         cat(&mut sc.in_m, &sc.f, ht);
         net.m_net.forward(p, &sc.in_m, &mut sc.m, &mut sc.mlp);
         cat(&mut sc.in_s, ht, &sc.m);
         net.prior_s
             .forward(p, &sc.in_s, &mut sc.stats_s, &mut sc.mlp);
-        sample(&sc.stats_s, &sc.eps[d.f..], temperature, clamp, &mut sc.s);
+        sample(&sc.stats_s, &sc.eps[d.f..], scale.current, clamp, &mut sc.s);
         cat(&mut sc.in_z, &sc.s, ht);
         net.z_net.forward(p, &sc.in_z, &mut sc.z, &mut sc.mlp);
     }
@@ -279,7 +282,7 @@ mod tests {
         let mut sc = StepScratch::new(&model);
         let mut h = model.seed_state(0).unwrap().to_vec();
         let mut rng = Pcg32::seed_from_u64(3);
-        generate(&model, &mut h, &mut sc, &mut rng, 1.0);
+        generate(&model, &mut h, &mut sc, &mut rng, Sampling::PRIOR);
         let (z, quat, root) = (sc.z().to_vec(), sc.quat.clone(), sc.root);
         let mut other = StepScratch::new(&model);
         decode_latent(&model, &z, &mut other);

@@ -124,6 +124,44 @@ impl FootContacts {
     }
 }
 
+/// The model's sampling: the scale of the standard-normal noise of each latent at temperature
+/// 1 ([`Character::set_temperature`](crate::stream::Character::set_temperature) multiplies
+/// both). The DFN samples a future latent f and a current latent s per tick; 1 and 1 is the
+/// plain prior (the paper's sampling). A trained model states the scales it was evaluated
+/// with (the bundled model: f at 0.8, s at its prior mean, see `docs/models.md`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Sampling {
+    /// Noise scale of the future latent f (the plan: the source of diversity).
+    pub future: f32,
+    /// Noise scale of the current latent s (per-tick detail: sampled noise here is frame to
+    /// frame jitter).
+    pub current: f32,
+}
+
+impl Sampling {
+    /// The plain prior: both latents at scale 1.
+    pub const PRIOR: Sampling = Sampling {
+        future: 1.0,
+        current: 1.0,
+    };
+
+    /// Largest scale a model file may state.
+    pub const MAX: f32 = 10.0;
+
+    /// Whether both scales are finite and within `0..=`[`MAX`](Self::MAX).
+    pub fn is_valid(&self) -> bool {
+        [self.future, self.current]
+            .iter()
+            .all(|v| v.is_finite() && (0.0..=Self::MAX).contains(v))
+    }
+}
+
+impl Default for Sampling {
+    fn default() -> Self {
+        Self::PRIOR
+    }
+}
+
 /// How the model was made.
 #[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Provenance {
@@ -159,6 +197,9 @@ pub struct Manifest {
     /// Foot-contact information (absent in older files: foot locking is then unavailable).
     #[serde(default)]
     pub contacts: Option<FootContacts>,
+    /// Sampling scales at temperature 1 (absent: [`Sampling::PRIOR`]).
+    #[serde(default)]
+    pub sampling: Option<Sampling>,
     /// Provenance.
     pub provenance: Provenance,
     /// Tensor table (filled in by the writer).

@@ -25,8 +25,8 @@ mod writer;
 
 pub use error::ModelError;
 pub use manifest::{
-    Dims, FacingJoints, FootContact, FootContacts, MAX_FEET, Manifest, Provenance, SeedStateEntry,
-    TensorEntry,
+    Dims, FacingJoints, FootContact, FootContacts, MAX_FEET, Manifest, Provenance, Sampling,
+    SeedStateEntry, TensorEntry,
 };
 pub use writer::ModelWriter;
 
@@ -229,6 +229,21 @@ impl ModelFile {
         let e = self.entry(name)?;
         let n: usize = e.shape.iter().product();
         self.data.get(e.offset..e.offset + n)
+    }
+
+    /// This file's tensors serialised with another manifest (its tensor table is rebuilt):
+    /// how a tool edits metadata such as [`Manifest::sampling`] without touching a weight.
+    pub fn to_bytes_with(&self, manifest: &Manifest) -> Vec<u8> {
+        let mut w = ModelWriter::new();
+        for e in &self.manifest.tensors {
+            let n: usize = e.shape.iter().product();
+            w.add(
+                &e.name,
+                &e.shape,
+                self.data[e.offset..e.offset + n].to_vec(),
+            );
+        }
+        w.to_bytes(manifest)
     }
 
     /// Total number of parameters (floats) in the tensor table.

@@ -6,6 +6,7 @@ use crate::Error;
 use crate::dfn::Model;
 use crate::dfn::features::{facing_relative, facing_yaw, frame_features};
 use crate::dfn::step::{self, StepScratch};
+use crate::model::Sampling;
 use crate::skeleton::{RootMotion, forward_kinematics};
 use glam::{Quat, Vec3};
 use rand_core::SeedableRng;
@@ -61,7 +62,8 @@ pub struct Character {
 
 impl Character {
     /// A character starting from seed state `seed_state` (an index into
-    /// [`Model::seed_state_names`]) with RNG seed `rng_seed`, temperature 1. Runs the first tick,
+    /// [`Model::seed_state_names`]) with RNG seed `rng_seed`, temperature 1 (the model's
+    /// [`sampling`](Model::sampling)). Runs the first tick,
     /// so [`pose`](Self::pose) is a generated pose from the start.
     pub fn new(model: Arc<Model>, seed_state: usize, rng_seed: u64) -> Result<Character, Error> {
         if seed_state >= model.seed_state_count() {
@@ -165,9 +167,20 @@ impl Character {
         &self.model
     }
 
-    /// Scale on the sampled noise (1 = the model's distribution, 0 = its mean path).
+    /// Scale on the sampled noise: 1 (the default) samples with the model's own scales
+    /// ([`Model::sampling`]), 0 follows the mean path; both latents' scales are multiplied by it.
     pub fn temperature(&self) -> f32 {
         self.temperature
+    }
+
+    /// The noise scales this character samples with: [`Model::sampling`] times the
+    /// [`temperature`](Self::temperature).
+    pub fn sampling(&self) -> Sampling {
+        let s = self.model.sampling();
+        Sampling {
+            future: s.future * self.temperature,
+            current: s.current * self.temperature,
+        }
     }
 
     /// Set the temperature; must be finite and within `0..=10`.
@@ -255,14 +268,9 @@ impl Character {
 
     /// Run exactly one tick now (independent of the accumulator). Allocation-free.
     pub fn tick(&mut self) {
+        let scale = self.sampling();
         let model = &*self.model;
-        step::generate(
-            model,
-            &mut self.h,
-            &mut self.sc,
-            &mut self.rng,
-            self.temperature,
-        );
+        step::generate(model, &mut self.h, &mut self.sc, &mut self.rng, scale);
         std::mem::swap(&mut self.prev, &mut self.cur);
         self.prev_root = self.cur_root;
         self.cur_root = self.root;

@@ -5,7 +5,7 @@
 //! `cargo run --release -p dfn-train --example add_contacts -- MODEL.dfn [OUT.dfn]`
 //! (OUT defaults to MODEL, rewritten in place).
 
-use dfn::model::{ModelFile, ModelWriter};
+use dfn::model::ModelFile;
 use dfn_train::data::{DataOptions, data_dir, load};
 use dfn_train::export::foot_contacts;
 use std::path::PathBuf;
@@ -32,17 +32,10 @@ fn main() -> Result<(), String> {
         );
     }
     man.contacts = Some(contacts);
-    let mut w = ModelWriter::new();
-    for e in &f.manifest.tensors {
-        let n: usize = e.shape.iter().product();
-        w.add(&e.name, &e.shape, f.data[e.offset..e.offset + n].to_vec());
-    }
-    let tmp = out.with_extension("tmp");
-    w.write(&man, &tmp)
-        .map_err(|e| format!("{}: {e}", tmp.display()))?;
+    let bytes = f.to_bytes_with(&man);
     // The result must load as a model before it replaces anything.
-    dfn::Model::load(&tmp).map_err(|e| format!("{}: {e}", tmp.display()))?;
-    std::fs::rename(&tmp, &out).map_err(|e| format!("{}: {e}", out.display()))?;
+    dfn::Model::from_bytes(&bytes).map_err(|e| e.to_string())?;
+    std::fs::write(&out, bytes).map_err(|e| format!("{}: {e}", out.display()))?;
     println!("wrote {}", out.display());
     Ok(())
 }

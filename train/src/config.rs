@@ -36,6 +36,13 @@ pub struct DynamicsConfig {
     /// instead of white, so the prior does not learn frame-to-frame jitter. `None`: off.
     #[serde(default)]
     pub dz_sigma: Option<f32>,
+    /// Weight of the prior-path term: each step also runs the generation path of the runtime
+    /// from the same state h (f sampled from p(f|h), m' = M(f, h), s sampled from p(s|h, m'),
+    /// z' = Z(s, h)) and adds `prior_path * (-log p(m_t | f, h) - log p(z_t | s, h))` with the
+    /// same likelihood scales. The posterior path alone never runs the priors' own samples
+    /// through the networks; this term trains the sampled path the runtime streams. `None`: off.
+    #[serde(default)]
+    pub prior_path: Option<f32>,
     /// Weight of the TD (temporal-difference) terms.
     pub td_weight: f32,
     /// Largest TD skip in frames.
@@ -145,6 +152,16 @@ pub struct TrainConfig {
     pub traj: StageConfig,
     /// Stage 3: dynamics.
     pub dynamics: DynamicsConfig,
+    /// Start from the tensors of this model file (a `.dfn` exported by this trainer) instead of
+    /// a random initialisation: a stage with `steps: 0` keeps that model's networks unchanged
+    /// (the trajectory stage then needs only its encoder, which every export holds), a stage
+    /// with steps fine-tunes them on its own schedule. `None`: train from scratch.
+    #[serde(default)]
+    pub init: Option<String>,
+    /// Sampling scales written into the exported model ([`dfn::model::Sampling`]; absent: the
+    /// plain prior). Chosen by evaluating the trained model (`dfn eval --sampling`).
+    #[serde(default)]
+    pub sampling: Option<dfn::model::Sampling>,
     /// Frames of a training clip used to prime each seed state.
     pub seed_prefix_frames: usize,
     /// Checkpoint every this many steps.

@@ -42,6 +42,7 @@ pub fn manifest(c: &TrainConfig, p: &Prepared, command: &str, wall_s: f64) -> Ma
         facing: data::facing(),
         seed_states: vec![],
         contacts: Some(foot_contacts(&p.data)),
+        sampling: c.sampling,
         provenance: Provenance {
             command: command.to_string(),
             data: data_list,

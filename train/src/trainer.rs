@@ -214,8 +214,12 @@ fn read_ckpt(path: &Path) -> Option<(usize, bool, Tensors)> {
         .parse()
         .ok()?;
     let done = notes.contains("done");
-    let t = f
-        .manifest
+    Some((step, done, file_tensors(&f)))
+}
+
+/// Every tensor of a model file, by name.
+fn file_tensors(f: &dfn::model::ModelFile) -> Tensors {
+    f.manifest
         .tensors
         .iter()
         .map(|e| {
@@ -226,8 +230,18 @@ fn read_ckpt(path: &Path) -> Option<(usize, bool, Tensors)> {
                 f.data[e.offset..e.offset + n].to_vec(),
             )
         })
-        .collect();
-    Some((step, done, t))
+        .collect()
+}
+
+/// The tensors of the config's `init` model, if it names one.
+fn init_tensors(c: &TrainConfig) -> Result<Option<Tensors>, String> {
+    let Some(path) = &c.init else {
+        return Ok(None);
+    };
+    let f =
+        dfn::model::ModelFile::load(Path::new(path)).map_err(|e| format!("init {path}: {e}"))?;
+    eprintln!("init: networks from {path}");
+    Ok(Some(file_tensors(&f)))
 }
 
 fn write_ckpt(path: &Path, c: &TrainConfig, t: &Tensors, step: usize, done: bool) {
@@ -282,9 +296,11 @@ pub fn train(c: &TrainConfig, command: &str, resume: bool) -> Result<PathBuf, St
         joints: j,
     };
     let mut rng = Pcg32::new(c.seed, 0xda7a);
+    let init = init_tensors(c)?;
+    let init = init.as_ref();
 
     // ---- Stage 1: pose auto-encoder.
-    let ae_t = stage_ae(c, &p, &run, &ad, &consts(&ad), &mut rng, resume)?;
+    let ae_t = stage_ae(c, &p, &run, &ad, &consts(&ad), &mut rng, resume, init)?;
     let mut ae = PoseAe::new(c, j, &device);
     ae.import(&ae_t, &device)?;
     // ---- Latent frames of every training frame (frozen encoder).
@@ -300,12 +316,13 @@ pub fn train(c: &TrainConfig, command: &str, resume: bool) -> Result<PathBuf, St
         &z_all,
         &mut rng,
         resume,
+        init,
     )?;
     let mut traj = Traj::new(c, &device);
     traj.enc.import("traj_enc", &tr_t, &device)?;
     let m_all = future_all(&traj, &p, &z_all, &device, c);
     // ---- Stage 3: dynamics.
-    let dy_t = stage_dyn(c, &p, &run, &ad, &z_all, &m_all, &mut rng, resume)?;
+    let dy_t = stage_dyn(c, &p, &run, &ad, &z_all, &m_all, &mut rng, resume, init)?;
     let mut all = ae_t.clone();
     all.extend(tr_t.into_iter().filter(|t| t.0.starts_with("traj_enc.")));
     all.extend(dy_t);
@@ -337,6 +354,7 @@ fn ae_batch(
     )
 }
 
+#[allow(clippy::too_many_arguments)]
 fn stage_ae(
     c: &TrainConfig,
     p: &Prepared,
@@ -345,6 +363,7 @@ fn stage_ae(
     k: &DataConsts,
     rng: &mut Pcg32,
     resume: bool,
+    init: Option<&Tensors>,
 ) -> Result<Tensors, String> {
     let j = k.joints;
     let mut model = PoseAe::new(c, j, ad);
@@ -357,6 +376,14 @@ fn stage_ae(
         }
         start = step;
         eprintln!("[ae] resuming at step {step}");
+    } else if let Some(t) = init {
+        model.import(t, ad)?;
+        if c.ae.steps == 0 {
+            eprintln!("[ae] 0 steps: the init model's auto-encoder");
+            let mut o = Tensors::new();
+            model.export(&mut o);
+            return Ok(o);
+        }
     }
     let mut optim = AdamConfig::new()
         .with_grad_clipping(Some(GradientClippingConfig::Norm(c.grad_clip)))
@@ -464,6 +491,7 @@ fn stage_traj(
     z_all: &[f32],
     rng: &mut Pcg32,
     resume: bool,
+    init: Option<&Tensors>,
 ) -> Result<Tensors, String> {
     let mut model = Traj::new(c, ad);
     let mut ae = PoseAe::new(c, k.joints, ad);
@@ -497,6 +525,21 @@ fn stage_traj(
         }
         start = step;
         eprintln!("[traj] resuming at step {step}");
+    } else if let Some(t) = init {
+        model.enc.import("traj_enc", t, ad)?;
+        if c.traj.steps == 0 {
+            // An exported model holds only the encoder, the one part used downstream.
+            eprintln!("[traj] 0 steps: the init model's trajectory encoder");
+            let mut o = Tensors::new();
+            model.enc.export("traj_enc", &mut o);
+            return Ok(o);
+        }
+        model.dec.import("traj_dec", t, ad)?;
+        let mut o = crate::nets::Mlp {
+            layers: vec![model.out.clone()],
+        };
+        o.import("traj_out", t, ad)?;
+        model.out = o.layers.remove(0);
     }
     let zd = c.dims.z_pose + c.dims.z_vel;
     let (zmean, zstd) = moments(z_all, zd);
@@ -595,12 +638,15 @@ pub fn moments(v: &[f32], d: usize) -> (Vec<f32>, Vec<f32>) {
         }
     }
     let mean: Vec<f32> = s.iter().map(|x| (x / n) as f32).collect();
-    let std = q
-        .iter()
-        .zip(&s)
-        .map(|(q, s)| ((q / n - (s / n).powi(2)).max(0.0).sqrt() as f32).max(1e-3))
-        .collect();
-    (mean, std)
+    (mean, std_of_sums(&s, &q, n, 1e-3))
+}
+
+/// Per-dimension std from sums `s` and sums of squares `q` over `n` samples, floored at `floor`.
+fn std_of_sums(s: &[f64], q: &[f64], n: f64, floor: f32) -> Vec<f32> {
+    q.iter()
+        .zip(s)
+        .map(|(q, s)| ((q / n - (s / n).powi(2)).max(0.0).sqrt() as f32).max(floor))
+        .collect()
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -613,6 +659,7 @@ fn stage_dyn(
     m_all: &[f32],
     rng: &mut Pcg32,
     resume: bool,
+    init: Option<&Tensors>,
 ) -> Result<Tensors, String> {
     let d = &c.dims;
     let dc = &c.dynamics;
@@ -626,6 +673,15 @@ fn stage_dyn(
         }
         start = step;
         eprintln!("[dyn] resuming at step {step}");
+    } else if let Some(t) = init {
+        model.import(t, ad)?;
+        if dc.stage.steps == 0 {
+            eprintln!("[dyn] 0 steps: the init model's dynamics");
+            let mut o = Tensors::new();
+            model.export(&mut o);
+            return Ok(o);
+        }
+        eprintln!("[dyn] fine-tuning the init model's dynamics");
     }
     let zd = d.z_pose + d.z_vel;
     let (_, zstd) = moments(z_all, zd);
@@ -649,7 +705,7 @@ fn stage_dyn(
         .init();
     let mut log = Log::new(
         &run.dir.join("loss_dyn.csv"),
-        "step,loss,nll_z,nll_m,kl_s,kl_f,td,beta,nll_dz",
+        "step,loss,nll_z,nll_m,kl_s,kl_f,td,beta,nll_dz,nll_prior",
         start > 0,
     )?;
     let t0 = Instant::now();
@@ -688,6 +744,7 @@ fn stage_dyn(
         let mut nll_z = Tensor::<1>::zeros([1], ad);
         let mut nll_m = Tensor::<1>::zeros([1], ad);
         let mut nll_dz = Tensor::<1>::zeros([1], ad);
+        let mut nll_p = Tensor::<1>::zeros([1], ad);
         let mut prev_z: Option<(Tensor<2>, Tensor<2>)> = None;
         let mut kl_s_sum = Tensor::<1>::zeros([1], ad);
         let mut kl_f_sum = Tensor::<1>::zeros([1], ad);
@@ -718,6 +775,32 @@ fn stage_dyn(
                     .sum_dim(1)
                     .mean()
                     * 0.5;
+            if dc.prior_path.is_some() {
+                // The runtime's generation path from the same h, on the priors' own samples.
+                let ef = tensor2(normals(rng, b * d.f), [b, d.f], ad);
+                let fp = mpf.clone() + lpf.clone().exp() * ef;
+                let mp = model.m_net.forward(Tensor::cat(vec![fp, ht.clone()], 1));
+                let (mps, lps) = gaussian(
+                    model
+                        .prior_s
+                        .forward(Tensor::cat(vec![ht.clone(), mp.clone()], 1)),
+                    clamp,
+                );
+                let es = tensor2(normals(rng, b * d.s), [b, d.s], ad);
+                let sp = mps + lps.exp() * es;
+                let zp = model.z_net.forward(Tensor::cat(vec![sp, ht.clone()], 1));
+                nll_p = nll_p
+                    + ((mp - m.clone()) * mw.clone())
+                        .powi_scalar(2)
+                        .sum_dim(1)
+                        .mean()
+                        * 0.5
+                    + ((zp - z.clone()) * zw.clone())
+                        .powi_scalar(2)
+                        .sum_dim(1)
+                        .mean()
+                        * 0.5;
+            }
             let (mps, lps) = gaussian(
                 model
                     .prior_s
@@ -803,7 +886,8 @@ fn stage_dyn(
         let tf = tw as f32;
         let loss = (nll_z.clone() + nll_m.clone() + nll_dz.clone()) / tf
             + (kl_s_sum + kl_f_sum) * (beta / tf)
-            + td.clone() * dc.td_weight;
+            + td.clone() * dc.td_weight
+            + nll_p.clone() * (dc.prior_path.unwrap_or(0.0) / tf);
         let lv = values(loss.clone())[0] as f64;
         let lr = cosine_lr(dc.stage.lr, step, steps);
         let grads = GradientsParams::from_grads(loss.backward(), &model);
@@ -819,6 +903,7 @@ fn stage_dyn(
                 values(td)[0] as f64,
                 beta as f64,
                 values(nll_dz)[0] as f64 / tf as f64,
+                values(nll_p)[0] as f64 / tf as f64,
             ]
         });
         if checkpoint_due(c, step, stop) {
@@ -849,11 +934,7 @@ pub fn delta_std(z_all: &[f32], d: usize, clips: &[(usize, usize, usize)]) -> Ve
             n += 1.0;
         }
     }
-    let n = n.max(1.0);
-    s.iter()
-        .zip(&q)
-        .map(|(s, q)| ((q / n - (s / n).powi(2)).max(0.0).sqrt() as f32).max(1e-4))
-        .collect()
+    std_of_sums(&s, &q, n.max(1.0), 1e-4)
 }
 
 /// First and last logged losses of a stage's CSV (for smoke tests and docs).

@@ -40,5 +40,63 @@ fn smoke_training_losses_fall_and_model_streams() {
     // Resume: finished stages are skipped and the export is reproduced.
     let again = dfn_train::trainer::train(&c, "smoke test", true).unwrap();
     assert!(dfn::Model::load(&again).is_ok());
+    fine_tune_keeps_frozen_stages(&c, &out, &work);
     let _ = std::fs::remove_dir_all(&work);
+}
+
+/// `init` from the exported model with the AE and seq2seq at 0 steps and a few dynamics steps
+/// with the prior-path term: the frozen networks come out bit-identical, the dynamics change,
+/// the prior-path loss is logged, and the config's sampling lands in the manifest.
+fn fine_tune_keeps_frozen_stages(
+    base: &TrainConfig,
+    init: &std::path::Path,
+    work: &std::path::Path,
+) {
+    let mut c = base.clone();
+    let dir = work.join("fine");
+    c.work_dir = dir.display().to_string();
+    c.out = dir.join("fine.dfn").display().to_string();
+    c.init = Some(init.display().to_string());
+    c.ae.steps = 0;
+    c.traj.steps = 0;
+    c.dynamics.stage.steps = 10;
+    c.dynamics.prior_path = Some(0.1);
+    let sampling = dfn::model::Sampling {
+        future: 0.8,
+        current: 0.0,
+    };
+    c.sampling = Some(sampling);
+    let out = dfn_train::trainer::train(&c, "fine-tune test", false).unwrap();
+    let (a, b) = (
+        dfn::model::ModelFile::load(init).unwrap(),
+        dfn::model::ModelFile::load(&out).unwrap(),
+    );
+    let frozen = ["pose_enc.", "dec_quat.", "dec_vel.", "traj_enc."];
+    let mut changed = 0;
+    for e in &a.manifest.tensors {
+        if e.name.starts_with("seed.") {
+            continue;
+        }
+        let (x, y) = (a.tensor(&e.name).unwrap(), b.tensor(&e.name).unwrap());
+        if frozen.iter().any(|p| e.name.starts_with(p)) {
+            assert_eq!(x, y, "{} changed", e.name);
+        } else if x != y {
+            changed += 1;
+        }
+    }
+    assert!(changed > 0, "fine-tuning changed no dynamics tensor");
+    assert_eq!(b.manifest.sampling, Some(sampling));
+    let log = std::fs::read_to_string(dir.join("loss_dyn.csv")).unwrap();
+    let head: Vec<&str> = log.lines().next().unwrap().split(',').collect();
+    let col = head.iter().position(|h| *h == "nll_prior").unwrap();
+    let last: f64 = log
+        .lines()
+        .last()
+        .unwrap()
+        .split(',')
+        .nth(col)
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(last.is_finite() && last > 0.0, "nll_prior {last}");
 }

@@ -141,6 +141,11 @@ pub struct ClassStats {
     pub dist_to_mean: [f64; 3],
     /// Foot skating of the data.
     pub foot: FootSkateResult,
+    /// Mean pose speed (m/s) of every consecutive, non-overlapping
+    /// [`FROZEN_WINDOW_S`](super::FROZEN_WINDOW_S) window of the class's clips (train and
+    /// held-out; a clip's last partial window is dropped): what the frozen-window detector
+    /// measures, on real motion.
+    pub window_speeds: Vec<f64>,
     /// Gaussian of the training frames in the Fréchet space.
     pub fd_train: Gaussian,
     /// Gaussian of the held-out frames in the Fréchet space.
@@ -456,17 +461,27 @@ fn class_stats(
     let mut acc_held = GaussAcc::new(fd.dim());
     let mut x = Vec::new();
     let mut y = vec![0.0f64; fd.dim()];
+    let window = ((super::FROZEN_WINDOW_S * rate_hz).round() as usize).max(1);
+    let mut window_speeds = Vec::new();
     for (ci, v) in sel {
         let clip = &data.clips[*ci];
         foot.restart();
         let nf = frames_of(v);
+        let (mut w_sum, mut w_n) = (0.0f64, 0usize);
         for f in 0..nf {
             let p = &v.rel[f * r..(f + 1) * r];
             dists.push(pose_distance(p, &mean_pose));
             foot.push(&clip.world[f * j..(f + 1) * j]);
             if f > 0 {
-                speed_sum += mean_joint_speed(&v.rel[(f - 1) * r..f * r], p, rate_hz);
+                let speed = mean_joint_speed(&v.rel[(f - 1) * r..f * r], p, rate_hz);
+                speed_sum += speed;
                 speed_n += 1;
+                w_sum += speed;
+                w_n += 1;
+                if w_n == window {
+                    window_speeds.push(w_sum / window as f64);
+                    (w_sum, w_n) = (0.0, 0);
+                }
                 if f > 1 {
                     accel_sum += mean_joint_accel(
                         &v.rel[(f - 2) * r..(f - 1) * r],
@@ -526,6 +541,7 @@ fn class_stats(
             quantile(&dists, 0.95),
         ],
         foot: foot.result(),
+        window_speeds,
         fd_train: acc_train.finish(),
         fd_held_out: acc_held.finish(),
         fd_static,

@@ -18,6 +18,7 @@ pub mod report;
 
 use crate::data::Dataset;
 use datastats::{ALL, DataStats, FdSpace, FrameFeat, facing_velocity};
+use dfn::model::Sampling;
 use dfn::{Character, Model};
 use linalg::{GaussAcc, frechet_distance};
 use metrics::{FootSkate, StabilityCounts, StabilityMonitor, apd, count_transitions};
@@ -72,8 +73,10 @@ pub struct EvalOptions {
     pub latent_rollouts: usize,
     /// Write PNG figures.
     pub plots: bool,
-    /// Sampling temperature of every rollout (1 = the model's distribution).
+    /// Sampling temperature of every rollout (1 = the model's own sampling scales).
     pub temperature: f32,
+    /// Replace the model's sampling scales (`None`: the model's own, as a game gets them).
+    pub sampling: Option<Sampling>,
     /// Run the characters' foot lock (when the model has foot contacts; the runtime default).
     /// Off measures the model's raw output.
     pub foot_lock: bool,
@@ -96,6 +99,7 @@ impl EvalOptions {
             latent_rollouts: 1024,
             plots: true,
             temperature: 1.0,
+            sampling: None,
             foot_lock: true,
         }
     }
@@ -208,6 +212,11 @@ impl Start {
         }
         Ok(c)
     }
+}
+
+/// Fraction of `values` below `limit` (NaN when empty).
+fn below(values: &[f64], limit: f64) -> f64 {
+    values.iter().filter(|&&v| v < limit).count() as f64 / values.len() as f64
 }
 
 /// The starts of a model: every seed state, plus the prefix when given.
@@ -370,6 +379,15 @@ pub fn run(
 ) -> Result<EvalReport, String> {
     let t_all = Instant::now();
     let mut timing = std::collections::BTreeMap::new();
+    let file_model = model.clone();
+    let model = match opts.sampling {
+        Some(s) => Arc::new(
+            model
+                .with_sampling(s)
+                .map_err(|e| format!("sampling {s:?}: {e}"))?,
+        ),
+        None => model,
+    };
     if model.skeleton().names != data.skeleton.names {
         return Err(format!(
             "the model's skeleton ({} joints) is not the data's canonical skeleton",
@@ -454,15 +472,16 @@ pub fn run(
     }
     let latent = report::latent_report(&starts[0].name, &lat);
     timing.insert("figures".to_string(), t.elapsed().as_secs_f64());
-    let man = model.manifest();
+    let man = file_model.manifest();
     let mut rep = EvalReport {
         schema: SCHEMA.to_string(),
         model: ModelInfo {
             path: model_path.display().to_string(),
             name: man.name.clone(),
             fixture: man.name.contains("FIXTURE") || man.provenance.notes.contains("FIXTURE"),
-            fingerprint: format!("{:016x}", model.fingerprint()),
+            fingerprint: format!("{:016x}", file_model.fingerprint()),
             foot_contacts: man.contacts.is_some(),
+            sampling: file_model.sampling(),
             rate_hz: rate,
             parameters: model.parameter_count(),
             seed_states: man
@@ -548,6 +567,11 @@ fn start_report(
         ticks_per_rollout: opts.stability_ticks,
         frozen_window_s: FROZEN_WINDOW_S,
         frozen_speed_threshold: FROZEN_FRACTION * cls.mean_pose_speed,
+        data_frozen_fraction: below(&cls.window_speeds, FROZEN_FRACTION * cls.mean_pose_speed),
+        data_mixture_frozen_fraction: below(
+            &stats.classes[ALL].window_speeds,
+            FROZEN_FRACTION * cls.mean_pose_speed,
+        ),
         total,
         per_rollout: so.iter().map(|o| o.counts.clone()).collect(),
     };
@@ -592,6 +616,7 @@ fn start_report(
         &linalg::Gaussian::point(refc.fd_static.clone()),
         &refc.fd_held_out,
     );
+    let fd_mix = frechet_distance(&stats.classes[ALL].fd_train, &refc.fd_held_out);
     let realism = RealismReport {
         reference: refc.class.clone(),
         generated_frames: gen_g.count,
@@ -600,6 +625,7 @@ fn start_report(
         fd_floor,
         fd_ceiling,
         normalised: (fd_gen - fd_floor) / (fd_ceiling - fd_floor),
+        data_mixture_normalised: (fd_mix - fd_floor) / (fd_ceiling - fd_floor),
     };
     // Foot skating.
     let mut foot = FootSkate::new(vec![], vec![], 0.0, rate);

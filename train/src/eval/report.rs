@@ -52,6 +52,8 @@ pub struct ModelInfo {
     pub fingerprint: String,
     /// Whether the model has foot contacts (so the foot lock can run).
     pub foot_contacts: bool,
+    /// The file's sampling scales at temperature 1.
+    pub sampling: dfn::model::Sampling,
     /// Ticks per second.
     pub rate_hz: f64,
     /// Parameters.
@@ -90,6 +92,8 @@ pub struct OptionsInfo {
     pub latent_rollouts: usize,
     /// Sampling temperature of the rollouts.
     pub temperature: f32,
+    /// Sampling scales that replaced the model's (`None`: the model's own, `model.sampling`).
+    pub sampling: Option<dfn::model::Sampling>,
     /// Whether the characters' foot lock was asked for (it runs when the model has contacts).
     pub foot_lock: bool,
 }
@@ -106,6 +110,7 @@ impl From<&EvalOptions> for OptionsInfo {
             diversity_ticks: o.diversity_ticks,
             latent_rollouts: o.latent_rollouts,
             temperature: o.temperature,
+            sampling: o.sampling,
             foot_lock: o.foot_lock,
         }
     }
@@ -263,6 +268,13 @@ pub struct StabilityReport {
     pub frozen_window_s: f64,
     /// Frozen threshold on the window's mean root-relative joint speed (m/s).
     pub frozen_speed_threshold: f64,
+    /// Reference (not a target): fraction of the data class's own 2-s windows (real motion)
+    /// below that threshold.
+    pub data_frozen_fraction: f64,
+    /// Reference (not a target): the same fraction over the windows of every class's clips,
+    /// i.e. of real motion that moves between all the classes, as a mixed model's long
+    /// rollouts do.
+    pub data_mixture_frozen_fraction: f64,
     /// Summed counts.
     pub total: StabilityCounts,
     /// Counts per rollout.
@@ -303,6 +315,10 @@ pub struct RealismReport {
     pub fd_ceiling: f64,
     /// `(fd_generated - fd_floor) / (fd_ceiling - fd_floor)`.
     pub normalised: f64,
+    /// Reference (not a target): the normalised FD of every class's training frames against
+    /// the same held-out frames, i.e. what real motion in the data's mix of classes (the
+    /// long-run mix of a mixed model that transitions) scores against this reference.
+    pub data_mixture_normalised: f64,
 }
 
 /// Foot skating, generated vs data.

@@ -134,6 +134,11 @@ pub struct TrainConfig {
     pub max_clips: usize,
     /// Hold out every n-th clip of classes with >= 3 clips.
     pub hold_out_every: usize,
+    /// Class sampling exponent: windows are drawn by class with probability proportional to
+    /// (frames of the class)^exponent, then uniformly inside the class. `None`: 0.5 (sqrt);
+    /// 0 draws every class equally often.
+    #[serde(default)]
+    pub class_balance: Option<f64>,
     /// Sizes.
     pub dims: DimsConfig,
     /// Hidden widths.

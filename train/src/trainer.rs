@@ -75,6 +75,19 @@ impl Prepared {
         }
     }
 
+    /// Draw classes with probability proportional to (frames of the class)^`exponent`:
+    /// 0.5 is the default of [`new`](Self::new), 0 draws every class equally often, 1 draws
+    /// windows uniformly over frames.
+    pub fn set_class_balance(&mut self, exponent: f64) {
+        let mut frames = vec![0usize; self.classes.len()];
+        for c in &self.clips {
+            frames[c.2] += c.1;
+        }
+        let w: Vec<f64> = frames.iter().map(|&n| (n as f64).powf(exponent)).collect();
+        let tot: f64 = w.iter().sum();
+        self.class_weight = w.iter().map(|x| x / tot).collect();
+    }
+
     /// Frames in all training clips.
     pub fn frames(&self) -> usize {
         self.clips.iter().map(|c| c.1).sum()
@@ -275,7 +288,13 @@ pub fn train(c: &TrainConfig, command: &str, resume: bool) -> Result<PathBuf, St
     let data_dir = data::data_dir();
     let t0 = Instant::now();
     let ds = data::load(&data_dir, &opt)?;
-    let p = Prepared::new(ds);
+    let mut p = Prepared::new(ds);
+    if let Some(e) = c.class_balance {
+        if !(0.0..=1.0).contains(&e) {
+            return Err(format!("class_balance {e} must be within 0..=1"));
+        }
+        p.set_class_balance(e);
+    }
     eprintln!(
         "data: {} training clips, {} frames ({:.1} min), classes {:?}, loaded in {:.1}s",
         p.clips.len(),

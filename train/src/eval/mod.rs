@@ -41,6 +41,9 @@ pub const MIN_RUN_S: f64 = 1.0;
 pub const APD_TIMES: [f64; 3] = [1.0, 4.0, 10.0];
 /// The ticks at which latents are recorded for the Fig. 8-style scatter.
 pub const LATENT_TICKS: [u64; 2] = [32, 128];
+/// The early-window Fréchet reference covers the first this many seconds of every stability
+/// rollout (every frame).
+pub const EARLY_S: f64 = 10.0;
 /// Target: normalised Fréchet distance at most this.
 pub const TARGET_FD: f64 = 0.3;
 /// Target: APD at 4 s at least this fraction of the data APD.
@@ -252,6 +255,8 @@ pub fn starts(model: &Model, stats: &DataStats, prefix: Option<Arc<LoadedPrefix>
 struct StabOut {
     counts: StabilityCounts,
     fd: GaussAcc,
+    /// Every frame of the first [`EARLY_S`] seconds.
+    fd_early: GaussAcc,
     foot: FootSkate,
     labels: Vec<u16>,
     /// Mean distance to the class mean pose per whole second.
@@ -283,6 +288,8 @@ fn stability_rollout(cx: &Ctx, st: &Start, rng_seed: u64) -> Result<StabOut, Str
     );
     let fd: &FdSpace = &stats.fd;
     let mut acc = GaussAcc::new(fd.dim());
+    let mut acc_early = GaussAcc::new(fd.dim());
+    let early_ticks = (EARLY_S * cx.rate).round() as usize;
     let j = stats.joints;
     let mut ff = FrameFeat::new(cx.model.manifest().facing, j);
     let mut prev = vec![[0.0f32; 3]; j];
@@ -305,10 +312,16 @@ fn stability_rollout(cx: &Ctx, st: &Start, rng_seed: u64) -> Result<StabOut, Str
         let (yaw, rel) = ff.rel(world);
         mon.push(world, rel, fault);
         foot.push(world);
-        if k > 0 && k % cx.opts.fd_stride.max(1) == 0 {
+        let sampled = k % cx.opts.fd_stride.max(1) == 0;
+        if k > 0 && (sampled || k <= early_ticks) {
             facing_velocity(&prev, world, yaw, cx.rate, &mut vel);
             fd.project(rel, &vel, &mut x, &mut y);
-            acc.push(&y);
+            if sampled {
+                acc.push(&y);
+            }
+            if k <= early_ticks {
+                acc_early.push(&y);
+            }
         }
         if k % label_every == 0 {
             labels.push(stats.nn.label(rel).unwrap_or(u16::MAX));
@@ -327,6 +340,7 @@ fn stability_rollout(cx: &Ctx, st: &Start, rng_seed: u64) -> Result<StabOut, Str
     Ok(StabOut {
         counts: mon.counts().clone(),
         fd: acc,
+        fd_early: acc_early,
         foot,
         labels,
         dist_per_s,
@@ -617,6 +631,16 @@ fn start_report(
         &refc.fd_held_out,
     );
     let fd_mix = frechet_distance(&stats.classes[ALL].fd_train, &refc.fd_held_out);
+    let mut acc = GaussAcc::new(stats.fd.dim());
+    for o in so {
+        acc.merge(&o.fd_early);
+    }
+    let early = acc.finish();
+    let fd_early = if early.count >= 2 {
+        frechet_distance(&early, &refc.fd_held_out)
+    } else {
+        f64::NAN
+    };
     let realism = RealismReport {
         reference: refc.class.clone(),
         generated_frames: gen_g.count,
@@ -626,6 +650,9 @@ fn start_report(
         fd_ceiling,
         normalised: (fd_gen - fd_floor) / (fd_ceiling - fd_floor),
         data_mixture_normalised: (fd_mix - fd_floor) / (fd_ceiling - fd_floor),
+        early_seconds: EARLY_S,
+        early_frames: early.count,
+        early_normalised: (fd_early - fd_floor) / (fd_ceiling - fd_floor),
     };
     // Foot skating.
     let mut foot = FootSkate::new(vec![], vec![], 0.0, rate);

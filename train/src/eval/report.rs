@@ -319,6 +319,15 @@ pub struct RealismReport {
     /// the same held-out frames, i.e. what real motion in the data's mix of classes (the
     /// long-run mix of a mixed model that transitions) scores against this reference.
     pub data_mixture_normalised: f64,
+    /// Length (s) of the early window.
+    pub early_seconds: f64,
+    /// Generated frames in the early window (every frame of the first `early_seconds` of
+    /// each stability rollout).
+    pub early_frames: usize,
+    /// Reference (not a target): the normalised FD of those early frames alone, i.e. how
+    /// close the motion right after the start is to the start class, before the rollouts
+    /// have moved on to other classes.
+    pub early_normalised: f64,
 }
 
 /// Foot skating, generated vs data.

@@ -1,0 +1,34 @@
+//! Every committed training config parses, and the bundled model's config names the sampling
+//! scales the bundled model file states (so retraining reproduces the shipped defaults).
+
+use dfn_train::config::TrainConfig;
+
+#[test]
+fn every_config_parses() {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/configs");
+    let mut n = 0;
+    for e in std::fs::read_dir(dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_some_and(|x| x == "ron") {
+            TrainConfig::load(&p).unwrap_or_else(|e| panic!("{e}"));
+            n += 1;
+        }
+    }
+    assert!(n >= 3, "only {n} configs found in {dir}");
+}
+
+#[test]
+fn bundled_config_states_the_bundled_sampling() {
+    let c = TrainConfig::load(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/configs/cmu-mixed.ron"
+    )))
+    .unwrap();
+    let model = dfn::Model::load(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../assets/models/cmu-mixed.dfn"
+    ))
+    .unwrap();
+    assert_eq!(c.sampling, model.manifest().sampling);
+    assert!(c.sampling.is_some());
+}

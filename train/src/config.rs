@@ -43,6 +43,14 @@ pub struct DynamicsConfig {
     /// through the networks; this term trains the sampled path the runtime streams. `None`: off.
     #[serde(default)]
     pub prior_path: Option<f32>,
+    /// Prior rollout `(weight, steps)`: once per window, from the (posterior-driven) state at a
+    /// random frame t0, the runtime's generation path runs `steps` ticks on its own samples
+    /// (f, s from the priors, the GRU fed with them) and
+    /// `weight * sum_k -log p(z_{t0+k} | rollout)` (z likelihood scale) is added, averaged over
+    /// the steps. It trains the priors to continue a state primed on data the way the data
+    /// continues. `None`: off.
+    #[serde(default)]
+    pub prior_rollout: Option<(f32, usize)>,
     /// Weight of the TD (temporal-difference) terms.
     pub td_weight: f32,
     /// Largest TD skip in frames.

@@ -724,7 +724,7 @@ fn stage_dyn(
         .init();
     let mut log = Log::new(
         &run.dir.join("loss_dyn.csv"),
-        "step,loss,nll_z,nll_m,kl_s,kl_f,td,beta,nll_dz,nll_prior",
+        "step,loss,nll_z,nll_m,kl_s,kl_f,td,beta,nll_dz,nll_prior,nll_rollout",
         start > 0,
     )?;
     let t0 = Instant::now();
@@ -772,7 +772,15 @@ fn stage_dyn(
         let mut hs: Vec<Tensor<2>> = Vec::with_capacity(tw);
         let mut ss: Vec<Tensor<2>> = Vec::with_capacity(tw);
         let mut qs_stats: Vec<(Tensor<2>, Tensor<2>)> = Vec::with_capacity(tw);
+        let rollout = dc
+            .prior_rollout
+            .filter(|&(_, k)| k > 0 && k <= tw)
+            .map(|(w, k)| (w, k, (rng.next_u32() as usize) % (tw - k + 1)));
+        let mut h_t0: Option<Vec<Tensor<2>>> = None;
         for t in 0..tw {
+            if rollout.is_some_and(|r| r.2 == t) {
+                h_t0 = Some(h.clone());
+            }
             let z = gather(z_all, zd, t);
             let m = gather(m_all, d.m, t);
             let ht = h[d.h_layers - 1].clone();
@@ -864,6 +872,33 @@ fn stage_dyn(
         for (l, hl) in h.iter().enumerate() {
             carry[l] = values(hl.clone());
         }
+        // Prior rollout from the state at t0: the generation path on its own samples.
+        let mut nll_r = Tensor::<1>::zeros([1], ad);
+        if let (Some((_, k, t0)), Some(mut hr)) = (rollout, h_t0) {
+            for step_k in 0..k {
+                let ht = hr[d.h_layers - 1].clone();
+                let (mpf, lpf) = gaussian(model.prior_f.forward(ht.clone()), clamp);
+                let ef = tensor2(normals(rng, b * d.f), [b, d.f], ad);
+                let f = mpf + lpf.exp() * ef;
+                let mp = model
+                    .m_net
+                    .forward(Tensor::cat(vec![f.clone(), ht.clone()], 1));
+                let (mps, lps) = gaussian(
+                    model.prior_s.forward(Tensor::cat(vec![ht.clone(), mp], 1)),
+                    clamp,
+                );
+                let es = tensor2(normals(rng, b * d.s), [b, d.s], ad);
+                let s = mps + lps.exp() * es;
+                let zr = model.z_net.forward(Tensor::cat(vec![s.clone(), ht], 1));
+                nll_r = nll_r
+                    + ((zr - gather(z_all, zd, t0 + step_k)) * zw.clone())
+                        .powi_scalar(2)
+                        .sum_dim(1)
+                        .mean()
+                        * (0.5 / k as f32);
+                hr = model.step_gru(&hr, Tensor::cat(vec![s, f], 1));
+            }
+        }
         for (i, c) in cursor.iter_mut().enumerate() {
             if c.0 + 2 * tw <= c.1 && c.2 < 7 {
                 c.0 += tw;
@@ -906,7 +941,8 @@ fn stage_dyn(
         let loss = (nll_z.clone() + nll_m.clone() + nll_dz.clone()) / tf
             + (kl_s_sum + kl_f_sum) * (beta / tf)
             + td.clone() * dc.td_weight
-            + nll_p.clone() * (dc.prior_path.unwrap_or(0.0) / tf);
+            + nll_p.clone() * (dc.prior_path.unwrap_or(0.0) / tf)
+            + nll_r.clone() * rollout.map_or(0.0, |r| r.0);
         let lv = values(loss.clone())[0] as f64;
         let lr = cosine_lr(dc.stage.lr, step, steps);
         let grads = GradientsParams::from_grads(loss.backward(), &model);
@@ -923,6 +959,7 @@ fn stage_dyn(
                 beta as f64,
                 values(nll_dz)[0] as f64 / tf as f64,
                 values(nll_p)[0] as f64 / tf as f64,
+                values(nll_r)[0] as f64,
             ]
         });
         if checkpoint_due(c, step, stop) {

@@ -45,8 +45,8 @@ fn smoke_training_losses_fall_and_model_streams() {
 }
 
 /// `init` from the exported model with the AE and seq2seq at 0 steps and a few dynamics steps
-/// with the prior-path term: the frozen networks come out bit-identical, the dynamics change,
-/// the prior-path loss is logged, and the config's sampling lands in the manifest.
+/// with the prior-path and prior-rollout terms: the frozen networks come out bit-identical, the
+/// dynamics change, both losses are logged, and the config's sampling lands in the manifest.
 fn fine_tune_keeps_frozen_stages(
     base: &TrainConfig,
     init: &std::path::Path,
@@ -61,6 +61,7 @@ fn fine_tune_keeps_frozen_stages(
     c.traj.steps = 0;
     c.dynamics.stage.steps = 10;
     c.dynamics.prior_path = Some(0.1);
+    c.dynamics.prior_rollout = Some((0.05, 4));
     let sampling = dfn::model::Sampling {
         future: 0.8,
         current: 0.0,
@@ -88,15 +89,10 @@ fn fine_tune_keeps_frozen_stages(
     assert_eq!(b.manifest.sampling, Some(sampling));
     let log = std::fs::read_to_string(dir.join("loss_dyn.csv")).unwrap();
     let head: Vec<&str> = log.lines().next().unwrap().split(',').collect();
-    let col = head.iter().position(|h| *h == "nll_prior").unwrap();
-    let last: f64 = log
-        .lines()
-        .last()
-        .unwrap()
-        .split(',')
-        .nth(col)
-        .unwrap()
-        .parse()
-        .unwrap();
-    assert!(last.is_finite() && last > 0.0, "nll_prior {last}");
+    for name in ["nll_prior", "nll_rollout"] {
+        let col = head.iter().position(|h| *h == name).unwrap();
+        let last = log.lines().last().unwrap().split(',').nth(col).unwrap();
+        let last: f64 = last.parse().unwrap();
+        assert!(last.is_finite() && last > 0.0, "{name} {last}");
+    }
 }

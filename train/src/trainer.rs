@@ -876,27 +876,16 @@ fn stage_dyn(
         let mut nll_r = Tensor::<1>::zeros([1], ad);
         if let (Some((_, k, t0)), Some(mut hr)) = (rollout, h_t0) {
             for step_k in 0..k {
-                let ht = hr[d.h_layers - 1].clone();
-                let (mpf, lpf) = gaussian(model.prior_f.forward(ht.clone()), clamp);
                 let ef = tensor2(normals(rng, b * d.f), [b, d.f], ad);
-                let f = mpf + lpf.exp() * ef;
-                let mp = model
-                    .m_net
-                    .forward(Tensor::cat(vec![f.clone(), ht.clone()], 1));
-                let (mps, lps) = gaussian(
-                    model.prior_s.forward(Tensor::cat(vec![ht.clone(), mp], 1)),
-                    clamp,
-                );
                 let es = tensor2(normals(rng, b * d.s), [b, d.s], ad);
-                let s = mps + lps.exp() * es;
-                let zr = model.z_net.forward(Tensor::cat(vec![s.clone(), ht], 1));
+                let (h2, _, _, zr) = model.generate_step(&hr, ef, es, 1.0, clamp);
                 nll_r = nll_r
                     + ((zr - gather(z_all, zd, t0 + step_k)) * zw.clone())
                         .powi_scalar(2)
                         .sum_dim(1)
                         .mean()
                         * (0.5 / k as f32);
-                hr = model.step_gru(&hr, Tensor::cat(vec![s, f], 1));
+                hr = h2;
             }
         }
         for (i, c) in cursor.iter_mut().enumerate() {

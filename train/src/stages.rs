@@ -97,6 +97,18 @@ impl Traj {
         }
     }
 
+    /// Import the decoder GRU (`traj_dec`) and its readout (`traj_out`), the training-only half
+    /// that exported models do not hold.
+    pub fn import_decoder(&mut self, t: &Tensors, device: &Device) -> Result<(), String> {
+        self.dec.import("traj_dec", t, device)?;
+        let mut o = Mlp {
+            layers: vec![self.out.clone()],
+        };
+        o.import("traj_out", t, device)?;
+        self.out = o.layers.remove(0);
+        Ok(())
+    }
+
     /// m from latent frames `zs` (time order), zero initial state; `mask[k]` (`[B, 1]`, 0/1)
     /// stops the update for sequences shorter than `zs`.
     pub fn encode(&self, zs: &[Tensor<2>], mask: Option<&[Tensor<2>]>) -> Tensor<2> {

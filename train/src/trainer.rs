@@ -532,12 +532,7 @@ fn stage_traj(
     };
     if resume && let Some((step, done, t)) = read_ckpt(&run.ckpt("traj")) {
         model.enc.import("traj_enc", &t, ad)?;
-        model.dec.import("traj_dec", &t, ad)?;
-        let mut o = crate::nets::Mlp {
-            layers: vec![model.out.clone()],
-        };
-        o.import("traj_out", &t, ad)?;
-        model.out = o.layers.remove(0);
+        model.import_decoder(&t, ad)?;
         if done {
             eprintln!("[traj] done in checkpoint, skipping");
             return Ok(t);
@@ -553,12 +548,7 @@ fn stage_traj(
             model.enc.export("traj_enc", &mut o);
             return Ok(o);
         }
-        model.dec.import("traj_dec", t, ad)?;
-        let mut o = crate::nets::Mlp {
-            layers: vec![model.out.clone()],
-        };
-        o.import("traj_out", t, ad)?;
-        model.out = o.layers.remove(0);
+        model.import_decoder(t, ad)?;
     }
     let zd = c.dims.z_pose + c.dims.z_vel;
     let (zmean, zstd) = moments(z_all, zd);

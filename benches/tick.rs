@@ -2,7 +2,7 @@
 //! seeded random weights: a FIXTURE, the cost does not depend on the weights' values).
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use dfn::dfn::fixture;
+use dfn::fixture;
 use dfn::{Character, Transform};
 use std::hint::black_box;
 use std::sync::Arc;
@@ -49,7 +49,7 @@ fn bench_retarget(c: &mut Criterion) {
     let model = Arc::new(fixture::dfn_sized_model());
     let mut ch = Character::new(model.clone(), 0, 1).unwrap();
     ch.tick();
-    let glb = dfn::io::gltf_export::mannequin_glb().unwrap();
+    let glb = dfn_io::rigs::mannequin_glb().unwrap();
     let asset = GltfAsset::from_slice(&glb, None).unwrap();
     let rig = asset.rig(SkinSelect::First).unwrap();
     let b = RigBinding::new(&rig, model.skeleton(), None).unwrap();

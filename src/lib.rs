@@ -7,7 +7,7 @@
 //!
 //! ```
 //! use std::sync::Arc;
-//! # let model = Arc::new(dfn::dfn::fixture::tiny_model());
+//! # let model = Arc::new(dfn::fixture::tiny_model());
 //! // let model = Arc::new(dfn::Model::load("assets/models/cmu-mixed.dfn")?);
 //! let mut c = dfn::Character::new(model.clone(), 0, 42)?;
 //! let mut pose = vec![dfn::Transform::IDENTITY; model.joint_count()];
@@ -22,20 +22,36 @@
 //! The tick path ([`Character::advance`], pose reads, snapshot/restore, priming) allocates
 //! nothing, locks nothing and never panics.
 //!
-//! Layering (no module imports upward): [`skeleton`] is a leaf; [`model`] (the file container)
-//! and [`nn`] (kernels) know nothing about streams; [`dfn`](crate::dfn) uses `nn` and `model`;
-//! [`stream`] uses `dfn` and `skeleton`; [`retarget`] uses `skeleton`; [`io`] sits on top.
+//! Layering (no module imports upward): `skeleton` is a leaf; [`model`] (the file container)
+//! and `nn` (kernels) know nothing about streams; `generator` (the networks and the
+//! generation step) uses `nn` and `model`; `stream` uses `generator` and `skeleton`;
+//! [`retarget`] uses `skeleton`. File formats other than the model file (BVH, glTF export)
+//! live in the offline crate `dfn-io`; see `docs/architecture.md`.
+//!
+//! Features: `gltf` (default) loads glTF rigs for retargeting; `write` adds the model writer;
+//! `fixtures` adds models with seeded random weights (tests and benchmarks); `internals`
+//! makes the kernels, the generation step and the foot-lock maths public for the trainer,
+//! the parity test and the benches (no stability promise).
 #![warn(missing_docs)]
 
-pub mod dfn;
 mod error;
-pub mod io;
+#[cfg(any(test, feature = "fixtures"))]
+pub mod fixture;
+#[cfg(feature = "internals")]
+pub mod generator;
+#[cfg(not(feature = "internals"))]
+#[allow(dead_code)]
+mod generator;
 pub mod model;
+#[cfg(feature = "internals")]
 pub mod nn;
+#[cfg(not(feature = "internals"))]
+#[allow(dead_code)]
+mod nn;
 pub mod retarget;
 pub mod skeleton;
 pub mod stream;
 
-pub use crate::dfn::Model;
+pub use crate::generator::Model;
 pub use error::Error;
 pub use stream::{Character, Transform};

@@ -1,7 +1,7 @@
 //! Bad input: every kind of broken model file gives its own error, and bad caller data is
 //! rejected with an error (never a panic, never a silently wrong stream).
 
-use dfn::dfn::fixture::{self, Hidden};
+use dfn::fixture::{self, Hidden};
 use dfn::model::ModelError;
 use dfn::{Character, Error, Model, Transform};
 use std::sync::Arc;

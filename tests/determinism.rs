@@ -2,7 +2,7 @@
 //! replays bit-identically; different RNG seeds give different poses.
 
 use dfn::Character;
-use dfn::dfn::fixture;
+use dfn::fixture;
 use std::sync::Arc;
 
 fn bits(c: &Character) -> Vec<u32> {

@@ -2,7 +2,7 @@
 //! feet (a pinned ankle does not slide), is deterministic, survives snapshot/restore, can be
 //! turned off (then the stream is the model's raw output), and refuses to run without contacts.
 
-use dfn::dfn::fixture;
+use dfn::fixture;
 use dfn::model::ModelWriter;
 use dfn::{Character, Model};
 use std::sync::Arc;

@@ -2,7 +2,7 @@
 //! allocator; after the character is created, priming, 10,000 ticks with variable `advance(dt)`,
 //! interpolated pose reads, snapshots, restores, resets and error paths must allocate zero times.
 
-use dfn::dfn::fixture;
+use dfn::fixture;
 use dfn::{Character, Transform};
 use std::sync::Arc;
 

@@ -6,11 +6,11 @@
 //! mapped bone must still point like its source bone (within 10 degrees) at every tick, and the
 //! feet must follow the source's foot heights scaled by the hip-height ratio.
 
-use dfn::dfn::fixture;
-use dfn::io::gltf_export::{self, NameStyle, RigSpec};
+use dfn::fixture;
 use dfn::retarget::{BindError, BindingScratch, GltfAsset, HumanBone, RigBinding, SkinSelect, Trs};
 use dfn::skeleton::canonical;
 use dfn::{Character, Model, Transform};
+use dfn_io::rigs::{self, NameStyle, RigSpec};
 use glam::Vec3;
 use std::sync::Arc;
 
@@ -243,7 +243,7 @@ fn cesium_man_follows_the_source() {
 
 #[test]
 fn mannequin_follows_the_source() {
-    let bytes = gltf_export::mannequin_glb().unwrap();
+    let bytes = rigs::mannequin_glb().unwrap();
     let asset = GltfAsset::from_slice(&bytes, None).unwrap();
     let model = tiny();
     let b = bind(&asset, &model);
@@ -284,7 +284,7 @@ fn a_pose_and_extra_bones_follow_the_source() {
             ..RigSpec::default()
         },
     ] {
-        let bytes = gltf_export::humanoid_rig_glb(&spec).unwrap();
+        let bytes = rigs::humanoid_rig_glb(&spec).unwrap();
         let asset = GltfAsset::from_slice(&bytes, None).unwrap();
         let b = bind(&asset, &model);
         let st = run(model.clone(), &b, 300, 9);

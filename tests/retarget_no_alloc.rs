@@ -4,10 +4,10 @@
 //! paths must allocate zero times. Runs on the bundled mannequin rig with extra bones and a
 //! Z-up armature (no shared assets needed) and, when present, on CesiumMan.
 
-use dfn::dfn::fixture;
-use dfn::io::gltf_export::{self, NameStyle, RigSpec};
+use dfn::fixture;
 use dfn::retarget::{GltfAsset, RigBinding, SkinSelect, Trs};
 use dfn::{Character, Transform};
+use dfn_io::rigs::{self, NameStyle, RigSpec};
 use std::path::PathBuf;
 use std::sync::Arc;
 
@@ -81,8 +81,7 @@ fn apply_allocates_nothing() {
         arm_down_deg: 40.0,
         ..RigSpec::default()
     };
-    let asset =
-        GltfAsset::from_slice(&gltf_export::humanoid_rig_glb(&spec).unwrap(), None).unwrap();
+    let asset = GltfAsset::from_slice(&rigs::humanoid_rig_glb(&spec).unwrap(), None).unwrap();
     check(&asset, "procedural rig");
     let dir = std::env::var_os("DFN_ASSETS_DIR")
         .map(PathBuf::from)

@@ -2,7 +2,7 @@
 //! temperature multiplies them, `Model::with_sampling` makes a different model, and bad scales
 //! are refused at load.
 
-use dfn::dfn::fixture;
+use dfn::fixture;
 use dfn::model::{ModelError, ModelFile, Sampling};
 use dfn::{Character, Model};
 use std::sync::Arc;

@@ -11,8 +11,9 @@ use std::time::Instant;
 /// Arguments of `dfn eval`.
 #[derive(Args, Debug)]
 pub struct EvalArgs {
-    /// Model file (.dfn).
-    pub model: PathBuf,
+    /// Model file (.dfn). Default: the model built into this binary (a copy of
+    /// assets/models/cmu-mixed.dfn made at compile time).
+    pub model: Option<PathBuf>,
     /// Output directory for eval.json and the PNG figures.
     #[arg(long, default_value = "out/eval")]
     pub out_dir: PathBuf,
@@ -46,8 +47,8 @@ pub struct EvalArgs {
 /// Run `dfn eval`.
 pub fn run(a: EvalArgs) -> Result<(), String> {
     let t = Instant::now();
-    let model =
-        Arc::new(dfn::Model::load(&a.model).map_err(|e| format!("{}: {e}", a.model.display()))?);
+    let (model, model_name) = crate::bundled::load(a.model.as_deref())?;
+    let model = Arc::new(model);
     let dir = data_dir();
     let data = load(&dir, &DataOptions::default())
         .map_err(|e| format!("loading the data from {}: {e}", dir.display()))?;
@@ -75,7 +76,7 @@ pub fn run(a: EvalArgs) -> Result<(), String> {
     if let Some(n) = a.threads {
         opts.threads = n.clamp(1, 64);
     }
-    let rep = run_eval(model, &a.model, &data, &dir, &opts)?;
+    let rep = run_eval(model, std::path::Path::new(&model_name), &data, &dir, &opts)?;
     crate::emit(&format!(
         "{}wrote eval.json and {} figure(s) to {} in {:.1} s\n",
         targets_table(&rep),

@@ -2,21 +2,19 @@
 //! retargeted onto it, and optionally a filmstrip PNG) and `dfn mannequin`.
 
 use crate::filmstrip::{self, Figure};
-use dfn::io::bvh::Bvh;
-use dfn::io::canonical::{self, Frame};
-use dfn::io::gltf_export::{self, Clip};
+use dfn::Character;
 use dfn::retarget::{BoneMapFile, GltfAsset, RigBinding, SkinSelect, Trs};
-use dfn::{Character, Model};
+use dfn_io::bvh::Bvh;
+use dfn_io::canonical::{self, Frame};
+use dfn_io::export::{self, Clip};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-
-/// The bundled model, relative to the workspace root.
-const DEFAULT_MODEL: &str = "assets/models/cmu-mixed.dfn";
 
 /// Arguments of `dfn generate`.
 #[derive(clap::Args)]
 pub struct GenerateArgs {
-    /// Model file (.dfn). Default: the bundled assets/models/cmu-mixed.dfn.
+    /// Model file (.dfn). Default: the model built into this binary (a copy of
+    /// assets/models/cmu-mixed.dfn made at compile time), so `dfn` works from any directory.
     #[arg(long)]
     model: Option<PathBuf>,
     /// Seed state name (default: the model's first).
@@ -65,10 +63,6 @@ pub struct GenerateArgs {
     out: PathBuf,
 }
 
-fn load(path: &Path) -> Result<Model, String> {
-    Model::load(path).map_err(|e| format!("{}: {e}", path.display()))
-}
-
 /// Create the directories above an output file (so `--out out/motion.bvh` works on a fresh
 /// clone).
 fn ensure_parent(p: &Path) -> Result<(), String> {
@@ -113,12 +107,7 @@ pub fn generate(a: GenerateArgs) -> Result<(), String> {
     if a.filmstrip.is_some() && !(1..=64).contains(&a.filmstrip_frames) {
         return Err("--filmstrip-frames must be within 1..=64".into());
     }
-    let path = a.model.clone().unwrap_or_else(|| {
-        PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-            .join("..")
-            .join(DEFAULT_MODEL)
-    });
-    let mut m = load(&path)?;
+    let (mut m, _) = crate::bundled::load(a.model.as_deref())?;
     if let Some(s) = a.sampling {
         m = m.with_sampling(s).map_err(|e| e.to_string())?;
     }
@@ -308,7 +297,7 @@ pub fn generate(a: GenerateArgs) -> Result<(), String> {
                 rate_hz: m.rate_hz(),
                 trs: &trs,
             };
-            let bytes = gltf_export::animated_glb(asset, b, &clip).map_err(|e| e.to_string())?;
+            let bytes = export::animated_glb(asset, b, &clip).map_err(|e| e.to_string())?;
             std::fs::write(&a.out, bytes).map_err(|e| format!("{}: {e}", a.out.display()))?;
         }
     }
@@ -394,7 +383,7 @@ pub struct MannequinArgs {
 
 /// Run `dfn mannequin`.
 pub fn mannequin(a: MannequinArgs) -> Result<(), String> {
-    use gltf_export::{NameStyle, RigSpec};
+    use dfn_io::rigs::{NameStyle, RigSpec};
     let names = match a.names.to_ascii_lowercase().as_str() {
         "canonical" => NameStyle::Canonical,
         "mixamo" => NameStyle::Mixamo,
@@ -424,7 +413,7 @@ pub fn mannequin(a: MannequinArgs) -> Result<(), String> {
         root_joint: a.root_joint,
         ..RigSpec::default()
     };
-    let bytes = gltf_export::humanoid_rig_glb(&spec).map_err(|e| e.to_string())?;
+    let bytes = dfn_io::rigs::humanoid_rig_glb(&spec).map_err(|e| e.to_string())?;
     ensure_parent(&a.out)?;
     std::fs::write(&a.out, &bytes).map_err(|e| format!("{}: {e}", a.out.display()))?;
     println!(

@@ -1,5 +1,6 @@
 //! `dfn`: inspect models and generate motion from the command line.
 
+mod bundled;
 mod data_cmd;
 mod eval_cmd;
 
@@ -8,7 +9,6 @@ mod generate;
 mod train_cmd;
 
 use clap::{Parser, Subcommand};
-use dfn::Model;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -35,8 +35,9 @@ enum Command {
     /// Print a model's manifest summary: dims, parameters, FLOPs per tick, seed states, foot
     /// contacts.
     Inspect {
-        /// Model file (.dfn).
-        model: PathBuf,
+        /// Model file (.dfn). Default: the model built into this binary (a copy of
+        /// assets/models/cmu-mixed.dfn made at compile time).
+        model: Option<PathBuf>,
     },
     /// Stream motion from a model and write it as BVH on the canonical skeleton, or retarget
     /// it onto a glTF rig (--rig) and write the rig with the animation as GLB.
@@ -56,22 +57,15 @@ enum Command {
     },
 }
 
-fn load(path: &std::path::Path) -> Result<Model, String> {
-    Model::load(path).map_err(|e| match e {
-        dfn::model::ModelError::Io(_) => e.to_string(),
-        _ => format!("{}: {e}", path.display()),
-    })
-}
-
-/// The `dfn inspect` report of the model at `path`.
-fn inspect(path: &std::path::Path) -> Result<String, String> {
+/// The `dfn inspect` report of the model at `path` (the built-in model when `None`).
+fn inspect(path: Option<&std::path::Path>) -> Result<String, String> {
     use std::fmt::Write;
-    let m = load(path)?;
+    let (m, file) = bundled::load(path)?;
     let mut o = String::new();
     let man = m.manifest();
     let d = m.dims();
     _ = writeln!(o, "model        {}", man.name);
-    _ = writeln!(o, "file         {}", path.display());
+    _ = writeln!(o, "file         {file}");
     _ = writeln!(o, "rate         {} Hz", m.rate_hz());
     _ = writeln!(
         o,
@@ -175,18 +169,18 @@ fn emit(text: &str) -> Result<(), String> {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let r = match cli.command {
-        Command::Inspect { model } => inspect(&model).and_then(|t| emit(&t)),
+        Command::Inspect { model } => inspect(model.as_deref()).and_then(|t| emit(&t)),
         Command::Eval(a) => eval_cmd::run(a),
         Command::Data(a) => data_cmd::run(a),
         Command::Train(a) => train_cmd::run(a),
         Command::Generate(args) => generate::generate(args),
         Command::Mannequin(args) => generate::mannequin(args),
         Command::Fixture { seed, out } => {
-            let d = dfn::dfn::fixture::dfn_default_dims();
-            let h = dfn::dfn::fixture::Hidden::dfn_default();
+            let d = dfn::fixture::dfn_default_dims();
+            let h = dfn::fixture::Hidden::dfn_default();
             std::fs::write(
                 &out,
-                dfn::dfn::fixture::model_bytes(d, &h, &["idle", "walk"], seed),
+                dfn::fixture::model_bytes(d, &h, &["idle", "walk"], seed),
             )
             .map_err(|e| format!("{}: {e}", out.display()))
             .map(|()| println!("wrote FIXTURE model (random weights) to {}", out.display()))

@@ -14,7 +14,18 @@ pub struct TrainArgs {
     pub resume: bool,
 }
 
+/// Run `dfn train` (this binary was built without the trainer: say how to get it).
+#[cfg(not(feature = "train"))]
+pub fn run(a: TrainArgs) -> Result<(), String> {
+    Err(format!(
+        "this dfn was built without the trainer (it needs the burn stack); build it with the \
+         feature `train`: cargo run --release -p dfn-cli --features train -- train --config {}",
+        a.config.display()
+    ))
+}
+
 /// Run `dfn train`.
+#[cfg(feature = "train")]
 pub fn run(a: TrainArgs) -> Result<(), String> {
     let c = dfn_train::config::TrainConfig::load(&a.config)?;
     let command = format!(

@@ -11,10 +11,12 @@ fn generate_with_the_bundled_model_writes_bvh_into_a_new_directory() {
     let dir = std::env::temp_dir().join(format!("dfn-readme-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let out = dir.join("out").join("motion.bvh");
+    // From a directory outside the repository: the default model is built into the binary.
+    std::fs::create_dir_all(&dir).unwrap();
     let st = dfn()
         .args(["generate", "--seconds", "2", "--out"])
         .arg(&out)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .current_dir(&dir)
         .output()
         .unwrap();
     assert!(
@@ -22,7 +24,7 @@ fn generate_with_the_bundled_model_writes_bvh_into_a_new_directory() {
         "{}",
         String::from_utf8_lossy(&st.stderr)
     );
-    let b = dfn::io::bvh::Bvh::load(&out).unwrap();
+    let b = dfn_io::bvh::Bvh::load(&out).unwrap();
     assert_eq!(b.frames, 60);
     assert_eq!(b.joints.len(), 24);
     assert!(b.motion.iter().all(|v| v.is_finite()));

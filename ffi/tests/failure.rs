@@ -833,9 +833,9 @@ fn bad_snapshots() {
         &["dfn_character_restore: invalid snapshot: checksum mismatch"],
     );
     // A snapshot of a character of another model with the same sizes.
-    let other_bytes = dfn_rt::dfn::fixture::model_bytes(
-        dfn_rt::dfn::fixture::tiny_dims(),
-        &dfn_rt::dfn::fixture::Hidden::tiny(),
+    let other_bytes = dfn_rt::fixture::model_bytes(
+        dfn_rt::fixture::tiny_dims(),
+        &dfn_rt::fixture::Hidden::tiny(),
         &["idle", "walk"],
         2,
     );

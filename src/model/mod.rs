@@ -17,7 +17,7 @@
 //!
 //! This module is a container: it checks the header, checksum, manifest syntax, tensor table
 //! and finiteness. The DFN architecture check (which tensors, which shapes) lives in
-//! [`crate::dfn`], which builds the user-facing [`crate::Model`] on top of a [`ModelFile`].
+//! [`crate::generator`], which builds the user-facing [`crate::Model`] on top of a [`ModelFile`].
 
 mod error;
 mod manifest;
@@ -28,7 +28,10 @@ pub use manifest::{
     Dims, FacingJoints, FootContact, FootContacts, MAX_FEET, Manifest, Provenance, Sampling,
     SeedStateEntry, TensorEntry,
 };
+#[cfg(feature = "write")]
 pub use writer::ModelWriter;
+#[cfg(not(feature = "write"))]
+use writer::ModelWriter;
 
 /// First 8 bytes of every model file.
 pub const MAGIC: [u8; 8] = *b"DFNMODEL";

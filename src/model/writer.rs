@@ -1,4 +1,5 @@
 //! Writing model files (used by the trainer and by test fixtures).
+#![cfg_attr(not(feature = "write"), allow(dead_code))]
 
 use super::{BLOB_ALIGN, FORMAT_VERSION, HEADER_LEN, MAGIC, Manifest, TensorEntry, checksum};
 

@@ -49,7 +49,9 @@ mod mlp;
 #[cfg(test)]
 mod reference;
 
+#[cfg_attr(not(feature = "internals"), allow(unused_imports))]
 pub use activation::{LEAKY_SLOPE, leaky_relu, sigmoid, tanh};
+#[cfg_attr(not(feature = "internals"), allow(unused_imports))]
 pub use dot::{LANES, dot};
 pub use gru::GruCell;
 pub use linear::Linear;

@@ -96,7 +96,7 @@ fn percent_decode(s: &str) -> String {
 }
 
 /// Bytes behind a URI: a `data:` URI or a file relative to `base`.
-pub(crate) fn read_uri(uri: &str, base: Option<&Path>) -> Result<Vec<u8>, BindError> {
+fn read_uri(uri: &str, base: Option<&Path>) -> Result<Vec<u8>, BindError> {
     if let Some(rest) = uri.strip_prefix("data:") {
         let (meta, data) = rest
             .split_once(',')
@@ -175,19 +175,20 @@ impl GltfAsset {
         })
     }
 
-    /// The raw document JSON.
-    pub(crate) fn json(&self) -> &Value {
+    /// The raw document JSON (for exporters that write the document back).
+    pub fn json(&self) -> &Value {
         &self.json
     }
 
     /// Buffer contents, by buffer index.
-    pub(crate) fn buffers(&self) -> &[Vec<u8>] {
+    pub fn buffers(&self) -> &[Vec<u8>] {
         &self.buffers
     }
 
-    /// Directory external resources are resolved against.
-    pub(crate) fn base_dir(&self) -> Option<&Path> {
-        self.base_dir.as_deref()
+    /// The bytes behind a URI of this document: a `data:` URI, or a file relative to the
+    /// document's directory (for exporters that embed images).
+    pub fn read_uri(&self, uri: &str) -> Result<Vec<u8>, BindError> {
+        read_uri(uri, self.base_dir.as_deref())
     }
 
     /// Number of skins in the document.

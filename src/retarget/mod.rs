@@ -23,7 +23,6 @@ pub mod humanoid;
 mod transfer;
 
 pub use binding::{BindingScratch, RigBinding, Trs};
-pub(crate) use gltf::read_uri;
 pub use gltf::{GltfAsset, GltfRig, RigJoint, SkinSelect};
 pub use humanoid::{BoneMapFile, HumanBone, HumanoidMap, MatchKind, match_humanoid};
 pub use transfer::{Retarget, RetargetError, RetargetScratch, hip_height};

@@ -3,9 +3,9 @@
 use super::foot_lock::{self, FootLock, POINTS};
 use super::pose::Transform;
 use crate::Error;
-use crate::dfn::Model;
-use crate::dfn::features::{facing_relative, facing_yaw, frame_features};
-use crate::dfn::step::{self, StepScratch};
+use crate::generator::Model;
+use crate::generator::features::{facing_relative, facing_yaw, frame_features};
+use crate::generator::step::{self, StepScratch};
 use crate::model::Sampling;
 use crate::skeleton::{RootMotion, forward_kinematics};
 use glam::{Quat, Vec3};

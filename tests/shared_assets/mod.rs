@@ -7,7 +7,7 @@ use std::path::PathBuf;
 pub fn assets_dir() -> Option<PathBuf> {
     let d = std::env::var_os("DFN_ASSETS_DIR")
         .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/assets"));
+        .unwrap_or_else(|| repo_root().join("../shared/assets"));
     if d.join("gltf").is_dir() {
         Some(d)
     } else {
@@ -17,4 +17,11 @@ pub fn assets_dir() -> Option<PathBuf> {
         );
         None
     }
+}
+
+/// The workspace root (the directory holding `Cargo.lock`), whichever crate's test this is.
+pub fn repo_root() -> PathBuf {
+    let mut d = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    while !d.join("Cargo.lock").is_file() && d.pop() {}
+    d
 }

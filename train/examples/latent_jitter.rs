@@ -6,7 +6,7 @@
 //! the data's per-dimension z standard deviation, for the data (PoseEnc of every training frame)
 //! and for 600-tick streams from every seed state at temperatures 1, 0.5 and 0.
 
-use dfn::dfn::step::{StepScratch, encode_pose, normalise};
+use dfn::generator::step::{StepScratch, encode_pose, normalise};
 use dfn::{Character, Model};
 use dfn_train::data::{DataOptions, data_dir, load};
 use dfn_train::trainer::moments;

@@ -5,7 +5,7 @@
 //! `cargo run --release -p dfn-train --example replay_skate -- MODEL.dfn`
 
 use dfn::Model;
-use dfn::dfn::step::{StepScratch, decode_latent, encode_pose, normalise};
+use dfn::generator::step::{StepScratch, decode_latent, encode_pose, normalise};
 use dfn::skeleton::{RootMotion, forward_kinematics};
 use dfn_train::data::{DataOptions, data_dir, load};
 use dfn_train::eval::datastats::{CONTACT_THRESHOLD, FOOT_JOINTS, compute};

@@ -1,11 +1,11 @@
 //! The data pipeline: CMU BVH clips of two skeleton families -> the canonical skeleton ->
 //! 30 Hz frame features, quaternion targets, normalisation statistics, classes, split.
 
-use dfn::dfn::features::{facing_relative, facing_yaw, frame_features};
-use dfn::io::bvh::Bvh;
+use dfn::generator::features::{facing_relative, facing_yaw, frame_features};
 use dfn::model::FacingJoints;
 use dfn::retarget::Retarget;
 use dfn::skeleton::{Skeleton, canonical, forward_kinematics};
+use dfn_io::bvh::Bvh;
 use glam::{Quat, Vec3};
 use serde::Deserialize;
 use std::collections::BTreeMap;
@@ -389,7 +389,7 @@ pub fn retarget_bvh(
     src: &Skeleton,
     map: &[Option<usize>],
     skel: &Skeleton,
-) -> Result<dfn::io::canonical::Prefix, String> {
+) -> Result<dfn_io::canonical::Prefix, String> {
     // Rest directions aligned per bone, but not at the root: every BVH rest frame is
     // world-aligned already, and the Daz hip sits below its thighs (aligning it flips it).
     let rt = Retarget::with_root_alignment(src, skel, map, true, false, None)

@@ -138,7 +138,7 @@ fn uniform(rng: &mut Pcg32) -> f64 {
 
 fn normals(rng: &mut Pcg32, n: usize) -> Vec<f32> {
     let mut v = vec![0.0; n];
-    dfn::dfn::fill_normal(rng, &mut v);
+    dfn::generator::fill_normal(rng, &mut v);
     v
 }
 
@@ -263,7 +263,7 @@ fn write_ckpt(path: &Path, c: &TrainConfig, t: &Tensors, step: usize, done: bool
         w.add(n, s, v.clone());
     }
     let dims = c.dims.dims(dfn::skeleton::canonical::NAMES.len());
-    let mut man = dfn::dfn::fixture::manifest(dims, &[]);
+    let mut man = dfn::fixture::manifest(dims, &[]);
     man.name = format!("checkpoint of {}", c.name);
     man.provenance.notes = format!("step={step}{}", if done { ";done" } else { "" });
     let tmp = path.with_extension("tmp");

@@ -33,7 +33,7 @@ fn assert_png(p: &Path) {
 #[test]
 fn quick_eval_of_the_fixture_writes_json_and_pngs() {
     let Some(ds) = data() else { return };
-    let model = Arc::new(dfn::dfn::fixture::dfn_sized_model());
+    let model = Arc::new(dfn::fixture::dfn_sized_model());
     let dir = out_dir("eval-quick");
     let opts = EvalOptions::quick(&dir);
     let t = std::time::Instant::now();

@@ -2,7 +2,7 @@
 //! the same noise, agree within 1e-4 per output over 100 ticks.
 
 use burn::prelude::*;
-use dfn::dfn::fixture;
+use dfn::fixture;
 use dfn_train::config::TrainConfig;
 use dfn_train::nets::{Fk, Tensors, tensor2, values};
 use dfn_train::stages::{Dynamics, PoseAe, Traj};
@@ -74,7 +74,7 @@ fn trainer_and_runtime_agree_over_100_ticks() {
             ch.tick();
         }
         let mut eps = vec![0.0; d.f + d.s];
-        dfn::dfn::fill_normal(&mut rng, &mut eps);
+        dfn::generator::fill_normal(&mut rng, &mut eps);
         let (h2, _f, _s, z) = dy.generate_step(
             &h,
             tensor2(eps[..d.f].to_vec(), [1, d.f], &device),

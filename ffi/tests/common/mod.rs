@@ -4,7 +4,7 @@
 #![allow(dead_code)]
 
 use dfn::*;
-use dfn_rt::dfn::fixture;
+use dfn_rt::fixture;
 use std::ptr;
 
 /// Bytes of the tiny fixture model (seed states `idle`, `walk`).

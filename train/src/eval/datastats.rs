@@ -9,7 +9,7 @@ use super::metrics::{
     mean_joint_speed, pose_distance, quantile,
 };
 use crate::data::Dataset;
-use dfn::dfn::features::{facing_yaw, frame_features};
+use dfn::generator::features::{facing_yaw, frame_features};
 use dfn::model::FacingJoints;
 use glam::{Quat, Vec3};
 use std::collections::BTreeMap;
@@ -55,7 +55,7 @@ impl FrameFeat {
     }
 
     /// `(yaw, root-relative pose)` of `world` (J positions): the first `3 J` values of the
-    /// frame features (dfn::dfn::features).
+    /// frame features (dfn::generator::features).
     pub fn rel(&mut self, world: &[[f32; 3]]) -> (f32, &[f32]) {
         let yaw = facing_yaw(world, &self.facing);
         frame_features(world, yaw, (world, yaw), (world, yaw), &mut self.buf);

@@ -6,9 +6,9 @@
 //! already on the canonical skeleton (e.g. written by `dfn generate`) is read by name.
 
 use crate::data::{JointMap, bvh_skeleton, leading_jumps, tpose_lead, world_positions};
-use dfn::io::bvh::Bvh;
-use dfn::io::canonical::prefix_from_bvh;
 use dfn::skeleton::Skeleton;
+use dfn_io::bvh::Bvh;
+use dfn_io::canonical::prefix_from_bvh;
 use std::path::Path;
 
 /// A loaded prefix on the model's skeleton, at the model rate.

@@ -2,11 +2,11 @@
 //! priming from a prefix.
 
 pub mod features;
-pub mod fixture;
 mod gaussian;
 mod model;
 pub mod net;
 pub mod step;
 
+#[cfg_attr(not(feature = "internals"), allow(unused_imports))]
 pub use gaussian::fill_normal;
 pub use model::Model;

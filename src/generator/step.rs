@@ -278,7 +278,7 @@ mod tests {
 
     #[test]
     fn decode_latent_reproduces_the_generated_decode() {
-        let model = crate::dfn::fixture::tiny_model();
+        let model = crate::fixture::tiny_model();
         let mut sc = StepScratch::new(&model);
         let mut h = model.seed_state(0).unwrap().to_vec();
         let mut rng = Pcg32::seed_from_u64(3);

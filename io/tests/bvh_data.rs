@@ -1,16 +1,16 @@
 //! Parses every BVH clip of the CMU data sets listed in `$DFN_DATA_DIR/{cmu,cmu_daz}/index.tsv`
-//! (default `../shared/data` next to the crate) and checks joint counts, frame counts, frame
+//! (default `../shared/data` beside the repository) and checks joint counts, frame counts, frame
 //! rates and an exact write -> parse round trip. Skips (passes) when the data is absent.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use dfn::io::bvh::{Bvh, Channel};
+use dfn_io::bvh::{Bvh, Channel};
 
 fn data_dir() -> PathBuf {
     match std::env::var_os("DFN_DATA_DIR") {
         Some(d) if !d.is_empty() => PathBuf::from(d),
-        _ => Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data"),
+        _ => Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data"),
     }
 }
 

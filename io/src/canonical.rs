@@ -4,15 +4,15 @@
 //! Yrotation Xrotation`) and every other joint with `Zrotation Yrotation Xrotation`
 //! (R = Rz * Ry * Rx), metres, Y up; leaf joints get an End Site 5 cm along their bone.
 //! Import reads a BVH whose joint names include every canonical joint (e.g. a file this
-//! module wrote) into prefix frames for [`Character::prime`](crate::Character::prime).
+//! module wrote) into prefix frames for [`Character::prime`](dfn::Character::prime).
 
 use super::bvh::{Bvh, BvhJoint, Channel, quat_to_euler_deg};
-use crate::skeleton::Skeleton;
-use crate::stream::Transform;
+use dfn::Transform;
+use dfn::skeleton::Skeleton;
 use glam::{Quat, Vec3};
 
 /// One frame of canonical-skeleton motion: the root transform (ground point + yaw) and the
-/// local joint transforms as [`Character::pose`](crate::Character::pose) returns them.
+/// local joint transforms as [`Character::pose`](dfn::Character::pose) returns them.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Frame {
     /// Root transform in the world.
@@ -91,13 +91,13 @@ impl std::fmt::Display for CanonicalError {
 
 impl std::error::Error for CanonicalError {}
 
-/// Prefix frames as [`Character::prime`](crate::Character::prime) takes them: `frames * J`
+/// Prefix frames as [`Character::prime`](dfn::Character::prime) takes them: `frames * J`
 /// local rotations and `frames` hips positions.
 pub type Prefix = (Vec<[f32; 4]>, Vec<[f32; 3]>);
 
 /// Read the canonical joints of `bvh` by name into prefix frames: `(rotations, hips)` with
 /// `frames * J` local rotations (joint 0: hips world rotation) and `frames` hips positions,
-/// as [`Character::prime`](crate::Character::prime) takes them. Units are taken as metres.
+/// as [`Character::prime`](dfn::Character::prime) takes them. Units are taken as metres.
 pub fn prefix_from_bvh(skeleton: &Skeleton, bvh: &Bvh) -> Result<Prefix, CanonicalError> {
     let idx: Vec<usize> = skeleton
         .names
@@ -121,7 +121,7 @@ pub fn prefix_from_bvh(skeleton: &Skeleton, bvh: &Bvh) -> Result<Prefix, Canonic
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::skeleton::canonical;
+    use dfn::skeleton::canonical;
 
     #[test]
     fn bvh_round_trip_of_canonical_frames() {

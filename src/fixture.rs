@@ -174,7 +174,7 @@ pub fn manifest(dims: Dims, seed_names: &[&str]) -> Manifest {
         )),
         sampling: None,
         provenance: Provenance {
-            command: "dfn::dfn::fixture::model_bytes".into(),
+            command: "dfn::fixture::model_bytes".into(),
             data: vec![],
             date: String::new(),
             notes: "FIXTURE: seeded random weights for tests and benchmarks; not a trained model"

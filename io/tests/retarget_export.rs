@@ -3,16 +3,17 @@
 //! through its own VRM humanoid extension, an explicit RON bone map and skin selection on
 //! CesiumMan, and SimpleSkin (2 joints) refused without a crash.
 
-use dfn::dfn::fixture;
-use dfn::io::gltf_export::{self, Clip};
+use dfn::fixture;
 use dfn::retarget::{
     BindError, BoneMapFile, GltfAsset, HumanBone, MatchKind, RigBinding, SkinSelect, Trs,
 };
 use dfn::{Character, Transform};
+use dfn_io::export::{self, Clip};
 use gltf::json::Value;
 use std::path::PathBuf;
 use std::sync::Arc;
 
+#[path = "../../tests/shared_assets/mod.rs"]
 mod shared_assets;
 use shared_assets::assets_dir;
 
@@ -64,7 +65,7 @@ fn stream(b: &RigBinding, frames: usize) -> Vec<Trs> {
 #[test]
 fn gltf_with_external_buffer_exports_a_valid_animated_glb() {
     // The mannequin as .gltf + .bin in a directory with a space in its file name.
-    let (mut json, bin) = split_glb(&gltf_export::mannequin_glb().unwrap());
+    let (mut json, bin) = split_glb(&dfn_io::rigs::mannequin_glb().unwrap());
     json["buffers"][0]["uri"] = Value::from("mannequin%20data.bin");
     let dir = temp_dir("export");
     std::fs::write(dir.join("mannequin data.bin"), &bin).unwrap();
@@ -77,7 +78,7 @@ fn gltf_with_external_buffer_exports_a_valid_animated_glb() {
     let b = RigBinding::new(&rig, model.skeleton(), None).unwrap();
     let frames = 12;
     let trs = stream(&b, frames);
-    let bytes = gltf_export::animated_glb(
+    let bytes = export::animated_glb(
         &asset,
         &b,
         &Clip {
@@ -122,7 +123,7 @@ fn gltf_with_external_buffer_exports_a_valid_animated_glb() {
         }
     }
     // The mesh data is preserved.
-    let orig = gltf::Gltf::from_slice(&gltf_export::mannequin_glb().unwrap()).unwrap();
+    let orig = gltf::Gltf::from_slice(&dfn_io::rigs::mannequin_glb().unwrap()).unwrap();
     let positions = |doc: &gltf::Gltf, blob: &[u8]| -> Vec<[f32; 3]> {
         let m = doc.meshes().next().unwrap();
         let p = m.primitives().next().unwrap();
@@ -134,7 +135,7 @@ fn gltf_with_external_buffer_exports_a_valid_animated_glb() {
     );
     // Errors: a clip that is not whole frames.
     assert!(
-        gltf_export::animated_glb(
+        export::animated_glb(
             &asset,
             &b,
             &Clip {
@@ -150,7 +151,7 @@ fn gltf_with_external_buffer_exports_a_valid_animated_glb() {
 #[test]
 fn vrm_humanoid_extension_maps_unnamed_bones() {
     // Rename every joint to bone_<i> and describe the humanoid in VRMC_vrm instead.
-    let (mut json, bin) = split_glb(&gltf_export::mannequin_glb().unwrap());
+    let (mut json, bin) = split_glb(&dfn_io::rigs::mannequin_glb().unwrap());
     let names: Vec<String> = json["nodes"]
         .as_array()
         .unwrap()
@@ -245,7 +246,7 @@ fn simple_skin_is_refused_without_a_crash() {
 
 #[test]
 fn apply_rejects_bad_input() {
-    let asset = GltfAsset::from_slice(&gltf_export::mannequin_glb().unwrap(), None).unwrap();
+    let asset = GltfAsset::from_slice(&dfn_io::rigs::mannequin_glb().unwrap(), None).unwrap();
     let model = fixture::tiny_model();
     let rig = asset.rig(SkinSelect::First).unwrap();
     let b = RigBinding::new(&rig, model.skeleton(), None).unwrap();
@@ -260,11 +261,11 @@ fn apply_rejects_bad_input() {
     pose[2].rotation = [0.0; 4];
     assert!(b.apply(&root, &pose, &mut sc, &mut out, None).is_err());
     // A scratch of another binding is refused, not a panic.
-    let spec = gltf_export::RigSpec {
+    let spec = dfn_io::rigs::RigSpec {
         forearm_twist: true,
         ..Default::default()
     };
-    let other = GltfAsset::from_slice(&gltf_export::humanoid_rig_glb(&spec).unwrap(), None)
+    let other = GltfAsset::from_slice(&dfn_io::rigs::humanoid_rig_glb(&spec).unwrap(), None)
         .unwrap()
         .rig(SkinSelect::First)
         .unwrap();
@@ -278,7 +279,7 @@ fn apply_rejects_bad_input() {
 fn extra_root_joints_keep_their_rest_pose() {
     // A second root joint (a prop at the scene root) in the skin, and no inverse bind matrices
     // (identity by default).
-    let (mut json, bin) = split_glb(&gltf_export::mannequin_glb().unwrap());
+    let (mut json, bin) = split_glb(&dfn_io::rigs::mannequin_glb().unwrap());
     let nodes = json["nodes"].as_array_mut().unwrap();
     nodes.push(Value::Object(
         [

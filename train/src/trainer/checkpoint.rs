@@ -1,0 +1,133 @@
+//! Checkpoints and resume: each stage writes `work_dir/{ae,traj,dyn}.ckpt` (the `.dfn`
+//! container, `step=N[;done]` in its notes) every `checkpoint_every` steps and at its end;
+//! `--resume` skips finished stages and restarts one in progress at its last checkpoint. Also
+//! the `init` model a fine-tuning run starts from (`docs/training.md`).
+
+use crate::config::TrainConfig;
+use crate::nets::Tensors;
+use std::path::{Path, PathBuf};
+
+/// Paths of a run.
+pub struct Run {
+    /// Work directory.
+    pub dir: PathBuf,
+}
+
+/// How a stage begins when it resumes.
+pub(super) enum Resumed {
+    /// The checkpoint is of the finished stage: its tensors.
+    Finished(Tensors),
+    /// Continue training at this step.
+    At(usize),
+}
+
+impl Run {
+    fn ckpt(&self, stage: &str) -> PathBuf {
+        self.dir.join(format!("{stage}.ckpt"))
+    }
+
+    /// With `resume` and a checkpoint of `stage` in the work dir: load it with `load` and say
+    /// where the stage stands. `None` (nothing loaded) otherwise.
+    pub(super) fn resume(
+        &self,
+        stage: &str,
+        resume: bool,
+        load: impl FnOnce(&Tensors) -> Result<(), String>,
+    ) -> Result<Option<Resumed>, String> {
+        if !resume {
+            return Ok(None);
+        }
+        let Some((step, done, t)) = read_ckpt(&self.ckpt(stage)) else {
+            return Ok(None);
+        };
+        load(&t)?;
+        if done {
+            eprintln!("[{stage}] done in checkpoint, skipping");
+            return Ok(Some(Resumed::Finished(t)));
+        }
+        eprintln!("[{stage}] resuming at step {step}");
+        Ok(Some(Resumed::At(step)))
+    }
+
+    /// After `step` of a stage that runs to `end`: write a mid-stage checkpoint of the
+    /// `tensors` when one is due (every `checkpoint_every` steps, not at `end`, which writes
+    /// its own).
+    pub(super) fn checkpoint_after(
+        &self,
+        stage: &str,
+        c: &TrainConfig,
+        step: usize,
+        end: usize,
+        tensors: impl FnOnce() -> Tensors,
+    ) {
+        if (step + 1).is_multiple_of(c.checkpoint_every) && step + 1 < end {
+            self.save(stage, c, &tensors(), step + 1, false);
+        }
+    }
+
+    /// Write the checkpoint of `stage` at `step` (`done`: the stage is finished). A failed
+    /// write leaves the previous checkpoint in place.
+    pub(super) fn save(&self, stage: &str, c: &TrainConfig, t: &Tensors, step: usize, done: bool) {
+        let path = self.ckpt(stage);
+        let mut w = dfn::model::ModelWriter::new();
+        for (n, s, v) in t {
+            w.add(n, s, v.clone());
+        }
+        let dims = c.dims.dims(dfn::skeleton::canonical::NAMES.len());
+        let mut man = dfn::fixture::manifest(dims, &[]);
+        man.name = format!("checkpoint of {}", c.name);
+        man.provenance.notes = format!("step={step}{}", if done { ";done" } else { "" });
+        let tmp = path.with_extension("tmp");
+        if w.write(&man, &tmp).is_ok() {
+            let _ = std::fs::rename(&tmp, &path);
+        }
+    }
+}
+
+/// The tensors a model's `export` writes.
+pub(super) fn exported(export: impl FnOnce(&mut Tensors)) -> Tensors {
+    let mut t = Tensors::new();
+    export(&mut t);
+    t
+}
+
+/// Where a stage's checkpoint stands: step, finished, tensors.
+fn read_ckpt(path: &Path) -> Option<(usize, bool, Tensors)> {
+    let f = dfn::model::ModelFile::load(path).ok()?;
+    let notes = &f.manifest.provenance.notes;
+    let step = notes
+        .strip_prefix("step=")?
+        .split(';')
+        .next()?
+        .parse()
+        .ok()?;
+    let done = notes.contains("done");
+    Some((step, done, file_tensors(&f)))
+}
+
+/// Every tensor of a model file, by name.
+fn file_tensors(f: &dfn::model::ModelFile) -> Tensors {
+    f.manifest
+        .tensors
+        .iter()
+        .map(|e| {
+            let n: usize = e.shape.iter().product();
+            (
+                e.name.clone(),
+                e.shape.clone(),
+                f.data[e.offset..e.offset + n].to_vec(),
+            )
+        })
+        .collect()
+}
+
+/// The tensors of the config's `init` model, if it names one.
+pub(super) fn init_tensors(c: &TrainConfig) -> Result<Option<Tensors>, String> {
+    let Some(path) = &c.init else {
+        return Ok(None);
+    };
+    let f =
+        dfn::model::ModelFile::load(Path::new(path)).map_err(|e| format!("init {path}: {e}"))?;
+    eprintln!("init: networks from {path}");
+    Ok(Some(file_tensors(&f)))
+}

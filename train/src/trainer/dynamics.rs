@@ -1,0 +1,303 @@
+//! The training loop of stage 3, the dynamics model (`docs/dfn-model.md` §5.3-§5.5), on the
+//! frozen z and m of every training frame: per window of `window` frames, the posterior-driven
+//! step of every frame (likelihoods of z and m, the two KL terms with free bits and warm-up,
+//! optionally the latent velocity and prior-path terms), optionally the prior rollout, and the
+//! TD term; windows walk through the clips carrying the GRU state (stateful truncated BPTT).
+
+use super::checkpoint::{Resumed, exported};
+use super::log::Log;
+use super::optim::{adam, cosine_lr, descend};
+use super::prepared::WindowWalk;
+use super::{Ctx, delta_std, moments};
+use crate::config::DynamicsConfig;
+use crate::nets::{Tensors, tensor2, values};
+use crate::stages::{Dynamics, gaussian, kl};
+use burn::prelude::*;
+use rand_core::Rng;
+use rand_pcg::Pcg32;
+use std::time::Instant;
+
+/// `n` standard normals from `rng` (the runtime's Box–Muller sampler).
+fn normals(rng: &mut Pcg32, n: usize) -> Vec<f32> {
+    let mut v = vec![0.0; n];
+    dfn::generator::fill_normal(rng, &mut v);
+    v
+}
+
+/// `mean_b |e_b * w|²`: the squared error `e` `[B, D]` weighted per dimension by `w` `[1, D]`,
+/// summed over dimensions and averaged over the batch.
+fn weighted_sq(e: Tensor<2>, w: &Tensor<2>) -> Tensor<1> {
+    (e * w.clone()).powi_scalar(2).sum_dim(1).mean()
+}
+
+/// What the TD term reads of every frame of a window.
+struct Trace {
+    /// The top GRU layer h_t.
+    hs: Vec<Tensor<2>>,
+    /// The posterior sample s_t.
+    ss: Vec<Tensor<2>>,
+    /// Mean and log-sigma of q(s_t | h, z, m).
+    qs: Vec<(Tensor<2>, Tensor<2>)>,
+}
+
+/// Train (or resume, or take from the init model) the dynamics model on the latent frames
+/// `z_all` and future summaries `m_all` of every training frame; its tensors.
+pub(super) fn stage(
+    cx: &Ctx,
+    z_all: &[f32],
+    m_all: &[f32],
+    rng: &mut Pcg32,
+) -> Result<Tensors, String> {
+    let (c, p, ad) = (cx.c, cx.p, cx.ad);
+    let d = &c.dims;
+    let dc = &c.dynamics;
+    let mut model = Dynamics::new(c, ad);
+    let start = match cx.run.resume("dyn", cx.resume, |t| model.import(t, ad))? {
+        Some(Resumed::Finished(t)) => return Ok(t),
+        Some(Resumed::At(step)) => step,
+        None => {
+            if let Some(t) = cx.init {
+                model.import(t, ad)?;
+                if dc.stage.steps == 0 {
+                    eprintln!("[dyn] 0 steps: the init model's dynamics");
+                    return Ok(exported(|o| model.export(o)));
+                }
+                eprintln!("[dyn] fine-tuning the init model's dynamics");
+            }
+            0
+        }
+    };
+    let zd = d.z_pose + d.z_vel;
+    let (_, zstd) = moments(z_all, zd);
+    let (_, mstd) = moments(m_all, d.m);
+    let zw = tensor2(
+        zstd.iter().map(|s| 1.0 / (s * dc.z_sigma)).collect(),
+        [1, zd],
+        ad,
+    );
+    let mw = tensor2(
+        mstd.iter().map(|s| 1.0 / (s * dc.m_sigma)).collect(),
+        [1, d.m],
+        ad,
+    );
+    let dzw = dc.dz_sigma.map(|sig| {
+        let dstd = delta_std(z_all, zd, &p.clips);
+        tensor2(dstd.iter().map(|s| 1.0 / (s * sig)).collect(), [1, zd], ad)
+    });
+    let mut optim = adam(c);
+    let mut log = Log::new(
+        &cx.run.dir.join("loss_dyn.csv"),
+        "step,loss,nll_z,nll_m,kl_s,kl_f,td,beta,nll_dz,nll_prior,nll_rollout",
+        start > 0,
+    )?;
+    let t0 = Instant::now();
+    let steps = dc.stage.steps;
+    let stop = dc.stop_after.unwrap_or(steps).min(steps);
+    let b = dc.stage.batch;
+    let tw = dc.window;
+    let clamp = c.log_sigma_clamp;
+    let fb_s = dc.free_bits * d.s as f32;
+    let fb_f = dc.free_bits * d.f as f32;
+    let mut walk = WindowWalk::new(p, rng, b, tw);
+    // The GRU state each row carries (detached) into its next window, per layer `[b * h]`.
+    let mut carry: Vec<Vec<f32>> = vec![vec![0.0; b * d.h]; d.h_layers];
+    for step in start..stop {
+        let starts = walk.starts();
+        let gather = |src: &[f32], w: usize, t: usize| -> Tensor<2> {
+            let v: Vec<f32> = starts
+                .iter()
+                .flat_map(|&s| src[(s + t) * w..(s + t + 1) * w].iter().copied())
+                .collect();
+            tensor2(v, [b, w], ad)
+        };
+        let mut h: Vec<Tensor<2>> = carry
+            .iter()
+            .map(|v| tensor2(v.clone(), [b, d.h], ad))
+            .collect();
+        let mut nll_z = Tensor::<1>::zeros([1], ad);
+        let mut nll_m = Tensor::<1>::zeros([1], ad);
+        let mut nll_dz = Tensor::<1>::zeros([1], ad);
+        let mut nll_p = Tensor::<1>::zeros([1], ad);
+        let mut prev_z: Option<(Tensor<2>, Tensor<2>)> = None;
+        let mut kl_s_sum = Tensor::<1>::zeros([1], ad);
+        let mut kl_f_sum = Tensor::<1>::zeros([1], ad);
+        let mut kl_s_raw = 0.0f64;
+        let mut kl_f_raw = 0.0f64;
+        let mut trace = Trace {
+            hs: Vec::with_capacity(tw),
+            ss: Vec::with_capacity(tw),
+            qs: Vec::with_capacity(tw),
+        };
+        let rollout = dc
+            .prior_rollout
+            .filter(|&(_, k)| k > 0 && k <= tw)
+            .map(|(w, k)| (w, k, (rng.next_u32() as usize) % (tw - k + 1)));
+        let mut h_t0: Option<Vec<Tensor<2>>> = None;
+        for t in 0..tw {
+            if rollout.is_some_and(|r| r.2 == t) {
+                h_t0 = Some(h.clone());
+            }
+            let z = gather(z_all, zd, t);
+            let m = gather(m_all, d.m, t);
+            let ht = h[d.h_layers - 1].clone();
+            let (mpf, lpf) = gaussian(model.prior_f.forward(ht.clone()), clamp);
+            let (mqf, lqf) = gaussian(
+                model
+                    .post_f
+                    .forward(Tensor::cat(vec![ht.clone(), m.clone()], 1)),
+                clamp,
+            );
+            let ef = tensor2(normals(rng, b * d.f), [b, d.f], ad);
+            let f = mqf.clone() + lqf.clone().exp() * ef;
+            let mh = model
+                .m_net
+                .forward(Tensor::cat(vec![f.clone(), ht.clone()], 1));
+            nll_m = nll_m + weighted_sq(mh - m.clone(), &mw) * 0.5;
+            if dc.prior_path.is_some() {
+                // The runtime's generation path from the same h, on the priors' own samples.
+                let ef = tensor2(normals(rng, b * d.f), [b, d.f], ad);
+                let fp = mpf.clone() + lpf.clone().exp() * ef;
+                let mp = model.m_net.forward(Tensor::cat(vec![fp, ht.clone()], 1));
+                let (mps, lps) = gaussian(
+                    model
+                        .prior_s
+                        .forward(Tensor::cat(vec![ht.clone(), mp.clone()], 1)),
+                    clamp,
+                );
+                let es = tensor2(normals(rng, b * d.s), [b, d.s], ad);
+                let sp = mps + lps.exp() * es;
+                let zp = model.z_net.forward(Tensor::cat(vec![sp, ht.clone()], 1));
+                nll_p = nll_p
+                    + weighted_sq(mp - m.clone(), &mw) * 0.5
+                    + weighted_sq(zp - z.clone(), &zw) * 0.5;
+            }
+            let (mps, lps) = gaussian(
+                model
+                    .prior_s
+                    .forward(Tensor::cat(vec![ht.clone(), m.clone()], 1)),
+                clamp,
+            );
+            let (mqs, lqs) = gaussian(
+                model
+                    .post_s
+                    .forward(Tensor::cat(vec![ht.clone(), z.clone(), m], 1)),
+                clamp,
+            );
+            let es = tensor2(normals(rng, b * d.s), [b, d.s], ad);
+            let s = mqs.clone() + lqs.clone().exp() * es;
+            let zh = model
+                .z_net
+                .forward(Tensor::cat(vec![s.clone(), ht.clone()], 1));
+            nll_z = nll_z + weighted_sq(zh.clone() - z.clone(), &zw) * 0.5;
+            if let Some(w) = &dzw {
+                if let Some((zh0, z0)) = prev_z.take() {
+                    let e = (zh.clone() - zh0) - (z.clone() - z0);
+                    nll_dz = nll_dz + weighted_sq(e, w) * 0.5;
+                }
+                prev_z = Some((zh, z));
+            }
+            let ks = kl(mqs.clone(), lqs.clone(), mps, lps).mean();
+            let kf = kl(mqf, lqf, mpf, lpf).mean();
+            kl_s_raw += values(ks.clone())[0] as f64;
+            kl_f_raw += values(kf.clone())[0] as f64;
+            kl_s_sum = kl_s_sum + ks.clamp_min(fb_s);
+            kl_f_sum = kl_f_sum + kf.clamp_min(fb_f);
+            trace.hs.push(ht);
+            trace.ss.push(s.clone());
+            trace.qs.push((mqs, lqs));
+            h = model.step_gru(&h, Tensor::cat(vec![s, f], 1));
+        }
+        for (l, hl) in h.iter().enumerate() {
+            carry[l] = values(hl.clone());
+        }
+        // Prior rollout from the state at t0: the generation path on its own samples.
+        let mut nll_r = Tensor::<1>::zeros([1], ad);
+        if let (Some((_, k, t0)), Some(mut hr)) = (rollout, h_t0) {
+            for step_k in 0..k {
+                let ef = tensor2(normals(rng, b * d.f), [b, d.f], ad);
+                let es = tensor2(normals(rng, b * d.s), [b, d.s], ad);
+                let (h2, _, _, zr) = model.generate_step(&hr, ef, es, 1.0, clamp);
+                nll_r = nll_r
+                    + weighted_sq(zr - gather(z_all, zd, t0 + step_k), &zw) * (0.5 / k as f32);
+                hr = h2;
+            }
+        }
+        walk.advance(p, rng, |i| {
+            for l in carry.iter_mut() {
+                l[i * d.h..(i + 1) * d.h].fill(0.0);
+            }
+        });
+        let td = td_term(&model, &trace, dc, clamp, rng, ad);
+        let beta = ((step + 1) as f32 / dc.kl_warmup.max(1) as f32).min(1.0);
+        let tf = tw as f32;
+        let loss = (nll_z.clone() + nll_m.clone() + nll_dz.clone()) / tf
+            + (kl_s_sum + kl_f_sum) * (beta / tf)
+            + td.clone() * dc.td_weight
+            + nll_p.clone() * (dc.prior_path.unwrap_or(0.0) / tf)
+            + nll_r.clone() * rollout.map_or(0.0, |r| r.0);
+        let lv;
+        (model, lv) = descend(&mut optim, model, loss, cosine_lr(dc.stage.lr, step, steps));
+        log.report("dyn", step, steps, t0, || {
+            vec![
+                step as f64,
+                lv,
+                values(nll_z)[0] as f64 / tf as f64,
+                values(nll_m)[0] as f64 / tf as f64,
+                kl_s_raw / tf as f64,
+                kl_f_raw / tf as f64,
+                values(td)[0] as f64,
+                beta as f64,
+                values(nll_dz)[0] as f64 / tf as f64,
+                values(nll_p)[0] as f64 / tf as f64,
+                values(nll_r)[0] as f64,
+            ]
+        });
+        cx.run
+            .checkpoint_after("dyn", c, step, stop, || exported(|o| model.export(o)));
+    }
+    let t = exported(|o| model.export(o));
+    cx.run.save("dyn", c, &t, stop, stop == steps);
+    Ok(t)
+}
+
+/// The TD term (TD-VAE style, `docs/dfn-model.md` §5.4) of one window, on the pairs
+/// `(t1, t1 + dt)` for a random skip `dt` in `1..=td_max_skip`, all t1 batched together: the
+/// KL of the smoothing posterior q(s_t1 | s_t2, h_t1, h_t2) to the filtering posterior
+/// q(s_t1 | h, z, m), plus the NLL of s_t2 under the skip predictor p(s_t2 | s_t1, dt) at a
+/// sample of the smoothing posterior.
+fn td_term(
+    model: &Dynamics,
+    trace: &Trace,
+    dc: &DynamicsConfig,
+    clamp: [f32; 2],
+    rng: &mut Pcg32,
+    ad: &Device,
+) -> Tensor<1> {
+    let (hs, ss, qs) = (&trace.hs, &trace.ss, &trace.qs);
+    let tw = hs.len();
+    let [b, s_dim] = ss[0].dims();
+    let dt = 1 + (rng.next_u32() as usize) % dc.td_max_skip.max(1);
+    let n = tw - dt;
+    let cat_t = |v: &[Tensor<2>], off: usize| -> Tensor<2> {
+        Tensor::cat((0..n).map(|t| v[t + off].clone()).collect(), 0)
+    };
+    let s2 = cat_t(ss, dt);
+    let (h1, h2) = (cat_t(hs, 0), cat_t(hs, dt));
+    let (mq1, lq1) = (
+        Tensor::cat((0..n).map(|t| qs[t].0.clone()).collect(), 0),
+        Tensor::cat((0..n).map(|t| qs[t].1.clone()).collect(), 0),
+    );
+    let (mtd, ltd) = gaussian(
+        model.td_q.forward(Tensor::cat(vec![s2.clone(), h1, h2], 1)),
+        clamp,
+    );
+    let e = tensor2(normals(rng, n * b * s_dim), [n * b, s_dim], ad);
+    let s1 = mtd.clone() + ltd.clone().exp() * e;
+    let td_kl = kl(mtd, ltd, mq1, lq1).mean();
+    let dtt = Tensor::<2>::ones([n * b, 1], ad) * (dt as f32 / dc.td_max_skip.max(1) as f32);
+    let (mk, lk) = gaussian(model.td_skip.forward(Tensor::cat(vec![s1, dtt], 1)), clamp);
+    let td_nll = (((s2 - mk) / lk.clone().exp()).powi_scalar(2) * 0.5 + lk)
+        .sum_dim(1)
+        .mean();
+    td_kl + td_nll
+}

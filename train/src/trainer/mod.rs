@@ -1,0 +1,118 @@
+//! The training run: load and lay out the data, train the three stages in order (each on the
+//! frozen output of the previous ones), export the model (`docs/training.md`).
+//!
+//! One module per part: `prepared` lays out the data and samples windows; `ae`, `traj` and
+//! `dynamics` are the stage loops (the models are in [`crate::stages`]); `checkpoint` writes and
+//! resumes checkpoints; `log` writes the loss CSVs; `optim` is the optimiser and its schedule;
+//! `stats` the latent statistics that scale the losses.
+
+mod ae;
+mod checkpoint;
+mod dynamics;
+mod log;
+mod optim;
+mod prepared;
+mod stats;
+mod traj;
+
+pub use checkpoint::Run;
+pub use log::loss_trend;
+pub use prepared::Prepared;
+pub use stats::{delta_std, moments};
+
+use crate::config::TrainConfig;
+use crate::data::{self, DataOptions};
+use crate::export;
+use crate::nets::{Tensors, tensor2};
+use crate::stages::{DataConsts, PoseAe, Traj};
+use burn::prelude::*;
+use rand_pcg::Pcg32;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// What every stage reads: the config, the data, the run's paths, the autodiff device, and
+/// where it may start from (`--resume`, the config's `init` model).
+struct Ctx<'a> {
+    c: &'a TrainConfig,
+    p: &'a Prepared,
+    run: &'a Run,
+    ad: &'a Device,
+    resume: bool,
+    init: Option<&'a Tensors>,
+}
+
+/// Train all stages (resuming from checkpoints in the work dir when `resume`) and export.
+pub fn train(c: &TrainConfig, command: &str, resume: bool) -> Result<PathBuf, String> {
+    let t_all = Instant::now();
+    let run = Run {
+        dir: PathBuf::from(&c.work_dir),
+    };
+    std::fs::create_dir_all(&run.dir).map_err(|e| format!("{}: {e}", run.dir.display()))?;
+    let opt = DataOptions {
+        families: c.families.clone(),
+        classes: c.classes.clone(),
+        hold_out_every: c.hold_out_every,
+        max_clips: c.max_clips,
+    };
+    let data_dir = data::data_dir();
+    let t0 = Instant::now();
+    let ds = data::load(&data_dir, &opt)?;
+    let mut p = Prepared::new(ds);
+    if let Some(e) = c.class_balance {
+        if !(0.0..=1.0).contains(&e) {
+            return Err(format!("class_balance {e} must be within 0..=1"));
+        }
+        p.set_class_balance(e);
+    }
+    eprintln!(
+        "data: {} training clips, {} frames ({:.1} min), classes {:?}, loaded in {:.1}s",
+        p.clips.len(),
+        p.frames(),
+        p.frames() as f64 / 30.0 / 60.0,
+        p.classes,
+        t0.elapsed().as_secs_f64()
+    );
+    let device = Device::flex();
+    // Weight initialisation draws from burn's generator: seed it for reproducible runs.
+    device.seed(c.seed);
+    let ad = device.clone().autodiff();
+    let j = p.data.skeleton.len();
+    let consts = |dev: &Device| DataConsts {
+        fk: crate::nets::Fk::new(&p.data.skeleton),
+        mean: tensor2(p.data.mean.clone(), [1, 3 * j + 4], dev),
+        std: tensor2(p.data.std.clone(), [1, 3 * j + 4], dev),
+        joints: j,
+    };
+    let mut rng = Pcg32::new(c.seed, 0xda7a);
+    let init = checkpoint::init_tensors(c)?;
+    let cx = Ctx {
+        c,
+        p: &p,
+        run: &run,
+        ad: &ad,
+        resume,
+        init: init.as_ref(),
+    };
+
+    // ---- Stage 1: pose auto-encoder.
+    let ae_t = ae::stage(&cx, &consts(&ad), &mut rng)?;
+    let mut ae = PoseAe::new(c, j, &device);
+    ae.import(&ae_t, &device)?;
+    // ---- Latent frames of every training frame (frozen encoder).
+    let z_all = ae::encode_all(&ae, &p, &device, c);
+    // ---- Stage 2: trajectory seq2seq.
+    let tr_t = traj::stage(&cx, &consts(&ad), &ae_t, &z_all, &mut rng)?;
+    let mut traj = Traj::new(c, &device);
+    traj.enc.import("traj_enc", &tr_t, &device)?;
+    let m_all = traj::future_all(&traj, &p, &z_all, &device, c);
+    // ---- Stage 3: dynamics.
+    let dy_t = dynamics::stage(&cx, &z_all, &m_all, &mut rng)?;
+    let mut all = ae_t.clone();
+    all.extend(tr_t.into_iter().filter(|t| t.0.starts_with("traj_enc.")));
+    all.extend(dy_t);
+    let out = PathBuf::from(&c.out);
+    let wall = t_all.elapsed().as_secs_f64();
+    export::export(c, &p, &all, command, wall, &out)?;
+    eprintln!("exported {} after {:.1} min", out.display(), wall / 60.0);
+    Ok(out)
+}

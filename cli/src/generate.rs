@@ -1,12 +1,12 @@
 //! `dfn generate` (stream motion; write canonical BVH, or a rig's GLB with the motion
 //! retargeted onto it, and optionally a filmstrip PNG) and `dfn mannequin`.
 
-use crate::filmstrip::{self, Figure};
 use dfn::Character;
 use dfn::retarget::{BoneMapFile, GltfAsset, RigBinding, SkinSelect, Trs};
 use dfn_io::bvh::Bvh;
 use dfn_io::canonical::{self, Frame};
 use dfn_io::export::{self, Clip};
+use dfn_train::plot::{FilmRow, StickSkeleton, View, filmstrip};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -51,8 +51,9 @@ pub struct GenerateArgs {
     /// matching.
     #[arg(long, requires = "rig")]
     bone_map: Option<PathBuf>,
-    /// Also draw a filmstrip PNG (side view, stick figures: source skeleton on top, the
-    /// retargeted rig below when --rig is given).
+    /// Also draw a filmstrip PNG (stick figures: the rest pose from the front and the side,
+    /// then the frames from the side; source skeleton on top, the retargeted rig below when
+    /// --rig is given).
     #[arg(long)]
     filmstrip: Option<PathBuf>,
     /// Number of frames in the filmstrip.
@@ -187,31 +188,24 @@ pub fn generate(a: GenerateArgs) -> Result<(), String> {
         }
         None => Vec::new(),
     };
-    let mut src_fig = Figure::new(
-        m.skeleton()
-            .parents
-            .iter()
-            .map(|&p| usize::try_from(p).ok())
-            .collect(),
-        m.skeleton()
-            .rest_positions()
-            .iter()
-            .map(|p| filmstrip::side_of(p[0]))
-            .collect(),
-    );
-    let mut rig_fig = rig.as_ref().map(|(_, b)| {
+    let src_skel = StickSkeleton::from_names(&m.skeleton().names, &m.skeleton().parents);
+    let mut src_frames: Vec<Vec<[f32; 3]>> = Vec::new();
+    let rig_skel = rig.as_ref().map(|(_, b)| {
         let r = b.rig();
         // Joints above the hips keep their rest pose while the hips travel: do not draw the
         // link between them.
-        let mut parents = r.parents();
-        parents[b.hips_joint()] = None;
-        Figure::new(
-            parents,
-            (0..r.joint_count())
-                .map(|j| filmstrip::side_of(r.rest_position(j)[0]))
-                .collect(),
-        )
+        let mut parents: Vec<i32> = r
+            .parents()
+            .iter()
+            .map(|p| p.map_or(-1, |p| p as i32))
+            .collect();
+        parents[b.hips_joint()] = -1;
+        let rest_x: Vec<f32> = (0..r.joint_count())
+            .map(|j| r.rest_position(j)[0])
+            .collect();
+        StickSkeleton::from_rest_x(&parents, &rest_x)
     });
+    let mut rig_frames: Vec<Vec<[f32; 3]>> = Vec::new();
     let mut frames = Vec::with_capacity(ticks);
     let mut trs: Vec<Trs> = Vec::new();
     let mut scratch = rig.as_ref().map(|(_, b)| b.scratch());
@@ -237,16 +231,16 @@ pub fn generate(a: GenerateArgs) -> Result<(), String> {
             .collect();
         pose[0].translation = [0.0, lift, 0.0];
         for _ in 0..2 {
-            src_fig.frames.push(src.clone());
+            src_frames.push(src.clone());
         }
-        if let (Some((_, b)), Some(sc), Some(f)) = (&rig, &mut scratch, &mut rig_fig) {
+        if let (Some((_, b)), Some(sc)) = (&rig, &mut scratch) {
             b.apply(&dfn::Transform::IDENTITY, &pose, sc, &mut buf, None)
                 .map_err(|e| format!("retarget of the rest pose: {e}"))?;
             let p: Vec<[f32; 3]> = (0..b.joint_count())
                 .map(|j| sc.world_position(j).unwrap_or([0.0; 3]))
                 .collect();
-            f.frames.push(p.clone());
-            f.frames.push(p);
+            rig_frames.push(p.clone());
+            rig_frames.push(p);
         }
     }
     for i in 0..ticks {
@@ -262,10 +256,8 @@ pub fn generate(a: GenerateArgs) -> Result<(), String> {
             b.apply(&root, c.pose(), sc, &mut buf, None)
                 .map_err(|e| format!("retarget at tick {i}: {e}"))?;
             trs.extend_from_slice(&buf);
-            if strip_at.contains(&i)
-                && let Some(f) = &mut rig_fig
-            {
-                f.frames.push(
+            if strip_at.contains(&i) {
+                rig_frames.push(
                     (0..b.joint_count())
                         .map(|j| sc.world_position(j).unwrap_or([0.0; 3]))
                         .collect(),
@@ -273,7 +265,7 @@ pub fn generate(a: GenerateArgs) -> Result<(), String> {
             }
         }
         if strip_at.contains(&i) {
-            src_fig.frames.push(c.world_positions().to_vec());
+            src_frames.push(c.world_positions().to_vec());
         }
     }
     ensure_parent(&a.out)?;
@@ -310,17 +302,47 @@ pub fn generate(a: GenerateArgs) -> Result<(), String> {
         faults
     );
     if let Some(p) = &a.filmstrip {
-        let mut figs = vec![src_fig];
-        figs.extend(rig_fig);
-        let png = filmstrip::render(&figs, &[filmstrip::View::Front, filmstrip::View::Side])
-            .map_err(|e| format!("{}: {e}", p.display()))?;
-        std::fs::write(p, png).map_err(|e| format!("{}: {e}", p.display()))?;
+        let mut rows = vec![FilmRow {
+            label: "SOURCE".into(),
+            skeleton: &src_skel,
+            views: vec![View::Front, View::Side],
+            frames: centred(src_frames),
+        }];
+        if let Some(skel) = &rig_skel {
+            rows.push(FilmRow {
+                label: "RIG".into(),
+                skeleton: skel,
+                views: vec![View::Front, View::Side],
+                frames: centred(rig_frames),
+            });
+        }
+        let mut labels = vec!["REST FRONT".to_string(), "REST SIDE".to_string()];
+        labels.extend(
+            strip_at
+                .iter()
+                .map(|&i| format!("T={:.1}S", i as f64 / m.rate_hz() as f64)),
+        );
+        // One scale for every cell: the tallest pose fits with a margin.
+        let top = rows
+            .iter()
+            .flat_map(|r| r.frames.iter().flatten())
+            .map(|p| p[1])
+            .filter(|v| v.is_finite())
+            .fold(0.5f32, f32::max);
+        let canvas = filmstrip(
+            &rows,
+            &labels,
+            "REST POSE, THEN SIDE VIEW FROM -X (FORWARD TO THE RIGHT), BLUE LEFT, RED RIGHT",
+            FILM_CELL,
+            (top + 0.2) / 0.8,
+        );
+        canvas.save_png(p)?;
         println!(
             "wrote filmstrip of the rest pose (front, side) and {} frames to {} (side view from \
              -X, forward +Z to the right; top: source skeleton{}; blue = left, red = right)",
             strip_at.len(),
             p.display(),
-            if figs.len() > 1 {
+            if rows.len() > 1 {
                 ", bottom: retargeted rig"
             } else {
                 ""
@@ -328,6 +350,23 @@ pub fn generate(a: GenerateArgs) -> Result<(), String> {
         );
     }
     Ok(())
+}
+
+/// Filmstrip cell size (pixels).
+const FILM_CELL: u32 = 170;
+
+/// World positions with each frame's horizontal centroid moved to the origin, so every cell
+/// shows its figure in the middle wherever the character has walked to.
+fn centred(frames: Vec<Vec<[f32; 3]>>) -> Vec<Vec<[f32; 3]>> {
+    frames
+        .into_iter()
+        .map(|f| {
+            let n = f.len().max(1) as f32;
+            let cx = f.iter().map(|p| p[0]).sum::<f32>() / n;
+            let cz = f.iter().map(|p| p[2]).sum::<f32>() / n;
+            f.iter().map(|p| [p[0] - cx, p[1], p[2] - cz]).collect()
+        })
+        .collect()
 }
 
 fn print_binding(p: &Path, b: &RigBinding) {

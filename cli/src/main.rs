@@ -4,7 +4,6 @@ mod bundled;
 mod data_cmd;
 mod eval_cmd;
 
-mod filmstrip;
 mod generate;
 mod train_cmd;
 

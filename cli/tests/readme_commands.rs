@@ -6,6 +6,16 @@ fn dfn() -> Command {
     Command::new(env!("CARGO_BIN_EXE_dfn"))
 }
 
+/// Run `c` and assert that it succeeded (showing its stderr when not).
+fn succeeds(c: &mut Command) {
+    let st = c.output().unwrap();
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+}
+
 #[test]
 fn generate_with_the_bundled_model_writes_bvh_into_a_new_directory() {
     let dir = std::env::temp_dir().join(format!("dfn-readme-{}", std::process::id()));
@@ -13,38 +23,32 @@ fn generate_with_the_bundled_model_writes_bvh_into_a_new_directory() {
     let out = dir.join("out").join("motion.bvh");
     // From a directory outside the repository: the default model is built into the binary.
     std::fs::create_dir_all(&dir).unwrap();
-    let st = dfn()
-        .args(["generate", "--seconds", "2", "--out"])
-        .arg(&out)
-        .current_dir(&dir)
-        .output()
-        .unwrap();
-    assert!(
-        st.status.success(),
-        "{}",
-        String::from_utf8_lossy(&st.stderr)
+    succeeds(
+        dfn()
+            .args(["generate", "--seconds", "2", "--out"])
+            .arg(&out)
+            .current_dir(&dir),
     );
     let b = dfn_io::bvh::Bvh::load(&out).unwrap();
     assert_eq!(b.frames, 60);
     assert_eq!(b.joints.len(), 24);
     assert!(b.motion.iter().all(|v| v.is_finite()));
     let glb = dir.join("motion.glb");
-    let st = dfn()
-        .args(["generate", "--seconds", "1", "--rig"])
-        .arg(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../assets/mannequin.glb"
-        ))
-        .arg("--out")
-        .arg(&glb)
-        .output()
-        .unwrap();
-    assert!(
-        st.status.success(),
-        "{}",
-        String::from_utf8_lossy(&st.stderr)
+    let png = dir.join("strip.png");
+    succeeds(
+        dfn()
+            .args(["generate", "--seconds", "1", "--rig"])
+            .arg(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/../assets/mannequin.glb"
+            ))
+            .arg("--filmstrip")
+            .arg(&png)
+            .arg("--out")
+            .arg(&glb),
     );
     assert!(std::fs::metadata(&glb).unwrap().len() > 1000);
+    assert_eq!(&std::fs::read(&png).unwrap()[1..4], b"PNG");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -4,7 +4,7 @@
 use super::datastats::FrameFeat;
 use super::metrics::quantile;
 use crate::data::{Clip, Dataset, RATE_HZ, facing};
-use crate::plot::{FilmRow, StickSkeleton, View, filmstrip};
+use crate::plot::{Canvas, FilmRow, StickSkeleton, View, filmstrip};
 use glam::{Quat, Vec3};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -404,24 +404,23 @@ pub fn render(ds: &Dataset, out_dir: &Path) -> Result<Vec<PathBuf>, String> {
         for view in [View::Front, View::Side] {
             rows.push(FilmRow {
                 label: format!("{} {} {} DT={:.1}S", fam, c.class, c.name, step),
-                view,
+                skeleton: &sk,
+                views: vec![view],
                 frames: frames.clone(),
             });
         }
     }
+    let save = |c: Canvas, name: &str| -> Result<PathBuf, String> {
+        let p = out_dir.join(name);
+        c.save_png(&p)?;
+        Ok(p)
+    };
     let labels: Vec<String> = (0..6).map(|k| format!("FRAME {k}")).collect();
-    let mut written = Vec::new();
-    let c = filmstrip(
-        &sk,
-        &rows,
-        &labels,
-        "CANONICAL SKELETON PER FAMILY (BLUE LEFT, RED RIGHT)",
-        170,
-        2.2,
-    );
-    let p = out_dir.join("data-check.png");
-    c.save_png(&p)?;
-    written.push(p);
+    let title = "CANONICAL SKELETON PER FAMILY (BLUE LEFT, RED RIGHT)";
+    let mut written = vec![save(
+        filmstrip(&rows, &labels, title, 170, 2.2),
+        "data-check.png",
+    )?];
     // Every family x class.
     let mut rows = Vec::new();
     for fam in &fams {
@@ -439,7 +438,8 @@ pub fn render(ds: &Dataset, out_dir: &Path) -> Result<Vec<PathBuf>, String> {
             };
             rows.push(FilmRow {
                 label: format!("{fam} {cl} {}", c.name),
-                view: View::Front,
+                skeleton: &sk,
+                views: vec![View::Front],
                 frames: second_frames(c, 6)
                     .into_iter()
                     .map(|f| rel_frame(c, f, j))
@@ -448,16 +448,10 @@ pub fn render(ds: &Dataset, out_dir: &Path) -> Result<Vec<PathBuf>, String> {
         }
     }
     let labels: Vec<String> = (0..6).map(|k| format!("T={k}S")).collect();
-    let c = filmstrip(
-        &sk,
-        &rows,
-        &labels,
-        "FIRST CLIP OF EVERY FAMILY AND CLASS, FRONT",
-        120,
-        2.4,
-    );
-    let p = out_dir.join("data-check-classes.png");
-    c.save_png(&p)?;
-    written.push(p);
+    let title = "FIRST CLIP OF EVERY FAMILY AND CLASS, FRONT";
+    written.push(save(
+        filmstrip(&rows, &labels, title, 120, 2.4),
+        "data-check-classes.png",
+    )?);
     Ok(written)
 }

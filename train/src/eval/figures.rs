@@ -207,6 +207,7 @@ pub(super) fn write_all(
                     })
                     .collect()
             };
+            let sk = StickSkeleton::from_names(&model.skeleton().names, &model.skeleton().parents);
             let mut rows: Vec<FilmRow> = fi
                 .div
                 .iter()
@@ -214,14 +215,16 @@ pub(super) fn write_all(
                 .enumerate()
                 .map(|(k, v)| FilmRow {
                     label: format!("ROLLOUT {}", k + 1),
-                    view: View::Front,
+                    skeleton: &sk,
+                    views: vec![View::Front],
                     frames: frames(v),
                 })
                 .collect();
             if let Some(v) = fi.div.first() {
                 rows.push(FilmRow {
                     label: "ROLLOUT 1".into(),
-                    view: View::Side,
+                    skeleton: &sk,
+                    views: vec![View::Side],
                     frames: frames(v),
                 });
             }
@@ -229,9 +232,7 @@ pub(super) fn write_all(
                 .iter()
                 .map(|&k| format!("T={:.0}S", (k + 1) as f64 / rate))
                 .collect();
-            let sk = StickSkeleton::from_names(&model.skeleton().names, &model.skeleton().parents);
             let c = filmstrip(
-                &sk,
                 &rows,
                 &labels,
                 &format!("ROLLOUTS FROM {}", st.name),

@@ -458,7 +458,7 @@ pub struct TargetRow {
     pub pass: bool,
 }
 
-/// The targets of issue #3, per start: 0 NaN ticks, 0 frozen windows, 0 explosions; APD
+/// The targets of `docs/evaluation.md`, per start: 0 NaN ticks, 0 frozen windows, 0 explosions; APD
 /// rising from 1 s (APD(1 s) < APD(4 s) and APD(10 s) >= 0.95 APD(4 s)) and APD(4 s) >= 0.5x the
 /// data APD; normalised Fréchet <= 0.3; foot skating <= 2x the data's.
 pub fn targets(rep: &EvalReport) -> Vec<TargetRow> {
@@ -531,26 +531,18 @@ pub fn targets(rep: &EvalReport) -> Vec<TargetRow> {
 
 /// The PASS/FAIL table as text.
 pub fn targets_table(rep: &EvalReport) -> String {
-    let w0 = rep
-        .targets
-        .iter()
-        .map(|t| t.start.len())
-        .max()
-        .unwrap_or(5)
-        .max(5);
-    let w1 = rep
-        .targets
-        .iter()
-        .map(|t| t.figure.len())
-        .max()
-        .unwrap_or(6);
-    let w2 = rep
-        .targets
-        .iter()
-        .map(|t| t.value.len())
-        .max()
-        .unwrap_or(5)
-        .max(5);
+    // Column width: the longest entry, at least `floor`; `empty` without rows.
+    let width = |len: fn(&TargetRow) -> usize, empty: usize, floor: usize| {
+        rep.targets
+            .iter()
+            .map(len)
+            .max()
+            .unwrap_or(empty)
+            .max(floor)
+    };
+    let w0 = width(|t| t.start.len(), 5, 5);
+    let w1 = width(|t| t.figure.len(), 6, 0);
+    let w2 = width(|t| t.value.len(), 5, 5);
     let mut s = format!(
         "{:<w0$}  {:<w1$}  {:<w2$}  {:<24}  result\n",
         "start", "figure", "value", "target"

@@ -1,4 +1,4 @@
-//! Per-tick latency of one character on a model of the real DFN sizes (dfn-model.md defaults,
+//! Per-tick latency of one character on a model of the real DFN sizes (docs/dfn-model.md defaults,
 //! seeded random weights: a FIXTURE, the cost does not depend on the weights' values).
 
 use criterion::{Criterion, criterion_group, criterion_main};

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Checks of the C ABI (issue #4), run by .ci/run; safe to run again and again from any clone.
+# Checks of the C ABI (docs/c-api.md), run by .ci/run; safe to run again and again from any clone.
 #
 #   scripts/check-ffi.sh           check everything, exit non-zero on the first failure
 #   scripts/check-ffi.sh --bless   regenerate include/dfn.h instead of verifying it (then runs
@@ -13,7 +13,7 @@
 #    runs on a fixture model written by `dfn fixture` (the trained model comes later).
 # 5. Its BVH matches the BVH that `dfn generate` writes for the same seed (same stream through
 #    the C ABI and the Rust API; checks the example's own BVH/Euler code).
-# 6. examples/c/rig.c (issue #5) builds the same way and drives the project's
+# 6. examples/c/rig.c (rigs through the C ABI) builds the same way and drives the project's
 #    assets/mannequin.glb: binds it, streams 5 s, retargets every frame.
 # 7. Both examples run again under valgrind: 0 errors, 0 bytes definitely/indirectly/possibly
 #    lost, and the same output.

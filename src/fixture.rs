@@ -34,7 +34,7 @@ pub struct Hidden {
 }
 
 impl Hidden {
-    /// The sizes of dfn-model.md (§2-§4).
+    /// The sizes of docs/dfn-model.md (§2-§4).
     pub fn dfn_default() -> Hidden {
         Hidden {
             pose_enc: vec![256, 256],
@@ -65,7 +65,7 @@ impl Hidden {
     }
 }
 
-/// The dims of dfn-model.md on the canonical 24-joint skeleton.
+/// The dims of docs/dfn-model.md on the canonical 24-joint skeleton.
 pub fn dfn_default_dims() -> Dims {
     Dims {
         joints: 24,
@@ -261,22 +261,16 @@ pub fn model_bytes(dims: Dims, hidden: &Hidden, seed_names: &[&str], seed: u64) 
 
 /// A small fixture model (tiny dims, seed states `idle` and `walk`) for unit tests.
 pub fn tiny_model() -> crate::Model {
-    crate::Model::from_bytes(&model_bytes(
-        tiny_dims(),
-        &Hidden::tiny(),
-        &["idle", "walk"],
-        1,
-    ))
-    .expect("fixture model is valid")
+    idle_walk_model(tiny_dims(), &Hidden::tiny())
 }
 
-/// A fixture at the real DFN sizes (dfn-model.md defaults) for benchmarks.
+/// A fixture at the real DFN sizes (docs/dfn-model.md defaults) for benchmarks.
 pub fn dfn_sized_model() -> crate::Model {
-    crate::Model::from_bytes(&model_bytes(
-        dfn_default_dims(),
-        &Hidden::dfn_default(),
-        &["idle", "walk"],
-        1,
-    ))
-    .expect("fixture model is valid")
+    idle_walk_model(dfn_default_dims(), &Hidden::dfn_default())
+}
+
+/// A fixture model of these sizes with seed states `idle` and `walk`, weight seed 1.
+fn idle_walk_model(dims: Dims, hidden: &Hidden) -> crate::Model {
+    crate::Model::from_bytes(&model_bytes(dims, hidden, &["idle", "walk"], 1))
+        .expect("fixture model is valid")
 }

@@ -1,4 +1,4 @@
-//! The frame feature vector X_t (dfn-model.md §1) and the facing frame.
+//! The frame feature vector X_t (docs/dfn-model.md §1) and the facing frame.
 //!
 //! For a skeleton of J joints, X_t has `3 J + 4` values: the J joint positions relative to the
 //! ground-projected root, in the facing frame (yaw removed), then the root's planar velocity

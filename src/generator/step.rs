@@ -1,6 +1,6 @@
 //! One DFN step: the generation path (per tick) and the inference path (priming).
 //!
-//! Generation, dfn-model.md §4, with `h` the top layer of the dynamics GRU:
+//! Generation, docs/dfn-model.md §4.1, with `h` the top layer of the dynamics GRU:
 //! 1. `[mu_f, log_sigma_f] = prior_f(h)`, `f = mu_f + T_f * exp(clamp(log_sigma_f)) * eps`
 //! 2. `m = m_net([f, h])`
 //! 3. `[mu_s, log_sigma_s] = prior_s([h, m])`, `s = mu_s + T_s * exp(clamp(log_sigma_s)) * eps`
@@ -13,9 +13,10 @@
 //! scales (so the noise sequence does not depend on them). The mean of
 //! p(m | f, h) and p(z | s, h) is used (their networks output the mean directly).
 //!
-//! Priming (inference): per prefix frame t, `z_t = pose_enc(normalised X_t)`,
-//! `m_t = traj_enc(z_t, ..., z_{min(t + H, T - 1)})` (GRU from a zero state, final hidden),
-//! `f_t = mean q(f | h, m_t)`, `s_t = mean q(s | h, z_t, m_t)`, `h' = GRU_stack(h, [s_t, f_t])`.
+//! Priming (inference, docs/dfn-model.md §4.2): per prefix frame t,
+//! `z_t = pose_enc(normalised X_t)`, `m_t = traj_enc(z_t, ..., z_{min(t + H, T - 1)})` (GRU
+//! from a zero state, final hidden), `f_t = mean q(f | h, m_t)`, `s_t = mean q(s | h, z_t, m_t)`,
+//! `h' = GRU_stack(h, [s_t, f_t])`.
 //! Priming starts from a zero GRU state; the posterior means (not samples) are used, so priming
 //! consumes no randomness.
 

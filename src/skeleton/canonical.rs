@@ -1,4 +1,4 @@
-//! The project's canonical 24-joint humanoid skeleton (dfn-model.md §1).
+//! The project's canonical 24-joint humanoid skeleton (docs/dfn-model.md §1).
 //!
 //! A reduction of the CMU 31-joint BVH hierarchy: the zero-rotation hip connectors
 //! (`LHipJoint`, `RHipJoint`) and the fingers are dropped; the head's end site is kept as the

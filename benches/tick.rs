@@ -45,14 +45,14 @@ fn bench_tick(c: &mut Criterion) {
 }
 
 fn bench_retarget(c: &mut Criterion) {
-    use dfn::retarget::{GltfAsset, RigBinding, SkinSelect, Trs};
+    use dfn::retarget::{GltfAsset, SkinSelect, Trs};
     let model = Arc::new(fixture::dfn_sized_model());
     let mut ch = Character::new(model.clone(), 0, 1).unwrap();
     ch.tick();
     let glb = dfn_io::rigs::mannequin_glb().unwrap();
     let asset = GltfAsset::from_slice(&glb, None).unwrap();
     let rig = asset.rig(SkinSelect::First).unwrap();
-    let b = RigBinding::new(&rig, model.skeleton(), None).unwrap();
+    let b = rig.bind(model.skeleton(), None).unwrap();
     let mut sc = b.scratch();
     let mut out = vec![
         Trs {

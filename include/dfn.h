@@ -52,8 +52,8 @@
 #define DFN_ABI_VERSION 1000
 
 // Size in bytes, including the terminating NUL, of a buffer that holds any last-error message
-// in full (messages longer than this minus one are cut at a UTF-8 character boundary when they
-// are recorded).
+// in full. A longer message is cut when it is recorded, at a UTF-8 character boundary, and
+// ends with `...` (it is then exactly or nearly this size minus one).
 #define DFN_ERROR_MESSAGE_MAX 512
 
 // Result of every fallible `dfn_*` call. `DFN_OK` is 0; every other value is an error, and the
@@ -91,8 +91,8 @@ enum dfn_status
     DFN_ERR_PANIC = 9,
     // The model file was written for a format version this library does not read.
     DFN_ERR_UNSUPPORTED_VERSION = 10,
-    // A glTF rig cannot be driven: it lacks required humanoid bones (a quadruped, a prop, or
-    // unknown names: pass a bone map). The message lists the missing bones and the joints.
+    // A rig cannot be driven: it lacks required humanoid bones (a quadruped, a prop, or
+    // unknown names: pass a bone map). The message lists the missing bones, then the joints.
     DFN_ERR_NOT_HUMANOID = 11,
 };
 #ifndef __cplusplus
@@ -124,14 +124,16 @@ typedef struct dfn_character dfn_character;
 // characters made from it are still in use; its memory goes when the last of them is freed.
 typedef struct dfn_model dfn_model;
 
-// A glTF skin bound to a model's canonical skeleton (opaque; internally an
-// `Arc<dfn::retarget::RigBinding>`): the humanoid bone map and the precomputed retarget
-// corrections.
+// A rig bound to a model's canonical skeleton (opaque; internally an
+// `Arc<dfn::retarget::RigBinding>`): the rig's joints, the humanoid bone map and the
+// precomputed retarget corrections. The rig comes from a glTF skin (`dfn_rig_load_file`,
+// `dfn_rig_load_bytes`) or from the host's own skeleton (`dfn_rig_new`).
 //
 // Thread safety: immutable; a rig may be used from any number of threads at once (every
 // function taking a `const dfn_rig*` only reads it). The per-tick state of `dfn_rig_apply`
 // lives in a `dfn_rig_scratch` (one per thread or per character).
-// Lifetime: created by `dfn_rig_load_file` / `dfn_rig_load_bytes`, freed by `dfn_rig_free`.
+// Lifetime: created by `dfn_rig_load_file` / `dfn_rig_load_bytes` / `dfn_rig_new`, freed by
+// `dfn_rig_free`.
 // It does not keep the model it was bound to: it holds its own copy of the skeleton, so the
 // model may be freed first. Each scratch holds a reference to its rig, so a rig and its
 // scratches may be freed in any order (`dfn_rig_apply` needs both alive).
@@ -158,8 +160,8 @@ typedef struct dfn_transform {
 // A joint's local transform as glTF stores it, 40 bytes, no padding; the layout of
 // `dfn::retarget::Trs`.
 //
-// `translation` is in the parent node's frame (the file's units), `rotation` a unit
-// quaternion `[x, y, z, w]`, `scale` the node's scale.
+// `translation` is in the parent's frame (the rig's units), `rotation` a unit quaternion
+// `[x, y, z, w]`, `scale` the joint's scale.
 typedef struct dfn_trs {
     // Translation in the parent node's frame.
     float translation[3];
@@ -190,7 +192,8 @@ const char *dfn_status_name(uint32_t status);
 // Every failing `dfn_*` call (other than this one) replaces the message; successful calls
 // leave it unchanged, so read it right after the failing call, on the same thread. It is
 // empty before the first failure. Messages start with the name of the function that failed
-// and are at most `DFN_ERROR_MESSAGE_MAX - 1` bytes of UTF-8.
+// and are at most `DFN_ERROR_MESSAGE_MAX - 1` bytes of UTF-8; a longer message is cut at a
+// character boundary and ends with `...`.
 //
 // String-copy rules (shared with `dfn_model_joint_name` and `dfn_model_seed_state_name`):
 // - If `len` > the message length: copies the message and a NUL, sets `*written` to the
@@ -516,8 +519,9 @@ dfn_status dfn_character_pose(const struct dfn_character *character,
                               struct dfn_transform *root);
 
 // Write the pose interpolated between the previous tick (`alpha` 0) and the current tick
-// (`alpha` 1; clamped to `[0, 1]`) into `joints` (`capacity` transforms, at least the joint
-// count) and the interpolated root transform into `*root`. Rendering with
+// (`alpha` 1; clamped to `[0, 1]`: 0 and below give the previous tick's pose, 1 and above
+// the current tick's) into `joints` (`capacity` transforms, at least the joint count) and
+// the interpolated root transform into `*root`. Rendering with
 // `alpha = dfn_character_alpha()` gives smooth motion one tick behind the simulation.
 // Rotations are blended by normalised lerp along the short arc. Allocation-free.
 //
@@ -661,7 +665,7 @@ dfn_status dfn_character_restore(struct dfn_character *character,
 // or the bone map), `DFN_ERR_FORMAT` (not valid glTF, no such skin, an unusable skin, a
 // malformed bone map or one naming unknown joints, bones not nested like a humanoid's),
 // `DFN_ERR_NOT_HUMANOID` (required humanoid bones are missing, e.g. a quadruped; the message
-// lists them and the skin's joints).
+// lists them, then the skin's joints).
 //
 // # Safety
 // `path` must be a NUL-terminated string; `model` a live model handle; `skin_name` and
@@ -689,25 +693,77 @@ dfn_status dfn_rig_load_bytes(const uint8_t *bytes,
                               const char *bone_map_path,
                               struct dfn_rig **out);
 
+// Describe a rig from the host's own skeleton and bind it to `model`'s canonical skeleton,
+// like a glTF skin (`dfn_rig_load_file`) but from arrays. On success stores a new handle in
+// `*out` (free it with `dfn_rig_free`); every query and `dfn_rig_apply` then work in this
+// joint order. The arrays are only read during the call.
+//
+// - `joint_count`: `1..=4096`.
+// - `names`: `joint_count` NUL-terminated UTF-8 joint names, unique and non-empty (the
+//   humanoid bones are matched by name and hierarchy, see docs/retarget.md).
+// - `parents`: `joint_count` parent indices, `-1` for a root joint (several are allowed).
+//   Parents need not come before their children, but no joint may be its own ancestor.
+// - `rest_translations` (`3 * joint_count` floats), `rest_rotations` (`4 * joint_count`,
+//   unit quaternions `[x, y, z, w]`, normalised; more than 1 % off unit length is refused),
+//   `rest_scales` (`3 * joint_count`, or NULL for unit scale): each joint's rest local
+//   transform relative to its parent joint (a root's relative to the rig's space, e.g. the
+//   engine's model space). The motion comes out Y up in the rig's space (a Z-up engine
+//   passes its axis change as the root's parent offset); any unit works (the root motion is
+//   scaled by the hips' height).
+// - `inverse_bind_matrices`: `16 * joint_count` floats, column-major per joint, or NULL to
+//   use the inverse of each joint's rest world transform (the mesh bound in the rest pose).
+// - `parent_offsets`: `16 * joint_count` floats, column-major affine transforms from each
+//   joint's parent joint frame (the rig's space, for a root) to the frame its local
+//   transform is relative to, or NULL for identity (the usual case; a glTF rig's non-joint
+//   nodes such as a Z-up armature go here).
+// - `bone_map_path`: NULL, or a RON bone map file, as for `dfn_rig_load_file`.
+//
+// Errors: `DFN_ERR_NULL` (`names`, any `names[i]`, `parents`, `rest_translations`,
+// `rest_rotations`, `model` or `out`), `DFN_ERR_INVALID_ARG` (`joint_count` out of range,
+// a name not UTF-8, empty or repeated, a parent out of range or below -1, a cycle, a rotation
+// that is not a unit quaternion, a zero scale without inverse bind matrices, a parent offset
+// that is not affine and invertible), `DFN_ERR_NON_FINITE` (NaN or infinity in any float
+// array), `DFN_ERR_IO` (cannot read the bone map), `DFN_ERR_FORMAT` (a malformed bone map,
+// bones not nested like a humanoid's), `DFN_ERR_NOT_HUMANOID` (required humanoid bones are
+// missing; the message lists them and the joints).
+//
+// # Safety
+// `names` must be valid for reads of `joint_count` pointers, each NULL or a NUL-terminated
+// string; `parents` valid for reads of `joint_count` values; each float array NULL (where
+// allowed) or valid for reads of the number of floats given above; `model` a live model
+// handle; `bone_map_path` NULL or a NUL-terminated string; `out` valid for a write.
+dfn_status dfn_rig_new(size_t joint_count,
+                       const char *const *names,
+                       const int32_t *parents,
+                       const float *rest_translations,
+                       const float *rest_rotations,
+                       const float *rest_scales,
+                       const float *inverse_bind_matrices,
+                       const float *parent_offsets,
+                       const struct dfn_model *model,
+                       const char *bone_map_path,
+                       struct dfn_rig **out);
+
 // Release a rig handle. NULL is ignored. Scratches made from the rig may still be freed
 // afterwards (they keep the binding's memory until then).
 //
 // # Safety
-// `rig` must be NULL or a handle from `dfn_rig_load_*` not freed before; it must not be used
-// afterwards.
+// `rig` must be NULL or a handle from `dfn_rig_load_*` or `dfn_rig_new` not freed before; it
+// must not be used afterwards.
 void dfn_rig_free(struct dfn_rig *rig);
 
-// Store the number of joints of the rig's skin in `*count` (the length of every per-joint
-// buffer of the rig functions; glTF joint order, i.e. the order of the skin's `joints`).
+// Store the number of joints of the rig in `*count` (the length of every per-joint buffer of
+// the rig functions, in the rig's joint order: for a glTF rig the order of the skin's
+// `joints`, for `dfn_rig_new` the order of its arrays).
 //
 // # Safety
 // `rig` must be a live rig handle; `count` valid for a write.
 dfn_status dfn_rig_joint_count(const struct dfn_rig *rig,
                                size_t *count);
 
-// Copy the name of glTF joint `index` (its node's name, made unique and non-empty:
-// `joint<i>` when unnamed, `name#<i>` when repeated) into `buf` (`len` bytes), under the
-// string-copy rules of `dfn_last_error_message`.
+// Copy the name of joint `index` (for a glTF rig its node's name, made unique and
+// non-empty: `joint<i>` when unnamed, `name#<i>` when repeated) into `buf` (`len` bytes),
+// under the string-copy rules of `dfn_last_error_message`.
 //
 // Errors: `DFN_ERR_NULL`, `DFN_ERR_INVALID_ARG` (index out of range),
 // `DFN_ERR_BUFFER_TOO_SMALL` (`*written` = size needed).
@@ -721,10 +777,11 @@ dfn_status dfn_rig_joint_name(const struct dfn_rig *rig,
                               size_t len,
                               size_t *written);
 
-// Write the parent of every glTF joint into `parents` (`capacity` entries, at least the joint
-// count): the index of its nearest ancestor that is a joint of the skin, or `-1` for a root
-// joint (a skin may have several). Unlike the model's skeleton, glTF joint order does not
-// put parents first: a parent may have a larger index.
+// Write the parent of every joint into `parents` (`capacity` entries, at least the joint
+// count): the index of its parent joint (for a glTF rig its nearest ancestor that is a joint
+// of the skin), or `-1` for a root joint (a rig may have several). Unlike the model's
+// skeleton, the rig's joint order need not put parents first: a parent may have a larger
+// index.
 //
 // Errors: `DFN_ERR_NULL`, `DFN_ERR_BUFFER_TOO_SMALL`.
 //
@@ -734,8 +791,8 @@ dfn_status dfn_rig_joint_parents(const struct dfn_rig *rig,
                                  int32_t *parents,
                                  size_t capacity);
 
-// Write the rest local transform of every glTF joint (its node's TRS in the file) into
-// `joints` (`capacity` transforms, at least the joint count).
+// Write the rest local transform of every joint (for a glTF rig its node's TRS in the file;
+// rotations normalised) into `joints` (`capacity` transforms, at least the joint count).
 //
 // Errors: `DFN_ERR_NULL`, `DFN_ERR_BUFFER_TOO_SMALL`.
 //
@@ -745,7 +802,7 @@ dfn_status dfn_rig_rest_pose(const struct dfn_rig *rig,
                              struct dfn_trs *joints,
                              size_t capacity);
 
-// Copy the VRM humanoid bone name that glTF joint `index` is mapped to (`"hips"`,
+// Copy the VRM humanoid bone name that joint `index` is mapped to (`"hips"`,
 // `"leftUpperArm"`, ...; see docs/retarget.md), or an empty string for a joint that is not
 // mapped, into `buf` (`len` bytes), under the string-copy rules of `dfn_last_error_message`.
 //
@@ -765,7 +822,7 @@ dfn_status dfn_rig_joint_bone(const struct dfn_rig *rig,
                               size_t len,
                               size_t *written);
 
-// Store the glTF joint index of the hips (the root of the joints `dfn_rig_apply` drives) in
+// Store the joint index of the hips (the root of the joints `dfn_rig_apply` drives) in
 // `*index`.
 //
 // # Safety
@@ -798,23 +855,24 @@ dfn_status dfn_rig_scratch_new(const struct dfn_rig *rig,
 // be used afterwards.
 void dfn_rig_scratch_free(struct dfn_rig_scratch *scratch);
 
-// Retarget the character's pose onto the rig: write every glTF joint's local transform into
-// `out_local` (`capacity` transforms, at least `dfn_rig_joint_count`; glTF joint order) and,
-// when `out_skinning` is not NULL, its skinning matrix into `out_skinning`
+// Retarget the character's pose onto the rig: write every joint's local transform into
+// `out_local` (`capacity` transforms, at least `dfn_rig_joint_count`; the rig's joint order)
+// and, when `out_skinning` is not NULL, its skinning matrix into `out_skinning`
 // (`skinning_capacity` matrices of 16 floats, at least the joint count).
 //
-// - `alpha` in `[0, 1]` (larger values are clamped to 1): the pose interpolated between the
-//   previous and the current tick, as `dfn_character_interpolated_pose` gives it (pass
-//   `dfn_character_alpha`); `alpha < 0` (e.g. `-1`): the current tick's pose
-//   (`dfn_character_pose`).
+// - `alpha`: the pose interpolated between the previous tick (`alpha` 0) and the current
+//   tick (`alpha` 1), exactly as `dfn_character_interpolated_pose` gives it (pass
+//   `dfn_character_alpha`). It is clamped to `[0, 1]`: 0 and below give the previous tick's
+//   pose, 1 and above the current tick's.
 // - Local transforms: mapped joints are turned so their bones point like the model's; the
-//   hips also get the root motion (scaled by `dfn_rig_root_scale`) in their parent node's
-//   frame; every joint keeps its rest translation and scale (except the hips' translation);
-//   joints not below the hips keep their rest transform. Set them as the joints' nodes'
+//   hips also get the root motion (scaled by `dfn_rig_root_scale`) in their parent's frame;
+//   every joint keeps its rest translation and scale (except the hips' translation); joints
+//   not below the hips keep their rest transform. Set them as the joints' (glTF: nodes')
 //   local TRS.
-// - Skinning matrices: `joint world * inverse bind matrix`, column-major, in the scene space
-//   of the file (a skinned mesh node's own transform is not applied, as glTF specifies), so
-//   the root motion is in them: upload them as the skin's joint matrices.
+// - Skinning matrices: `joint world * inverse bind matrix`, column-major, in the rig's space
+//   (for a glTF rig the scene space of the file: a skinned mesh node's own transform is not
+//   applied, as glTF specifies), so the root motion is in them: upload them as the skin's
+//   joint matrices.
 //
 // `scratch` must have been made for this `rig`; the character's model must have the
 // skeleton of the model the rig was bound to. Allocation-free, also when it fails.

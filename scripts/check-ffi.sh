@@ -13,8 +13,9 @@
 #    runs on a fixture model written by `dfn fixture` (the trained model comes later).
 # 5. Its BVH matches the BVH that `dfn generate` writes for the same seed (same stream through
 #    the C ABI and the Rust API; checks the example's own BVH/Euler code).
-# 6. examples/c/rig.c (issue #5) builds the same way and drives the project's
-#    assets/mannequin.glb: binds it, streams 5 s, retargets every frame.
+# 6. examples/c/rig.c builds the same way and drives the project's assets/mannequin.glb: binds
+#    it, streams 5 s, retargets every frame; the same skeleton described from arrays
+#    (dfn_rig_new) gives the same local transforms.
 # 7. Both examples run again under valgrind: 0 errors, 0 bytes definitely/indirectly/possibly
 #    lost, and the same output.
 # 8. The header compiles as C++17 (examples/c/header_check.cpp) and as C99/C11/C17.
@@ -118,6 +119,8 @@ cc -std=c99 -Wall -Wextra -Werror -pedantic -O2 -Iinclude examples/c/rig.c "$lib
 "$work/rig" "$work/fixture.dfn" assets/mannequin.glb | tee "$work/rig.out"
 grep -q '^current tick: hips translation' "$work/rig.out" ||
   { echo "the rig example did not finish" >&2; exit 1; }
+grep -q '^array rig (dfn_rig_new): local transforms equal' "$work/rig.out" ||
+  { echo "the array rig of the rig example differs from the glTF rig" >&2; exit 1; }
 
 # ---------------------------------------------------------------------------------------------
 step "cross-check the C example's BVH with dfn generate"

@@ -24,7 +24,8 @@ fn shared_rig(name: &str) -> Option<GltfAsset> {
 
 fn bind(asset: &GltfAsset, model: &Model) -> RigBinding {
     let rig = asset.rig(SkinSelect::First).unwrap();
-    RigBinding::new(&rig, model.skeleton(), None).unwrap_or_else(|e| panic!("{e}"))
+    rig.bind(model.skeleton(), None)
+        .unwrap_or_else(|e| panic!("{e}"))
 }
 
 /// The bones whose direction is checked: (bone, its bone's end is the next mapped joint).
@@ -113,7 +114,9 @@ fn foot_tolerance(b: &RigBinding, model: &Model) -> f32 {
         let chain = [HumanBone::Hips, u, l, f];
         let mut sum = 0.0;
         for w in chain.windows(2) {
-            let t = |bone: HumanBone| Vec3::from_array(rig.rest_position(map.get(bone).unwrap()));
+            let t = |bone: HumanBone| {
+                Vec3::from_array(rig.rest_position(map.get(bone).unwrap()).unwrap())
+            };
             let s = |bone: HumanBone| Vec3::from_array(src[sidx(bone)]);
             let lt = (t(w[1]) - t(w[0])).length();
             let ls = (s(w[1]) - s(w[0])).length() * r;
@@ -306,7 +309,7 @@ fn fox_is_refused_with_the_missing_bones() {
     };
     let rig = asset.rig(SkinSelect::First).unwrap();
     let model = tiny();
-    let e = RigBinding::new(&rig, model.skeleton(), None).unwrap_err();
+    let e = rig.bind(model.skeleton(), None).unwrap_err();
     eprintln!("Fox: {e}");
     let BindError::MissingBones { missing, .. } = &e else {
         panic!("expected missing bones, got {e}")

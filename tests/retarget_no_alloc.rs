@@ -1,11 +1,12 @@
 //! Proof that [`RigBinding::apply`] allocates nothing: a counting global allocator wraps the
 //! system allocator; after the binding and its scratch are created, thousands of ticks of
 //! retargeting (local TRS and skinning matrices, current and interpolated poses) and the error
-//! paths must allocate zero times. Runs on the bundled mannequin rig with extra bones and a
-//! Z-up armature (no shared assets needed) and, when present, on CesiumMan.
+//! paths must allocate zero times. Runs on a procedural rig with extra bones and a Z-up
+//! armature (no shared assets needed), the same rig described from arrays, and, when present,
+//! on CesiumMan.
 
 use dfn::fixture;
-use dfn::retarget::{GltfAsset, RigBinding, SkinSelect, Trs};
+use dfn::retarget::{GltfAsset, Rig, RigBinding, SkinSelect, Trs};
 use dfn::{Character, Transform};
 use dfn_io::rigs::{self, NameStyle, RigSpec};
 use std::path::PathBuf;
@@ -20,9 +21,13 @@ static GLOBAL: common::Counting = common::Counting;
 
 fn check(asset: &GltfAsset, what: &str) {
     // The model size does not matter to the binding (24 canonical joints either way).
-    let model = Arc::new(fixture::tiny_model());
+    let model = fixture::tiny_model();
     let rig = asset.rig(SkinSelect::First).unwrap();
-    let b = RigBinding::new(&rig, model.skeleton(), None).unwrap();
+    check_binding(&rig.bind(model.skeleton(), None).unwrap(), what);
+}
+
+fn check_binding(b: &RigBinding, what: &str) {
+    let model = Arc::new(fixture::tiny_model());
     let n = b.joint_count();
     let mut c = Character::new(model.clone(), 0, 21).unwrap();
     let mut sc = b.scratch();
@@ -83,6 +88,18 @@ fn apply_allocates_nothing() {
     };
     let asset = GltfAsset::from_slice(&rigs::humanoid_rig_glb(&spec).unwrap(), None).unwrap();
     check(&asset, "procedural rig");
+    // A rig described from arrays (no inverse bind matrices: the inverse rest world ones).
+    let g = asset.rig(SkinSelect::First).unwrap();
+    let r = g.rig();
+    let rest: Vec<Trs> = r.joints().iter().map(|j| j.rest).collect();
+    let offsets: Vec<[f32; 16]> = r.joints().iter().map(|j| j.parent_offset).collect();
+    let arrays =
+        Rig::with_parent_offsets(&r.names(), &r.parents(), &rest, None, Some(&offsets)).unwrap();
+    let model = fixture::tiny_model();
+    check_binding(
+        &RigBinding::new(&arrays, model.skeleton(), None).unwrap(),
+        "array rig",
+    );
     let dir = std::env::var_os("DFN_ASSETS_DIR")
         .map(PathBuf::from)
         .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/assets"));

@@ -3,7 +3,7 @@
 
 use crate::filmstrip::{self, Figure};
 use dfn::Character;
-use dfn::retarget::{BoneMapFile, GltfAsset, RigBinding, SkinSelect, Trs};
+use dfn::retarget::{BoneMapFile, GltfAsset, GltfRig, RigBinding, SkinSelect, Trs};
 use dfn_io::bvh::Bvh;
 use dfn_io::canonical::{self, Frame};
 use dfn_io::export::{self, Clip};
@@ -169,10 +169,11 @@ pub fn generate(a: GenerateArgs) -> Result<(), String> {
                 Some(bm) => Some(BoneMapFile::load(bm).map_err(|e| e.to_string())?),
                 None => None,
             };
-            let b = RigBinding::new(&r, m.skeleton(), map.as_ref())
+            let b = r
+                .bind(m.skeleton(), map.as_ref())
                 .map_err(|e| format!("{}: {e}", p.display()))?;
-            print_binding(p, &b);
-            Some((asset, b))
+            print_binding(p, &r, &b);
+            Some((asset, r, b))
         }
         None => None,
     };
@@ -199,7 +200,7 @@ pub fn generate(a: GenerateArgs) -> Result<(), String> {
             .map(|p| filmstrip::side_of(p[0]))
             .collect(),
     );
-    let mut rig_fig = rig.as_ref().map(|(_, b)| {
+    let mut rig_fig = rig.as_ref().map(|(_, _, b)| {
         let r = b.rig();
         // Joints above the hips keep their rest pose while the hips travel: do not draw the
         // link between them.
@@ -208,16 +209,16 @@ pub fn generate(a: GenerateArgs) -> Result<(), String> {
         Figure::new(
             parents,
             (0..r.joint_count())
-                .map(|j| filmstrip::side_of(r.rest_position(j)[0]))
+                .map(|j| filmstrip::side_of(r.rest_position(j).unwrap_or_default()[0]))
                 .collect(),
         )
     });
     let mut frames = Vec::with_capacity(ticks);
     let mut trs: Vec<Trs> = Vec::new();
-    let mut scratch = rig.as_ref().map(|(_, b)| b.scratch());
+    let mut scratch = rig.as_ref().map(|(_, _, b)| b.scratch());
     let mut buf = rig
         .as_ref()
-        .map(|(_, b)| vec![Trs::IDENTITY; b.joint_count()])
+        .map(|(_, _, b)| vec![Trs::IDENTITY; b.joint_count()])
         .unwrap_or_default();
     if a.filmstrip.is_some() {
         // Two leading columns: the source's rest pose (feet on the ground) and the rig driven
@@ -239,7 +240,7 @@ pub fn generate(a: GenerateArgs) -> Result<(), String> {
         for _ in 0..2 {
             src_fig.frames.push(src.clone());
         }
-        if let (Some((_, b)), Some(sc), Some(f)) = (&rig, &mut scratch, &mut rig_fig) {
+        if let (Some((_, _, b)), Some(sc), Some(f)) = (&rig, &mut scratch, &mut rig_fig) {
             b.apply(&dfn::Transform::IDENTITY, &pose, sc, &mut buf, None)
                 .map_err(|e| format!("retarget of the rest pose: {e}"))?;
             let p: Vec<[f32; 3]> = (0..b.joint_count())
@@ -258,7 +259,7 @@ pub fn generate(a: GenerateArgs) -> Result<(), String> {
             root,
             joints: c.pose().to_vec(),
         });
-        if let (Some((_, b)), Some(sc)) = (&rig, &mut scratch) {
+        if let (Some((_, _, b)), Some(sc)) = (&rig, &mut scratch) {
             b.apply(&root, c.pose(), sc, &mut buf, None)
                 .map_err(|e| format!("retarget at tick {i}: {e}"))?;
             trs.extend_from_slice(&buf);
@@ -291,13 +292,13 @@ pub fn generate(a: GenerateArgs) -> Result<(), String> {
             bvh.save(&a.out)
                 .map_err(|e| format!("{}: {e}", a.out.display()))?;
         }
-        Some((asset, b)) => {
+        Some((asset, r, b)) => {
             let clip = Clip {
                 name: "dfn",
                 rate_hz: m.rate_hz(),
                 trs: &trs,
             };
-            let bytes = export::animated_glb(asset, b, &clip).map_err(|e| e.to_string())?;
+            let bytes = export::animated_glb(asset, r, b, &clip).map_err(|e| e.to_string())?;
             std::fs::write(&a.out, bytes).map_err(|e| format!("{}: {e}", a.out.display()))?;
         }
     }
@@ -330,13 +331,13 @@ pub fn generate(a: GenerateArgs) -> Result<(), String> {
     Ok(())
 }
 
-fn print_binding(p: &Path, b: &RigBinding) {
+fn print_binding(p: &Path, g: &GltfRig, b: &RigBinding) {
     let r = b.rig();
     println!(
         "rig {}: skin {} {:?}, {} joints ({} driven), root scale {:.3}",
         p.display(),
-        r.skin,
-        r.skin_name.as_deref().unwrap_or(""),
+        g.skin,
+        g.skin_name.as_deref().unwrap_or(""),
         r.joint_count(),
         b.driven_joints().len(),
         b.root_scale()

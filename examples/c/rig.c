@@ -8,7 +8,9 @@
  * map, then streams one character for 5 s at a variable frame rate (dt between 1/144 s and
  * 1/24 s) and, every frame, retargets the interpolated pose onto the rig: the glTF local
  * transform (TRS) of every joint and its skinning matrix, what an engine uploads for a skinned
- * mesh. Prints a few joint local rotations and one joint's skinning matrix every second.
+ * mesh. Prints a few joint local rotations and one joint's skinning matrix every second. Also
+ * describes the same skeleton from plain arrays (dfn_rig_new, as an engine fills a rig from
+ * its own skeleton) and checks that it gives the same local transforms.
  *
  * Build (Linux, static library; see docs/c-api.md):
  *   cargo build -p dfn-ffi --release
@@ -134,12 +136,40 @@ int main(int argc, char **argv) {
     }
     printf("\n");
 
+    /* The same skeleton from plain arrays, as an engine describes its own skeleton: names,
+     * parents (-1 for roots, any order), rest local TRS; NULL inverse bind matrices (then the
+     * inverses of the rest world transforms) and NULL parent offsets (identity). */
+    dfn_rig *array_rig = NULL;
+    {
+        const char **names = xmalloc(info.joints * sizeof *names);
+        dfn_trs *rest = xmalloc(info.joints * sizeof *rest);
+        float *tr = xmalloc(3 * info.joints * sizeof *tr);
+        float *rot = xmalloc(4 * info.joints * sizeof *rot);
+        float *sc = xmalloc(3 * info.joints * sizeof *sc);
+        CHECK(dfn_rig_rest_pose(rig, rest, info.joints));
+        for (size_t j = 0; j < info.joints; j++) {
+            names[j] = info.names[j];
+            memcpy(tr + 3 * j, rest[j].translation, sizeof rest[j].translation);
+            memcpy(rot + 4 * j, rest[j].rotation, sizeof rest[j].rotation);
+            memcpy(sc + 3 * j, rest[j].scale, sizeof rest[j].scale);
+        }
+        CHECK(dfn_rig_new(info.joints, names, info.parents, tr, rot, sc, NULL, NULL, model, NULL,
+                          &array_rig));
+        free(names);
+        free(rest);
+        free(tr);
+        free(rot);
+        free(sc);
+    }
+
     /* One character; the model handle is no longer needed (the character and the rig hold what
      * they need). One scratch per character (or per thread); the rig itself is shareable. */
     dfn_character *c = NULL;
     dfn_rig_scratch *scratch = NULL;
     CHECK(dfn_character_new(model, 0, 1, &c));
     CHECK(dfn_rig_scratch_new(rig, &scratch));
+    dfn_rig_scratch *array_scratch = NULL;
+    CHECK(dfn_rig_scratch_new(array_rig, &array_scratch));
     dfn_model_free(model);
     model = NULL;
 
@@ -194,11 +224,22 @@ int main(int argc, char **argv) {
         }
     }
 
-    /* The current tick's pose (alpha < 0) instead of the interpolated one. */
-    CHECK(dfn_rig_apply(rig, scratch, c, -1.0f, local, info.joints, NULL, 0));
+    /* The current tick's pose (alpha 1; alpha is clamped to [0, 1]) instead of the
+     * interpolated one. */
+    CHECK(dfn_rig_apply(rig, scratch, c, 1.0f, local, info.joints, NULL, 0));
     printf("current tick: hips translation (%+.3f %+.3f %+.3f)\n",
            (double)local[hips].translation[0], (double)local[hips].translation[1],
            (double)local[hips].translation[2]);
+
+    /* The array rig: the same local transforms when the file has no non-joint nodes between
+     * its joints (their transforms would be parent_offsets). */
+    {
+        dfn_trs *local2 = xmalloc(info.joints * sizeof *local2);
+        CHECK(dfn_rig_apply(array_rig, array_scratch, c, 1.0f, local2, info.joints, NULL, 0));
+        printf("array rig (dfn_rig_new): local transforms %s the glTF rig's\n",
+               memcmp(local, local2, info.joints * sizeof *local) == 0 ? "equal" : "differ from");
+        free(local2);
+    }
 
     /* Errors come back as a status with a message; nothing is written. */
     st = dfn_rig_apply(rig, scratch, c, 0.5f, local, info.joints - 1, NULL, 0);
@@ -220,7 +261,9 @@ int main(int argc, char **argv) {
     free(skinning);
     rig_info_free(&info);
     dfn_rig_scratch_free(scratch);
+    dfn_rig_scratch_free(array_scratch);
     dfn_rig_free(rig);
+    dfn_rig_free(array_rig);
     dfn_character_free(c);
     return 0;
 }

@@ -410,9 +410,25 @@ pub unsafe extern "C" fn dfn_character_pose(
     })
 }
 
+/// Check an interpolation factor and clamp it to `[0, 1]` (0 and below: the previous tick's
+/// pose, 1 and above: the current tick's); NaN and infinities are `DFN_ERR_INVALID_ARG`. Every
+/// export taking an `alpha` uses it, so they agree at and beyond the ends.
+pub(crate) fn check_alpha(alpha: f32) -> Result<f32, Failure> {
+    if alpha.is_finite() {
+        // Not `clamp`: it keeps -0.0, which is "below 0" too.
+        Ok(if alpha <= 0.0 { 0.0 } else { alpha.min(1.0) })
+    } else {
+        Err(fail(
+            dfn_status::DFN_ERR_INVALID_ARG,
+            format_args!("alpha must be finite (clamped to [0, 1]), got {alpha}"),
+        ))
+    }
+}
+
 /// Write the pose interpolated between the previous tick (`alpha` 0) and the current tick
-/// (`alpha` 1; clamped to `[0, 1]`) into `joints` (`capacity` transforms, at least the joint
-/// count) and the interpolated root transform into `*root`. Rendering with
+/// (`alpha` 1; clamped to `[0, 1]`: 0 and below give the previous tick's pose, 1 and above
+/// the current tick's) into `joints` (`capacity` transforms, at least the joint count) and
+/// the interpolated root transform into `*root`. Rendering with
 /// `alpha = dfn_character_alpha()` gives smooth motion one tick behind the simulation.
 /// Rotations are blended by normalised lerp along the short arc. Allocation-free.
 ///
@@ -441,7 +457,7 @@ pub unsafe extern "C" fn dfn_character_interpolated_pose(
                 out(root, "root")?,
             )
         };
-        root.write(c.interpolated_pose(alpha, buf)?.into());
+        root.write(c.interpolated_pose(check_alpha(alpha)?, buf)?.into());
         Ok(())
     })
 }

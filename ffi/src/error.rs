@@ -42,56 +42,80 @@ pub enum dfn_status {
     DFN_ERR_PANIC = 9,
     /// The model file was written for a format version this library does not read.
     DFN_ERR_UNSUPPORTED_VERSION = 10,
-    /// A glTF rig cannot be driven: it lacks required humanoid bones (a quadruped, a prop, or
-    /// unknown names: pass a bone map). The message lists the missing bones and the joints.
+    /// A rig cannot be driven: it lacks required humanoid bones (a quadruped, a prop, or
+    /// unknown names: pass a bone map). The message lists the missing bones, then the joints.
     DFN_ERR_NOT_HUMANOID = 11,
 }
 
 /// Size in bytes, including the terminating NUL, of a buffer that holds any last-error message
-/// in full (messages longer than this minus one are cut at a UTF-8 character boundary when they
-/// are recorded).
+/// in full. A longer message is cut when it is recorded, at a UTF-8 character boundary, and
+/// ends with `...` (it is then exactly or nearly this size minus one).
 pub const DFN_ERROR_MESSAGE_MAX: usize = 512;
 
 const CAP: usize = DFN_ERROR_MESSAGE_MAX - 1;
 
-/// A message in a fixed buffer. Writes past the capacity are cut at a character boundary and
-/// everything after the first cut is dropped, so the text is always a prefix of the full one.
+const ELLIPSIS: &[u8] = b"...";
+
+/// A message in a fixed buffer. Text past the capacity is dropped: the message is cut at a
+/// character boundary so that `...` fits after it, and everything written later is ignored,
+/// so the text is always a prefix of the full one followed by `...`.
 pub(crate) struct Message {
     buf: [u8; CAP],
+    /// Length of the text, without the `...` of a truncated message.
     len: usize,
-    full: bool,
+    /// The text was cut; `buf[len..len + 3]` holds `...`.
+    truncated: bool,
 }
 
 impl Message {
     const EMPTY: Message = Message {
         buf: [0; CAP],
         len: 0,
-        full: false,
+        truncated: false,
     };
 
     fn clear(&mut self) {
         self.len = 0;
-        self.full = false;
+        self.truncated = false;
     }
 
-    /// The recorded bytes (valid UTF-8: only whole characters are stored).
+    /// The recorded bytes (valid UTF-8: only whole characters are stored), ending with `...`
+    /// when the message was cut.
     pub(crate) fn bytes(&self) -> &[u8] {
-        &self.buf[..self.len]
+        let end = if self.truncated {
+            self.len + ELLIPSIS.len()
+        } else {
+            self.len
+        };
+        &self.buf[..end]
     }
 
-    /// Insert the concatenation of `parts` in front of the message, dropping the end of the
+    /// Cut the text to at most `CAP - 3` bytes at a character boundary and add `...`.
+    fn truncate(&mut self) {
+        let keep = floor_boundary(&self.buf[..self.len], CAP - ELLIPSIS.len());
+        self.len = keep;
+        self.buf[keep..keep + ELLIPSIS.len()].copy_from_slice(ELLIPSIS);
+        self.truncated = true;
+    }
+
+    /// Insert the concatenation of `parts` in front of the message, cutting the end of the
     /// message where it no longer fits.
     fn prepend(&mut self, parts: &[&str]) {
         let p: usize = parts.iter().map(|s| s.len()).sum();
-        if p >= CAP {
+        if p + ELLIPSIS.len() > CAP {
             self.clear();
             for s in parts {
                 let _ = self.write_str(s);
             }
             return;
         }
-        let keep = floor_boundary(&self.buf[..self.len], CAP - p);
-        self.full |= keep < self.len;
+        let room = if self.truncated || p + self.len > CAP {
+            CAP - ELLIPSIS.len() - p
+        } else {
+            CAP - p
+        };
+        let keep = floor_boundary(&self.buf[..self.len], room);
+        let cut = self.truncated || keep < self.len;
         self.buf.copy_within(..keep, p);
         let mut at = 0;
         for s in parts {
@@ -99,6 +123,10 @@ impl Message {
             at += s.len();
         }
         self.len = p + keep;
+        if cut {
+            self.buf[self.len..self.len + ELLIPSIS.len()].copy_from_slice(ELLIPSIS);
+            self.truncated = true;
+        }
     }
 }
 
@@ -117,16 +145,20 @@ fn floor_boundary(s: &[u8], max: usize) -> usize {
 
 impl fmt::Write for Message {
     fn write_str(&mut self, s: &str) -> fmt::Result {
-        if self.full {
+        if self.truncated {
             return Ok(());
         }
         let room = CAP - self.len;
-        let n = floor_boundary(s.as_bytes(), room);
+        if s.len() <= room {
+            self.buf[self.len..self.len + s.len()].copy_from_slice(s.as_bytes());
+            self.len += s.len();
+            return Ok(());
+        }
+        // Does not fit: keep what fits before the `...`.
+        let n = floor_boundary(s.as_bytes(), room.saturating_sub(ELLIPSIS.len()));
         self.buf[self.len..self.len + n].copy_from_slice(&s.as_bytes()[..n]);
         self.len += n;
-        if n < s.len() {
-            self.full = true;
-        }
+        self.truncate();
         Ok(())
     }
 }
@@ -254,16 +286,44 @@ mod tests {
         with_message(|m| String::from_utf8(m.bytes().to_vec()).unwrap()).unwrap()
     }
 
+    /// The text of a cut message without its `...`.
+    fn cut(t: &str) -> &str {
+        t.strip_suffix("...")
+            .unwrap_or_else(|| panic!("{t:?} should end with ..."))
+    }
+
     #[test]
-    fn messages_are_cut_at_char_boundaries() {
+    fn messages_are_cut_at_char_boundaries_with_an_ellipsis() {
         let long = "é".repeat(400); // 800 bytes
         record(format_args!("{long}"));
         let t = text();
         assert!(t.len() <= CAP && t.len() >= CAP - 1, "{}", t.len());
-        assert!(long.starts_with(&t));
+        assert!(long.starts_with(cut(&t)));
         // Nothing is appended after a cut.
         record(format_args!("{long}{}", "abc"));
-        assert!(!text().ends_with("abc"));
+        assert!(!cut(&text()).ends_with("abc"));
+        // Cut inside a later piece, and in the middle of a multi-byte character.
+        for pad in 0..4 {
+            let head = "x".repeat(CAP - 5 - pad);
+            record(format_args!("{head}{}", "日本語"));
+            let t = text();
+            assert!(t.len() <= CAP, "{}", t.len());
+            let c = cut(&t);
+            assert!(format!("{head}日本語").starts_with(c), "{pad}: {t:?}");
+            assert!(c.len() >= CAP - 3 - 2, "{pad}: only {} bytes kept", c.len());
+        }
+        // A message of exactly CAP bytes is whole; one more byte cuts it.
+        let exact = "y".repeat(CAP);
+        record(format_args!("{exact}"));
+        assert_eq!(text(), exact);
+        record(format_args!("{exact}z"));
+        assert_eq!(text(), format!("{}...", "y".repeat(CAP - 3)));
+        // Pieces that fill the buffer exactly, then one more.
+        record(format_args!("{}{}{}", "a".repeat(CAP - 1), "b", "c"));
+        assert_eq!(text(), format!("{}...", "a".repeat(CAP - 3)));
+        // Short messages are untouched.
+        record(format_args!("all {} well", "is"));
+        assert_eq!(text(), "all is well");
     }
 
     #[test]
@@ -271,12 +331,31 @@ mod tests {
         record(format_args!("short"));
         with_message(|m| m.prepend(&["fn", ": "]));
         assert_eq!(text(), "fn: short");
+        // A message that no longer fits after the prefix is cut and marked.
         let long = "x".repeat(600);
         record(format_args!("{long}"));
         with_message(|m| m.prepend(&["fn", ": "]));
         let t = text();
         assert_eq!(t.len(), CAP);
         assert!(t.starts_with("fn: xxx"));
+        assert!(cut(&t).ends_with('x'));
+        // A message that fits before but not after the prefix.
+        let fits = "w".repeat(CAP - 1);
+        record(format_args!("{fits}"));
+        assert_eq!(text(), fits);
+        with_message(|m| m.prepend(&["fn", ": "]));
+        let t = text();
+        assert_eq!(t, format!("fn: {}...", "w".repeat(CAP - 7)));
+        // Exactly fitting with the prefix: whole.
+        record(format_args!("{}", "v".repeat(CAP - 4)));
+        with_message(|m| m.prepend(&["fn", ": "]));
+        assert_eq!(text(), format!("fn: {}", "v".repeat(CAP - 4)));
+        // Multi-byte characters at the cut.
+        record(format_args!("{}", "é".repeat(300)));
+        with_message(|m| m.prepend(&["f", ": "]));
+        let t = text();
+        assert!(t.starts_with("f: é") && t.len() <= CAP, "{}", t.len());
+        assert!(cut(&t).ends_with('é'));
     }
 
     #[test]

@@ -126,7 +126,8 @@ pub extern "C" fn dfn_status_name(status: u32) -> *const c_char {
 /// Every failing `dfn_*` call (other than this one) replaces the message; successful calls
 /// leave it unchanged, so read it right after the failing call, on the same thread. It is
 /// empty before the first failure. Messages start with the name of the function that failed
-/// and are at most `DFN_ERROR_MESSAGE_MAX - 1` bytes of UTF-8.
+/// and are at most `DFN_ERROR_MESSAGE_MAX - 1` bytes of UTF-8; a longer message is cut at a
+/// character boundary and ends with `...`.
 ///
 /// String-copy rules (shared with `dfn_model_joint_name` and `dfn_model_seed_state_name`):
 /// - If `len` > the message length: copies the message and a NUL, sets `*written` to the

@@ -1,28 +1,31 @@
-//! `dfn_rig` and `dfn_rig_scratch`: a glTF skin bound to a model's canonical skeleton (the
-//! runtime's `dfn::retarget::RigBinding`), and driving it from a character per tick
+//! `dfn_rig` and `dfn_rig_scratch`: a rig (a glTF skin, or joint arrays from the host's own
+//! skeleton: `dfn::retarget::Rig`) bound to a model's canonical skeleton (the runtime's
+//! `dfn::retarget::RigBinding`), and driving it from a character per tick
 //! (`RigBinding::apply` with a `BindingScratch`).
 
-use crate::character::dfn_character;
+use crate::character::{check_alpha, dfn_character};
 use crate::error::{Failure, dfn_status, fail};
 use crate::model::{dfn_model, too_small};
 use crate::ptr::{self, arg, arg_mut, out};
 use crate::{copy_string_out, run};
 use dfn_rt::Transform;
 use dfn_rt::retarget::{
-    BindError, BindingScratch, BoneMapFile, GltfAsset, RigBinding, SkinSelect, Trs,
+    BindError, BindingScratch, BoneMapFile, GltfAsset, Rig, RigBinding, SkinSelect, Trs,
 };
-use std::ffi::c_char;
+use std::ffi::{CStr, c_char};
 use std::path::Path;
 use std::sync::Arc;
 
-/// A glTF skin bound to a model's canonical skeleton (opaque; internally an
-/// `Arc<dfn::retarget::RigBinding>`): the humanoid bone map and the precomputed retarget
-/// corrections.
+/// A rig bound to a model's canonical skeleton (opaque; internally an
+/// `Arc<dfn::retarget::RigBinding>`): the rig's joints, the humanoid bone map and the
+/// precomputed retarget corrections. The rig comes from a glTF skin (`dfn_rig_load_file`,
+/// `dfn_rig_load_bytes`) or from the host's own skeleton (`dfn_rig_new`).
 ///
 /// Thread safety: immutable; a rig may be used from any number of threads at once (every
 /// function taking a `const dfn_rig*` only reads it). The per-tick state of `dfn_rig_apply`
 /// lives in a `dfn_rig_scratch` (one per thread or per character).
-/// Lifetime: created by `dfn_rig_load_file` / `dfn_rig_load_bytes`, freed by `dfn_rig_free`.
+/// Lifetime: created by `dfn_rig_load_file` / `dfn_rig_load_bytes` / `dfn_rig_new`, freed by
+/// `dfn_rig_free`.
 /// It does not keep the model it was bound to: it holds its own copy of the skeleton, so the
 /// model may be freed first. Each scratch holds a reference to its rig, so a rig and its
 /// scratches may be freed in any order (`dfn_rig_apply` needs both alive).
@@ -45,8 +48,8 @@ pub struct dfn_rig_scratch {
 /// A joint's local transform as glTF stores it, 40 bytes, no padding; the layout of
 /// `dfn::retarget::Trs`.
 ///
-/// `translation` is in the parent node's frame (the file's units), `rotation` a unit
-/// quaternion `[x, y, z, w]`, `scale` the node's scale.
+/// `translation` is in the parent's frame (the rig's units), `rotation` a unit quaternion
+/// `[x, y, z, w]`, `scale` the joint's scale.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct dfn_trs {
@@ -121,18 +124,28 @@ unsafe fn load_args<'a>(
     }
 }
 
-/// Choose the skin, read the bone map, bind, and store the new handle.
+/// Read the bone map file, if any.
+fn bone_map(path: Option<&Path>) -> Result<Option<BoneMapFile>, Failure> {
+    path.map(|p| BoneMapFile::load(p).map_err(bind_failure))
+        .transpose()
+}
+
+/// Store a new handle for a binding.
+fn store(out: ptr::Out<*mut dfn_rig>, b: RigBinding) {
+    out.write(Box::into_raw(Box::new(dfn_rig { inner: Arc::new(b) })));
+}
+
+/// Choose the skin, read the bone map, bind (with the file's VRM humanoid bones), and store
+/// the new handle.
 fn bind(asset: GltfAsset, a: LoadArgs<'_>) -> Result<(), Failure> {
     let rig = asset
         .rig(a.skin.map_or(SkinSelect::First, SkinSelect::Name))
         .map_err(bind_failure)?;
-    let map = match a.bone_map {
-        Some(p) => Some(BoneMapFile::load(p).map_err(bind_failure)?),
-        None => None,
-    };
-    let b = RigBinding::new(&rig, a.model.inner.skeleton(), map.as_ref()).map_err(bind_failure)?;
-    a.out
-        .write(Box::into_raw(Box::new(dfn_rig { inner: Arc::new(b) })));
+    let map = bone_map(a.bone_map)?;
+    let b = rig
+        .bind(a.model.inner.skeleton(), map.as_ref())
+        .map_err(bind_failure)?;
+    store(a.out, b);
     Ok(())
 }
 
@@ -151,7 +164,7 @@ fn bind(asset: GltfAsset, a: LoadArgs<'_>) -> Result<(), Failure> {
 /// or the bone map), `DFN_ERR_FORMAT` (not valid glTF, no such skin, an unusable skin, a
 /// malformed bone map or one naming unknown joints, bones not nested like a humanoid's),
 /// `DFN_ERR_NOT_HUMANOID` (required humanoid bones are missing, e.g. a quadruped; the message
-/// lists them and the skin's joints).
+/// lists them, then the skin's joints).
 ///
 /// # Safety
 /// `path` must be a NUL-terminated string; `model` a live model handle; `skin_name` and
@@ -207,12 +220,202 @@ pub unsafe extern "C" fn dfn_rig_load_bytes(
     })
 }
 
+/// An optional float array argument: NULL, or `len` floats that must all be finite.
+///
+/// # Safety
+/// When non-NULL, `p` must point at `len` initialised floats not mutated during `'a`.
+unsafe fn floats<'a>(
+    p: *const f32,
+    len: usize,
+    name: &'static str,
+) -> Result<Option<&'a [f32]>, Failure> {
+    if p.is_null() {
+        return Ok(None);
+    }
+    // SAFETY: forwarded contract.
+    let v = unsafe { ptr::slice(p, len, name)? };
+    if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+        return Err(fail(
+            dfn_status::DFN_ERR_NON_FINITE,
+            format_args!("{name}[{i}] is {} (values must be finite)", v[i]),
+        ));
+    }
+    Ok(Some(v))
+}
+
+/// A required float array argument (see [`floats`]).
+///
+/// # Safety
+/// As for [`floats`].
+unsafe fn required_floats<'a>(
+    p: *const f32,
+    len: usize,
+    name: &'static str,
+) -> Result<&'a [f32], Failure> {
+    // SAFETY: forwarded contract.
+    unsafe {
+        ptr::slice(p, len, name)?;
+        Ok(floats(p, len, name)?.unwrap_or_default())
+    }
+}
+
+fn matrices(m: &[f32]) -> Vec<[f32; 16]> {
+    m.chunks_exact(16)
+        .map(|c| {
+            let mut a = [0.0; 16];
+            a.copy_from_slice(c);
+            a
+        })
+        .collect()
+}
+
+/// Describe a rig from the host's own skeleton and bind it to `model`'s canonical skeleton,
+/// like a glTF skin (`dfn_rig_load_file`) but from arrays. On success stores a new handle in
+/// `*out` (free it with `dfn_rig_free`); every query and `dfn_rig_apply` then work in this
+/// joint order. The arrays are only read during the call.
+///
+/// - `joint_count`: `1..=4096`.
+/// - `names`: `joint_count` NUL-terminated UTF-8 joint names, unique and non-empty (the
+///   humanoid bones are matched by name and hierarchy, see docs/retarget.md).
+/// - `parents`: `joint_count` parent indices, `-1` for a root joint (several are allowed).
+///   Parents need not come before their children, but no joint may be its own ancestor.
+/// - `rest_translations` (`3 * joint_count` floats), `rest_rotations` (`4 * joint_count`,
+///   unit quaternions `[x, y, z, w]`, normalised; more than 1 % off unit length is refused),
+///   `rest_scales` (`3 * joint_count`, or NULL for unit scale): each joint's rest local
+///   transform relative to its parent joint (a root's relative to the rig's space, e.g. the
+///   engine's model space). The motion comes out Y up in the rig's space (a Z-up engine
+///   passes its axis change as the root's parent offset); any unit works (the root motion is
+///   scaled by the hips' height).
+/// - `inverse_bind_matrices`: `16 * joint_count` floats, column-major per joint, or NULL to
+///   use the inverse of each joint's rest world transform (the mesh bound in the rest pose).
+/// - `parent_offsets`: `16 * joint_count` floats, column-major affine transforms from each
+///   joint's parent joint frame (the rig's space, for a root) to the frame its local
+///   transform is relative to, or NULL for identity (the usual case; a glTF rig's non-joint
+///   nodes such as a Z-up armature go here).
+/// - `bone_map_path`: NULL, or a RON bone map file, as for `dfn_rig_load_file`.
+///
+/// Errors: `DFN_ERR_NULL` (`names`, any `names[i]`, `parents`, `rest_translations`,
+/// `rest_rotations`, `model` or `out`), `DFN_ERR_INVALID_ARG` (`joint_count` out of range,
+/// a name not UTF-8, empty or repeated, a parent out of range or below -1, a cycle, a rotation
+/// that is not a unit quaternion, a zero scale without inverse bind matrices, a parent offset
+/// that is not affine and invertible), `DFN_ERR_NON_FINITE` (NaN or infinity in any float
+/// array), `DFN_ERR_IO` (cannot read the bone map), `DFN_ERR_FORMAT` (a malformed bone map,
+/// bones not nested like a humanoid's), `DFN_ERR_NOT_HUMANOID` (required humanoid bones are
+/// missing; the message lists them and the joints).
+///
+/// # Safety
+/// `names` must be valid for reads of `joint_count` pointers, each NULL or a NUL-terminated
+/// string; `parents` valid for reads of `joint_count` values; each float array NULL (where
+/// allowed) or valid for reads of the number of floats given above; `model` a live model
+/// handle; `bone_map_path` NULL or a NUL-terminated string; `out` valid for a write.
+#[unsafe(no_mangle)]
+#[allow(clippy::too_many_arguments)]
+pub unsafe extern "C" fn dfn_rig_new(
+    joint_count: usize,
+    names: *const *const c_char,
+    parents: *const i32,
+    rest_translations: *const f32,
+    rest_rotations: *const f32,
+    rest_scales: *const f32,
+    inverse_bind_matrices: *const f32,
+    parent_offsets: *const f32,
+    model: *const dfn_model,
+    bone_map_path: *const c_char,
+    out: *mut *mut dfn_rig,
+) -> dfn_status {
+    run("dfn_rig_new", || {
+        let n = joint_count;
+        // SAFETY: the caller's contract above.
+        let a = unsafe { load_args(model, std::ptr::null(), bone_map_path, out)? };
+        if n == 0 || n > Rig::MAX_JOINTS {
+            return Err(fail(
+                dfn_status::DFN_ERR_INVALID_ARG,
+                format_args!("joint_count {n} is outside 1..={}", Rig::MAX_JOINTS),
+            ));
+        }
+        // SAFETY: the caller's contract above (n <= 4096, so the lengths cannot overflow).
+        let (name_ptrs, parents, t, r, sc, ibm, off) = unsafe {
+            (
+                ptr::slice(names, n, "names")?,
+                ptr::slice(parents, n, "parents")?,
+                required_floats(rest_translations, 3 * n, "rest_translations")?,
+                required_floats(rest_rotations, 4 * n, "rest_rotations")?,
+                floats(rest_scales, 3 * n, "rest_scales")?,
+                floats(inverse_bind_matrices, 16 * n, "inverse_bind_matrices")?,
+                floats(parent_offsets, 16 * n, "parent_offsets")?,
+            )
+        };
+        let mut joint_names = Vec::with_capacity(n);
+        for (i, &p) in name_ptrs.iter().enumerate() {
+            if p.is_null() {
+                return Err(fail(
+                    dfn_status::DFN_ERR_NULL,
+                    format_args!("argument 'names': names[{i}] is NULL"),
+                ));
+            }
+            // SAFETY: non-NULL, and NUL-terminated by the caller's contract above.
+            let c = unsafe { CStr::from_ptr(p) };
+            let name = c.to_str().map_err(|e| {
+                fail(
+                    dfn_status::DFN_ERR_INVALID_ARG,
+                    format_args!(
+                        "names[{i}] is not valid UTF-8 (at byte {})",
+                        e.valid_up_to()
+                    ),
+                )
+            })?;
+            joint_names.push(name);
+        }
+        let mut parent_of = Vec::with_capacity(n);
+        for (i, &p) in parents.iter().enumerate() {
+            parent_of.push(match p {
+                -1 => None,
+                p if p >= 0 => Some(p as usize),
+                p => {
+                    return Err(fail(
+                        dfn_status::DFN_ERR_INVALID_ARG,
+                        format_args!("parents[{i}] is {p}: -1 for a root, otherwise 0..{n}"),
+                    ));
+                }
+            });
+        }
+        let rest: Vec<Trs> = (0..n)
+            .map(|j| {
+                let v3 = |a: &[f32]| [a[3 * j], a[3 * j + 1], a[3 * j + 2]];
+                Trs {
+                    translation: v3(t),
+                    rotation: [r[4 * j], r[4 * j + 1], r[4 * j + 2], r[4 * j + 3]],
+                    scale: sc.map_or([1.0; 3], v3),
+                }
+            })
+            .collect();
+        let ibm = ibm.map(matrices);
+        let off = off.map(matrices);
+        let rig = Rig::with_parent_offsets(
+            &joint_names,
+            &parent_of,
+            &rest,
+            ibm.as_deref(),
+            off.as_deref(),
+        )
+        .map_err(|e| match e {
+            BindError::Rig(_) => fail(dfn_status::DFN_ERR_INVALID_ARG, format_args!("{e}")),
+            e => bind_failure(e),
+        })?;
+        let map = bone_map(a.bone_map)?;
+        let b =
+            RigBinding::new(&rig, a.model.inner.skeleton(), map.as_ref()).map_err(bind_failure)?;
+        store(a.out, b);
+        Ok(())
+    })
+}
+
 /// Release a rig handle. NULL is ignored. Scratches made from the rig may still be freed
 /// afterwards (they keep the binding's memory until then).
 ///
 /// # Safety
-/// `rig` must be NULL or a handle from `dfn_rig_load_*` not freed before; it must not be used
-/// afterwards.
+/// `rig` must be NULL or a handle from `dfn_rig_load_*` or `dfn_rig_new` not freed before; it
+/// must not be used afterwards.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn dfn_rig_free(rig: *mut dfn_rig) {
     let _ = std::panic::catch_unwind(|| {
@@ -223,8 +426,9 @@ pub unsafe extern "C" fn dfn_rig_free(rig: *mut dfn_rig) {
     });
 }
 
-/// Store the number of joints of the rig's skin in `*count` (the length of every per-joint
-/// buffer of the rig functions; glTF joint order, i.e. the order of the skin's `joints`).
+/// Store the number of joints of the rig in `*count` (the length of every per-joint buffer of
+/// the rig functions, in the rig's joint order: for a glTF rig the order of the skin's
+/// `joints`, for `dfn_rig_new` the order of its arrays).
 ///
 /// # Safety
 /// `rig` must be a live rig handle; `count` valid for a write.
@@ -238,9 +442,9 @@ pub unsafe extern "C" fn dfn_rig_joint_count(rig: *const dfn_rig, count: *mut us
     })
 }
 
-/// Copy the name of glTF joint `index` (its node's name, made unique and non-empty:
-/// `joint<i>` when unnamed, `name#<i>` when repeated) into `buf` (`len` bytes), under the
-/// string-copy rules of `dfn_last_error_message`.
+/// Copy the name of joint `index` (for a glTF rig its node's name, made unique and
+/// non-empty: `joint<i>` when unnamed, `name#<i>` when repeated) into `buf` (`len` bytes),
+/// under the string-copy rules of `dfn_last_error_message`.
 ///
 /// Errors: `DFN_ERR_NULL`, `DFN_ERR_INVALID_ARG` (index out of range),
 /// `DFN_ERR_BUFFER_TOO_SMALL` (`*written` = size needed).
@@ -268,10 +472,11 @@ pub unsafe extern "C" fn dfn_rig_joint_name(
     })
 }
 
-/// Write the parent of every glTF joint into `parents` (`capacity` entries, at least the joint
-/// count): the index of its nearest ancestor that is a joint of the skin, or `-1` for a root
-/// joint (a skin may have several). Unlike the model's skeleton, glTF joint order does not
-/// put parents first: a parent may have a larger index.
+/// Write the parent of every joint into `parents` (`capacity` entries, at least the joint
+/// count): the index of its parent joint (for a glTF rig its nearest ancestor that is a joint
+/// of the skin), or `-1` for a root joint (a rig may have several). Unlike the model's
+/// skeleton, the rig's joint order need not put parents first: a parent may have a larger
+/// index.
 ///
 /// Errors: `DFN_ERR_NULL`, `DFN_ERR_BUFFER_TOO_SMALL`.
 ///
@@ -296,15 +501,15 @@ pub unsafe extern "C" fn dfn_rig_joint_parents(
             .get_mut(..joints.len())
             .ok_or_else(|| too_small("parents", "entries", joints.len(), capacity))?;
         for (d, j) in dst.iter_mut().zip(joints) {
-            // At most 2^31 joints: a skin's joints are distinct nodes of one document.
+            // At most `Rig::MAX_JOINTS` joints, so the index fits.
             *d = j.parent.map_or(-1, |p| p as i32);
         }
         Ok(())
     })
 }
 
-/// Write the rest local transform of every glTF joint (its node's TRS in the file) into
-/// `joints` (`capacity` transforms, at least the joint count).
+/// Write the rest local transform of every joint (for a glTF rig its node's TRS in the file;
+/// rotations normalised) into `joints` (`capacity` transforms, at least the joint count).
 ///
 /// Errors: `DFN_ERR_NULL`, `DFN_ERR_BUFFER_TOO_SMALL`.
 ///
@@ -336,7 +541,7 @@ pub unsafe extern "C" fn dfn_rig_rest_pose(
     })
 }
 
-/// Copy the VRM humanoid bone name that glTF joint `index` is mapped to (`"hips"`,
+/// Copy the VRM humanoid bone name that joint `index` is mapped to (`"hips"`,
 /// `"leftUpperArm"`, ...; see docs/retarget.md), or an empty string for a joint that is not
 /// mapped, into `buf` (`len` bytes), under the string-copy rules of `dfn_last_error_message`.
 ///
@@ -375,7 +580,7 @@ pub unsafe extern "C" fn dfn_rig_joint_bone(
     })
 }
 
-/// Store the glTF joint index of the hips (the root of the joints `dfn_rig_apply` drives) in
+/// Store the joint index of the hips (the root of the joints `dfn_rig_apply` drives) in
 /// `*index`.
 ///
 /// # Safety
@@ -446,23 +651,24 @@ pub unsafe extern "C" fn dfn_rig_scratch_free(scratch: *mut dfn_rig_scratch) {
     });
 }
 
-/// Retarget the character's pose onto the rig: write every glTF joint's local transform into
-/// `out_local` (`capacity` transforms, at least `dfn_rig_joint_count`; glTF joint order) and,
-/// when `out_skinning` is not NULL, its skinning matrix into `out_skinning`
+/// Retarget the character's pose onto the rig: write every joint's local transform into
+/// `out_local` (`capacity` transforms, at least `dfn_rig_joint_count`; the rig's joint order)
+/// and, when `out_skinning` is not NULL, its skinning matrix into `out_skinning`
 /// (`skinning_capacity` matrices of 16 floats, at least the joint count).
 ///
-/// - `alpha` in `[0, 1]` (larger values are clamped to 1): the pose interpolated between the
-///   previous and the current tick, as `dfn_character_interpolated_pose` gives it (pass
-///   `dfn_character_alpha`); `alpha < 0` (e.g. `-1`): the current tick's pose
-///   (`dfn_character_pose`).
+/// - `alpha`: the pose interpolated between the previous tick (`alpha` 0) and the current
+///   tick (`alpha` 1), exactly as `dfn_character_interpolated_pose` gives it (pass
+///   `dfn_character_alpha`). It is clamped to `[0, 1]`: 0 and below give the previous tick's
+///   pose, 1 and above the current tick's.
 /// - Local transforms: mapped joints are turned so their bones point like the model's; the
-///   hips also get the root motion (scaled by `dfn_rig_root_scale`) in their parent node's
-///   frame; every joint keeps its rest translation and scale (except the hips' translation);
-///   joints not below the hips keep their rest transform. Set them as the joints' nodes'
+///   hips also get the root motion (scaled by `dfn_rig_root_scale`) in their parent's frame;
+///   every joint keeps its rest translation and scale (except the hips' translation); joints
+///   not below the hips keep their rest transform. Set them as the joints' (glTF: nodes')
 ///   local TRS.
-/// - Skinning matrices: `joint world * inverse bind matrix`, column-major, in the scene space
-///   of the file (a skinned mesh node's own transform is not applied, as glTF specifies), so
-///   the root motion is in them: upload them as the skin's joint matrices.
+/// - Skinning matrices: `joint world * inverse bind matrix`, column-major, in the rig's space
+///   (for a glTF rig the scene space of the file: a skinned mesh node's own transform is not
+///   applied, as glTF specifies), so the root motion is in them: upload them as the skin's
+///   joint matrices.
 ///
 /// `scratch` must have been made for this `rig`; the character's model must have the
 /// skeleton of the model the rig was bound to. Allocation-free, also when it fails.
@@ -509,12 +715,7 @@ pub unsafe extern "C" fn dfn_rig_apply(
                 },
             )
         };
-        if !alpha.is_finite() {
-            return Err(fail(
-                dfn_status::DFN_ERR_INVALID_ARG,
-                format_args!("alpha must be finite (negative for the current pose), got {alpha}"),
-            ));
-        }
+        let alpha = check_alpha(alpha)?;
         if !Arc::ptr_eq(&s.rig, r) {
             return Err(fail(
                 dfn_status::DFN_ERR_INVALID_ARG,
@@ -542,12 +743,8 @@ pub unsafe extern "C" fn dfn_rig_apply(
             return Err(too_small("out_skinning", "matrices", n, sk.len()));
         }
         let dfn_rig_scratch { sc, pose, .. } = s;
-        if alpha < 0.0 {
-            r.apply(&c.root_transform(), c.pose(), sc, local, skin)?;
-        } else {
-            let root = c.interpolated_pose(alpha, pose)?;
-            r.apply(&root, pose, sc, local, skin)?;
-        }
+        let root = c.interpolated_pose(alpha, pose)?;
+        r.apply(&root, pose, sc, local, skin)?;
         Ok(())
     })
 }

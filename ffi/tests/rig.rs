@@ -3,13 +3,15 @@
 //! (`dfn::retarget::{GltfAsset, RigBinding}`), on the project's mannequin and, when the shared
 //! test rigs are present (`$DFN_ASSETS_DIR`, default `<repo>/../shared/assets`), CesiumMan; and
 //! their failures: NULL arguments, small buffers, bad bytes, bad bone maps, a quadruped (the
-//! Fox), a scratch of another rig, bad `alpha`.
+//! Fox), a scratch of another rig, bad `alpha`. Rigs from arrays (`dfn_rig_new`) filled from
+//! a glTF rig's joints match the glTF rig bit for bit; bad arrays are refused; long messages
+//! are cut with `...`; `alpha` is clamped alike everywhere.
 
 mod common;
 
 use common::*;
 use dfn::*;
-use dfn_rt::retarget::{BoneMapFile, GltfAsset, RigBinding, SkinSelect, Trs};
+use dfn_rt::retarget::{BoneMapFile, GltfAsset, Rig, RigBinding, SkinSelect, Trs};
 use dfn_rt::{Character, Model, Transform};
 use dfn_status::*;
 use std::ffi::{CString, c_char};
@@ -172,18 +174,17 @@ fn check_queries(r: *const dfn_rig, b: &RigBinding) {
 }
 
 /// Stream a C character and a Rust character of the same model and seed for 3 s at a variable
-/// frame rate; at every frame apply the rig through the C ABI (current pose, the character's
-/// alpha, 0, 1 and a clamped 2) and the Rust API, and compare bit for bit.
+/// frame rate; at every frame apply the rig through the C ABI (the character's alpha, 0, 1,
+/// and the clamped -1 and 2) and the Rust API, and compare bit for bit.
 fn compare_with_rust(path: &Path) {
     let bytes = tiny_bytes();
     let model = Arc::new(Model::from_bytes(&bytes).unwrap());
     let asset = GltfAsset::load(path).unwrap();
-    let bind = RigBinding::new(
-        &asset.rig(SkinSelect::First).unwrap(),
-        model.skeleton(),
-        None,
-    )
-    .unwrap();
+    let bind = asset
+        .rig(SkinSelect::First)
+        .unwrap()
+        .bind(model.skeleton(), None)
+        .unwrap();
     let mut sc = bind.scratch();
     let n = bind.joint_count();
     let mut rc = Character::new(model.clone(), 0, 5).unwrap();
@@ -219,13 +220,11 @@ fn compare_with_rust(path: &Path) {
         // SAFETY: as above.
         assert_eq!(unsafe { dfn_character_alpha(c, &mut a) }, DFN_OK);
         assert_eq!(a.to_bits(), rc.alpha().to_bits());
+        // Out-of-range alphas are clamped: -1 is the previous tick's pose, 2 the current one's.
         for alpha in [-1.0, a, 0.0, 1.0, 2.0] {
-            let root = if alpha < 0.0 {
-                pose.copy_from_slice(rc.pose());
-                rc.root_transform()
-            } else {
-                rc.interpolated_pose(alpha, &mut pose).unwrap()
-            };
+            let root = rc
+                .interpolated_pose(alpha.clamp(0.0, 1.0), &mut pose)
+                .unwrap();
             bind.apply(&root, &pose, &mut sc, &mut want, Some(&mut want_skin))
                 .unwrap();
             let want_skin: Vec<f32> = want_skin.iter().flatten().copied().collect();
@@ -336,8 +335,8 @@ fn a_bone_map_file_is_used() {
     let map = BoneMapFile::load(&map_path).unwrap();
     let asset = GltfAsset::load(&mannequin()).unwrap();
     let rig = asset.rig(SkinSelect::First).unwrap();
-    let bind = RigBinding::new(&rig, model.skeleton(), Some(&map)).unwrap();
-    let auto = RigBinding::new(&rig, model.skeleton(), None).unwrap();
+    let bind = rig.bind(model.skeleton(), Some(&map)).unwrap();
+    let auto = rig.bind(model.skeleton(), None).unwrap();
     assert_ne!(bind.humanoid_map(), auto.humanoid_map());
     let m = load(&bytes);
     let r = rig_file(&mannequin(), m, Some(&map_path));
@@ -689,7 +688,10 @@ fn bad_rigs_are_rejected_with_their_reason() {
         None,
         Some(&dir.join("nomap.ron")),
         DFN_ERR_IO,
-        &["nomap.ron"],
+        &[&format!(
+            "dfn_rig_load_file: bone map {}: ",
+            dir.join("nomap.ron").display()
+        )],
     );
     let bad_ron = dir.join("bad.ron");
     std::fs::write(&bad_ron, "(bones: {").unwrap();
@@ -749,7 +751,10 @@ fn the_fox_is_not_a_humanoid() {
         "b_Hip_01",
     ];
     let msg = file_fail(&fox, m, None, None, DFN_ERR_NOT_HUMANOID, &needles);
+    eprintln!("Fox ({} bytes): {msg}", msg.len());
     assert!(msg.len() < DFN_ERROR_MESSAGE_MAX);
+    // The joint list does not fit: the message is cut and says so.
+    assert!(msg.ends_with("..."), "{msg}");
     bytes_fail(
         &std::fs::read(&fox).unwrap(),
         m,
@@ -864,6 +869,574 @@ fn bad_apply_arguments_write_nothing() {
         dfn_rig_scratch_free(s_other);
         dfn_rig_free(r);
         dfn_rig_free(other);
+        dfn_character_free(c);
+        dfn_model_free(m);
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Rigs from arrays (`dfn_rig_new`).
+
+/// A rig's joints as the C arrays of `dfn_rig_new`.
+struct CArrays {
+    names: Vec<CString>,
+    parents: Vec<i32>,
+    t: Vec<f32>,
+    r: Vec<f32>,
+    s: Vec<f32>,
+    ibm: Vec<f32>,
+    off: Vec<f32>,
+}
+
+impl CArrays {
+    fn of(rig: &Rig) -> CArrays {
+        let j = rig.joints();
+        CArrays {
+            names: j
+                .iter()
+                .map(|j| CString::new(j.name.clone()).unwrap())
+                .collect(),
+            parents: j
+                .iter()
+                .map(|j| j.parent.map_or(-1, |p| p as i32))
+                .collect(),
+            t: j.iter().flat_map(|j| j.rest.translation).collect(),
+            r: j.iter().flat_map(|j| j.rest.rotation).collect(),
+            s: j.iter().flat_map(|j| j.rest.scale).collect(),
+            ibm: j.iter().flat_map(|j| j.inverse_bind).collect(),
+            off: j.iter().flat_map(|j| j.parent_offset).collect(),
+        }
+    }
+
+    fn len(&self) -> usize {
+        self.names.len()
+    }
+
+    fn name_ptrs(&self) -> Vec<*const c_char> {
+        self.names.iter().map(|n| n.as_ptr()).collect()
+    }
+
+    /// Call `dfn_rig_new` with these arrays (`with_bind_and_offsets`: pass the inverse bind
+    /// matrices and parent offsets, otherwise NULL for both).
+    fn new_rig(
+        &self,
+        m: *const dfn_model,
+        with_bind_and_offsets: bool,
+        out: &mut *mut dfn_rig,
+    ) -> dfn_status {
+        let names = self.name_ptrs();
+        let opt = |v: &Vec<f32>| {
+            if with_bind_and_offsets {
+                v.as_ptr()
+            } else {
+                null()
+            }
+        };
+        // SAFETY: arrays of the lengths dfn_rig_new reads, a live model, a valid out pointer.
+        unsafe {
+            dfn_rig_new(
+                self.len(),
+                names.as_ptr(),
+                self.parents.as_ptr(),
+                self.t.as_ptr(),
+                self.r.as_ptr(),
+                self.s.as_ptr(),
+                opt(&self.ibm),
+                opt(&self.off),
+                m,
+                null(),
+                out,
+            )
+        }
+    }
+}
+
+fn rig_new(a: &CArrays, m: *const dfn_model, with_bind_and_offsets: bool) -> *mut dfn_rig {
+    let mut r = null_mut();
+    let s = a.new_rig(m, with_bind_and_offsets, &mut r);
+    assert_eq!(s, DFN_OK, "{}", last_error());
+    assert!(!r.is_null());
+    r
+}
+
+/// `dfn_rig_apply` output (local TRS and skinning matrices) as bits.
+fn c_apply(
+    r: *const dfn_rig,
+    s: *mut dfn_rig_scratch,
+    c: *const dfn_character,
+    alpha: f32,
+) -> Vec<u32> {
+    let mut n = 0;
+    // SAFETY: a live rig and a valid out pointer.
+    unsafe { dfn_rig_joint_count(r, &mut n) };
+    let mut local = vec![TRS_SENTINEL; n];
+    let mut skin = vec![7.0f32; 16 * n];
+    // SAFETY: live handles; buffers of n transforms and n matrices.
+    let st = unsafe { dfn_rig_apply(r, s, c, alpha, local.as_mut_ptr(), n, skin.as_mut_ptr(), n) };
+    assert_eq!(st, DFN_OK, "{}", last_error());
+    let mut v = bits_ctrs(&local);
+    v.extend(bits(&skin));
+    v
+}
+
+/// The glTF rig in `glb` and the same rig from arrays through `dfn_rig_new`: equal queries, and
+/// bit-identical `dfn_rig_apply` output over 100 ticks (and equal to the Rust array rig).
+fn arrays_match_gltf(glb: &[u8], what: &str) {
+    let bytes = tiny_bytes();
+    let model = Model::from_bytes(&bytes).unwrap();
+    let g = GltfAsset::from_slice(glb, None)
+        .unwrap()
+        .rig(SkinSelect::First)
+        .unwrap();
+    let a = CArrays::of(g.rig());
+    let rust_arrays = {
+        let j = g.rig().joints();
+        let rest: Vec<Trs> = j.iter().map(|j| j.rest).collect();
+        let ibm: Vec<[f32; 16]> = j.iter().map(|j| j.inverse_bind).collect();
+        let off: Vec<[f32; 16]> = j.iter().map(|j| j.parent_offset).collect();
+        Rig::with_parent_offsets(
+            &g.rig().names(),
+            &g.rig().parents(),
+            &rest,
+            Some(&ibm),
+            Some(&off),
+        )
+        .unwrap()
+    };
+    assert_eq!(&rust_arrays, g.rig());
+    let bind = RigBinding::new(&rust_arrays, model.skeleton(), None).unwrap();
+
+    let m = load(&bytes);
+    let from_gltf = rig_bytes(glb, m);
+    let from_arrays = rig_new(&a, m, true);
+    check_queries(from_gltf, &bind);
+    check_queries(from_arrays, &bind);
+    let (s1, s2) = (scratch(from_gltf), scratch(from_arrays));
+    let c = character(m, 11);
+    let mut rc = Character::new(Arc::new(model), 0, 11).unwrap();
+    let mut sc = bind.scratch();
+    let n = bind.joint_count();
+    let mut pose = vec![Transform::IDENTITY; rc.model().joint_count()];
+    let (mut want, mut want_skin) = (vec![Trs::IDENTITY; n], vec![[0.0f32; 16]; n]);
+    for t in 0..100 {
+        let dt = 0.011 * (1 + t % 6) as f64;
+        let mut ran = 0;
+        // SAFETY: a live character and out pointer.
+        assert_eq!(unsafe { dfn_character_advance(c, dt, &mut ran) }, DFN_OK);
+        rc.advance(dt).unwrap();
+        for alpha in [rc.alpha(), 1.0] {
+            let x = c_apply(from_gltf, s1, c, alpha);
+            let y = c_apply(from_arrays, s2, c, alpha);
+            assert!(
+                x == y,
+                "{what}: tick {t}, alpha {alpha}: the array rig differs"
+            );
+            let root = rc.interpolated_pose(alpha, &mut pose).unwrap();
+            bind.apply(&root, &pose, &mut sc, &mut want, Some(&mut want_skin))
+                .unwrap();
+            let mut w = bits_trs(&want);
+            w.extend(bits(want_skin.as_flattened()));
+            assert!(x == w, "{what}: tick {t}: C differs from Rust");
+        }
+    }
+    // SAFETY: live handles, each freed once.
+    unsafe {
+        dfn_rig_scratch_free(s1);
+        dfn_rig_scratch_free(s2);
+        dfn_rig_free(from_gltf);
+        dfn_rig_free(from_arrays);
+        dfn_character_free(c);
+        dfn_model_free(m);
+    }
+}
+
+#[test]
+fn array_rigs_match_gltf_rigs_bit_for_bit() {
+    arrays_match_gltf(&std::fs::read(mannequin()).unwrap(), "mannequin");
+    let spec = dfn_io::rigs::RigSpec {
+        names: dfn_io::rigs::NameStyle::Mixamo,
+        z_up_armature: true,
+        root_joint: true,
+        forearm_twist: true,
+        ..Default::default()
+    };
+    arrays_match_gltf(
+        &dfn_io::rigs::humanoid_rig_glb(&spec).unwrap(),
+        "Z-up armature + root joint",
+    );
+}
+
+#[test]
+fn an_engine_rig_needs_no_inverse_bind_matrices() {
+    // The mannequin's joints without inverse bind matrices or offsets: the local transforms
+    // are the glTF rig's (its nodes have no parents other than joints), the skinning
+    // matrices are world * inverse(rest world), identity at rest.
+    let m = load(&tiny_bytes());
+    let glb = std::fs::read(mannequin()).unwrap();
+    let g = GltfAsset::from_slice(&glb, None)
+        .unwrap()
+        .rig(SkinSelect::First)
+        .unwrap();
+    let a = CArrays::of(g.rig());
+    let r1 = rig_bytes(&glb, m);
+    let r2 = rig_new(&a, m, false);
+    let (s1, s2) = (scratch(r1), scratch(r2));
+    let c = character(m, 2);
+    let n = a.len();
+    for _ in 0..20 {
+        // SAFETY: a live character.
+        assert_eq!(unsafe { dfn_character_tick(c) }, DFN_OK);
+        let x = c_apply(r1, s1, c, 1.0);
+        let y = c_apply(r2, s2, c, 1.0);
+        assert_eq!(x[..10 * n], y[..10 * n], "local transforms");
+        for (u, v) in x[10 * n..].iter().zip(&y[10 * n..]) {
+            assert!((f32::from_bits(*u) - f32::from_bits(*v)).abs() < 1e-4);
+        }
+    }
+    // SAFETY: live handles, each freed once.
+    unsafe {
+        dfn_rig_scratch_free(s1);
+        dfn_rig_scratch_free(s2);
+        dfn_rig_free(r1);
+        dfn_rig_free(r2);
+        dfn_character_free(c);
+        dfn_model_free(m);
+    }
+}
+
+/// The mannequin's arrays, and a `dfn_rig_new` call on (possibly modified) copies of them.
+struct NewCall {
+    a: CArrays,
+    names: Vec<*const c_char>,
+}
+
+impl NewCall {
+    fn mannequin() -> NewCall {
+        let g = GltfAsset::load(&mannequin())
+            .unwrap()
+            .rig(SkinSelect::First)
+            .unwrap();
+        let a = CArrays::of(g.rig());
+        let names = a.name_ptrs();
+        NewCall { a, names }
+    }
+
+    /// Call with everything given, expecting `want` with the needles; nothing is stored.
+    #[track_caller]
+    fn fails(&self, m: *const dfn_model, want: dfn_status, needles: &[&str]) -> String {
+        let mut r = null_mut();
+        // SAFETY: arrays of the lengths dfn_rig_new reads, a live model, a valid out pointer.
+        let s = unsafe {
+            dfn_rig_new(
+                self.a.len(),
+                self.names.as_ptr(),
+                self.a.parents.as_ptr(),
+                self.a.t.as_ptr(),
+                self.a.r.as_ptr(),
+                self.a.s.as_ptr(),
+                self.a.ibm.as_ptr(),
+                self.a.off.as_ptr(),
+                m,
+                null(),
+                &mut r,
+            )
+        };
+        let msg = expect_err(s, want, needles);
+        assert!(msg.starts_with("dfn_rig_new: "), "{msg}");
+        assert!(r.is_null());
+        msg
+    }
+}
+
+#[test]
+fn rig_new_rejects_null_and_bad_arrays() {
+    let m = load(&tiny_bytes());
+    let base = NewCall::mannequin();
+    let a = &base.a;
+    let n = a.len();
+    let names = base.names.clone();
+    let mut r = null_mut();
+    // NULL for every required pointer argument; NULL optional arrays are fine.
+    // SAFETY: for the whole block: every non-NULL pointer is valid for the lengths read.
+    unsafe {
+        let call = |names: *const *const c_char,
+                    parents: *const i32,
+                    t: *const f32,
+                    rot: *const f32,
+                    model: *const dfn_model,
+                    out: *mut *mut dfn_rig| {
+            dfn_rig_new(
+                n,
+                names,
+                parents,
+                t,
+                rot,
+                null(),
+                null(),
+                null(),
+                model,
+                null(),
+                out,
+            )
+        };
+        let (p, t, q) = (a.parents.as_ptr(), a.t.as_ptr(), a.r.as_ptr());
+        let np = names.as_ptr();
+        null_arg(call(null(), p, t, q, m, &mut r), "dfn_rig_new", "names");
+        null_arg(call(np, null(), t, q, m, &mut r), "dfn_rig_new", "parents");
+        null_arg(
+            call(np, p, null(), q, m, &mut r),
+            "dfn_rig_new",
+            "rest_translations",
+        );
+        null_arg(
+            call(np, p, t, null(), m, &mut r),
+            "dfn_rig_new",
+            "rest_rotations",
+        );
+        null_arg(call(np, p, t, q, null(), &mut r), "dfn_rig_new", "model");
+        null_arg(call(np, p, t, q, m, null_mut()), "dfn_rig_new", "out");
+        assert!(r.is_null());
+        // Misaligned arrays.
+        let st = call(np, p.cast::<u8>().add(1).cast(), t, q, m, &mut r);
+        expect_err(st, DFN_ERR_INVALID_ARG, &["'parents' is not aligned"]);
+        // Joint counts.
+        for bad in [0, 4097] {
+            let st = dfn_rig_new(bad, np, p, t, q, null(), null(), null(), m, null(), &mut r);
+            expect_err(
+                st,
+                DFN_ERR_INVALID_ARG,
+                &[&format!("joint_count {bad} is outside 1..=4096")],
+            );
+        }
+        assert!(r.is_null());
+        // A bone map file that does not exist: the message says it is the bone map.
+        let dir = std::env::temp_dir().join(format!("dfn-ffi-rig-new-{}", std::process::id()));
+        let missing = cstr(&dir.join("nomap.ron"));
+        let st = dfn_rig_new(
+            n,
+            np,
+            p,
+            t,
+            q,
+            null(),
+            null(),
+            null(),
+            m,
+            missing.as_ptr(),
+            &mut r,
+        );
+        expect_err(
+            st,
+            DFN_ERR_IO,
+            &[&format!(
+                "dfn_rig_new: bone map {}: ",
+                dir.join("nomap.ron").display()
+            )],
+        );
+        assert!(r.is_null());
+        // And with everything right it works (NULL scales, bind matrices and offsets).
+        assert_eq!(call(np, p, t, q, m, &mut r), DFN_OK, "{}", last_error());
+        dfn_rig_free(r);
+    }
+
+    // Bad names.
+    let mut c = NewCall::mannequin();
+    c.names[3] = null();
+    c.fails(m, DFN_ERR_NULL, &["argument 'names': names[3] is NULL"]);
+    let mut c = NewCall::mannequin();
+    c.names[2] = c"\xff\xfe".as_ptr();
+    c.fails(m, DFN_ERR_INVALID_ARG, &["names[2] is not valid UTF-8"]);
+    let mut c = NewCall::mannequin();
+    c.names[4] = c"".as_ptr();
+    c.fails(
+        m,
+        DFN_ERR_INVALID_ARG,
+        &["invalid rig: joint 4 has an empty name"],
+    );
+    let mut c = NewCall::mannequin();
+    c.names[5] = c.names[1];
+    c.fails(m, DFN_ERR_INVALID_ARG, &["joints 1 and 5 are both named"]);
+    // Bad parents.
+    let mut c = NewCall::mannequin();
+    c.a.parents[3] = -2;
+    c.fails(m, DFN_ERR_INVALID_ARG, &["parents[3] is -2: -1 for a root"]);
+    let mut c = NewCall::mannequin();
+    c.a.parents[3] = n as i32;
+    c.fails(
+        m,
+        DFN_ERR_INVALID_ARG,
+        &[&format!("parent {n} is out of range")],
+    );
+    let mut c = NewCall::mannequin();
+    c.a.parents[0] = 3; // the hips below a spine joint that is below the hips
+    c.fails(m, DFN_ERR_INVALID_ARG, &["the parents form a cycle"]);
+    // Non-finite values in every float array.
+    for (what, k) in [
+        ("rest_translations", 0),
+        ("rest_rotations", 1),
+        ("rest_scales", 2),
+        ("inverse_bind_matrices", 3),
+        ("parent_offsets", 4),
+    ] {
+        let mut c = NewCall::mannequin();
+        let v = match k {
+            0 => &mut c.a.t,
+            1 => &mut c.a.r,
+            2 => &mut c.a.s,
+            3 => &mut c.a.ibm,
+            _ => &mut c.a.off,
+        };
+        v[7] = if k % 2 == 0 {
+            f32::NAN
+        } else {
+            f32::NEG_INFINITY
+        };
+        let msg = c.fails(m, DFN_ERR_NON_FINITE, &[&format!("{what}[7] is ")]);
+        assert!(msg.contains("values must be finite"), "{msg}");
+    }
+    // Rotations that are not unit quaternions; a parent offset that is not affine.
+    let mut c = NewCall::mannequin();
+    c.a.r[4 * 2..4 * 3].copy_from_slice(&[0.0; 4]);
+    c.fails(
+        m,
+        DFN_ERR_INVALID_ARG,
+        &["joint 2 (\"Spine\")", "not a unit quaternion"],
+    );
+    let mut c = NewCall::mannequin();
+    c.a.off[16 * 6 + 3] = 1.0;
+    c.fails(m, DFN_ERR_INVALID_ARG, &["parent offset is not affine"]);
+    // Not a humanoid: the mannequin without legs.
+    let mut c = NewCall::mannequin();
+    for (j, name) in c.a.names.iter().enumerate() {
+        if name.to_str().unwrap().contains("Leg") {
+            c.a.parents[j] = -1;
+        }
+    }
+    let names: Vec<String> =
+        c.a.names
+            .iter()
+            .map(|s| s.to_str().unwrap().replace("Leg", "Paw"))
+            .collect();
+    c.a.names = names
+        .iter()
+        .map(|s| CString::new(s.as_str()).unwrap())
+        .collect();
+    c.names = c.a.name_ptrs();
+    c.fails(m, DFN_ERR_NOT_HUMANOID, &["leftUpperLeg", "LeftUpPaw"]);
+    // SAFETY: a live model, freed once.
+    unsafe { dfn_model_free(m) };
+}
+
+#[test]
+fn long_messages_end_with_an_ellipsis() {
+    // A rig of 80 joints with long, non-ASCII names is no humanoid: the message lists every
+    // joint, far more than fits; it is cut at a character boundary and ends with "...".
+    let m = load(&tiny_bytes());
+    let names: Vec<CString> = (0..80)
+        .map(|i| CString::new(format!("関節_{i:02}_ñandú")).unwrap())
+        .collect();
+    let ptrs: Vec<*const c_char> = names.iter().map(|n| n.as_ptr()).collect();
+    let parents: Vec<i32> = (0..80).map(|i| i - 1).collect();
+    let t: Vec<f32> = (0..80).flat_map(|_| [0.0, 0.1, 0.0]).collect();
+    let r: Vec<f32> = (0..80).flat_map(|_| [0.0, 0.0, 0.0, 1.0]).collect();
+    let mut out = null_mut();
+    // SAFETY: arrays of 80 joints, a live model, a valid out pointer.
+    let st = unsafe {
+        dfn_rig_new(
+            80,
+            ptrs.as_ptr(),
+            parents.as_ptr(),
+            t.as_ptr(),
+            r.as_ptr(),
+            null(),
+            null(),
+            null(),
+            m,
+            null(),
+            &mut out,
+        )
+    };
+    let msg = expect_err(st, DFN_ERR_NOT_HUMANOID, &["dfn_rig_new: cannot retarget"]);
+    assert!(msg.len() < DFN_ERROR_MESSAGE_MAX && msg.len() >= DFN_ERROR_MESSAGE_MAX - 4);
+    let body = msg
+        .strip_suffix("...")
+        .expect("a cut message ends with ...");
+    assert!(body.contains("関節_00_ñandú, 関節_01_ñandú"), "{msg}");
+    // A size query reports the cut message's size.
+    let mut need = 0;
+    // SAFETY: a size query (NULL buffer, length 0) and a valid out pointer.
+    let s = unsafe { dfn_last_error_message(null_mut(), 0, &mut need) };
+    assert_eq!(s, DFN_ERR_BUFFER_TOO_SMALL);
+    assert_eq!(need, msg.len() + 1);
+    // A short message has no ellipsis.
+    // SAFETY: a live model, out NULL on purpose.
+    let st = unsafe {
+        dfn_rig_new(
+            1,
+            ptrs.as_ptr(),
+            parents.as_ptr(),
+            t.as_ptr(),
+            r.as_ptr(),
+            null(),
+            null(),
+            null(),
+            m,
+            null(),
+            null_mut(),
+        )
+    };
+    let msg = expect_err(st, DFN_ERR_NULL, &["argument 'out' is NULL"]);
+    assert!(!msg.ends_with("..."));
+    // SAFETY: a live model, freed once.
+    unsafe { dfn_model_free(m) };
+}
+
+#[test]
+fn alpha_is_clamped_the_same_everywhere() {
+    // 0 and below: the previous tick's pose; 1 and above: the current tick's; in
+    // dfn_character_interpolated_pose and dfn_rig_apply alike.
+    let m = load(&tiny_bytes());
+    let r = rig_file(&mannequin(), m, None);
+    let s = scratch(r);
+    let c = character(m, 8);
+    let pose_at = |alpha: f32| {
+        let mut p = vec![SENTINEL; 24];
+        let mut root = SENTINEL;
+        // SAFETY: a live character, 24 transforms, a valid out pointer.
+        let st =
+            unsafe { dfn_character_interpolated_pose(c, alpha, p.as_mut_ptr(), 24, &mut root) };
+        assert_eq!(st, DFN_OK, "{}", last_error());
+        p.push(root);
+        p.iter()
+            .flat_map(|t| t.rotation.into_iter().chain(t.translation))
+            .map(f32::to_bits)
+            .collect::<Vec<_>>()
+    };
+    for _ in 0..5 {
+        // SAFETY: a live character.
+        assert_eq!(unsafe { dfn_character_tick(c) }, DFN_OK);
+    }
+    assert_ne!(pose_at(0.0), pose_at(1.0), "the last two ticks differ");
+    for below in [-0.0, -1e-9, -0.5, -1.0, -1e30] {
+        assert_eq!(pose_at(below), pose_at(0.0), "alpha {below}");
+        assert_eq!(
+            c_apply(r, s, c, below),
+            c_apply(r, s, c, 0.0),
+            "alpha {below}"
+        );
+    }
+    for above in [1.0 + 1e-7, 1.5, 2.0, 1e30] {
+        assert_eq!(pose_at(above), pose_at(1.0), "alpha {above}");
+        assert_eq!(
+            c_apply(r, s, c, above),
+            c_apply(r, s, c, 1.0),
+            "alpha {above}"
+        );
+    }
+    // SAFETY: live handles, each freed once.
+    unsafe {
+        dfn_rig_scratch_free(s);
+        dfn_rig_free(r);
         dfn_character_free(c);
         dfn_model_free(m);
     }

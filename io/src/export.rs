@@ -7,7 +7,7 @@
 //! channel for the hips, linear interpolation, one key per tick.
 
 use crate::glb::{Bin, ExportError, array_mut, glb, nums, obj};
-use dfn::retarget::{GltfAsset, RigBinding, Trs};
+use dfn::retarget::{GltfAsset, GltfRig, RigBinding, Trs};
 use glam::Quat;
 use gltf::json::Value;
 
@@ -24,13 +24,26 @@ pub struct Clip<'a> {
 }
 
 /// Write `asset` as a GLB with `clip` added as its first animation (see the module docs).
+/// `rig` is the skin of `asset` that `binding` was made from (its node indices name the
+/// animated nodes).
 pub fn animated_glb(
     asset: &GltfAsset,
+    rig: &GltfRig,
     binding: &RigBinding,
     clip: &Clip<'_>,
 ) -> Result<Vec<u8>, ExportError> {
-    let rig = binding.rig();
-    let nj = rig.joint_count();
+    if binding.rig() != rig.rig() {
+        return Err(ExportError(
+            "the binding was not made from this glTF rig".into(),
+        ));
+    }
+    if rig.nodes().iter().any(|&n| n >= asset.node_count()) {
+        return Err(ExportError(
+            "the glTF rig's nodes are not nodes of this document".into(),
+        ));
+    }
+    let joints = rig.rig().joints();
+    let nj = joints.len();
     if clip.trs.is_empty() || !clip.trs.len().is_multiple_of(nj) {
         return Err(ExportError(format!(
             "{} transforms are not whole frames of {nj} joints",
@@ -101,9 +114,9 @@ pub fn animated_glb(
 
     // Animated nodes must use TRS, not a matrix.
     let nodes = array_mut(&mut json, "nodes")?;
-    for j in rig.joints() {
-        let Some(Value::Object(m)) = nodes.get_mut(j.node) else {
-            return Err(ExportError(format!("joint node {} is missing", j.node)));
+    for (j, &node) in joints.iter().zip(rig.nodes()) {
+        let Some(Value::Object(m)) = nodes.get_mut(node) else {
+            return Err(ExportError(format!("joint node {node} is missing")));
         };
         if m.remove("matrix").is_some() {
             m.insert("translation".into(), nums(&j.rest.translation));
@@ -132,7 +145,7 @@ pub fn animated_glb(
             ),
         ]));
     };
-    for (j, joint) in rig.joints().iter().enumerate() {
+    for (j, &node) in rig.nodes().iter().enumerate() {
         let mut rot = Vec::with_capacity(frames * 4);
         let mut prev = Quat::IDENTITY;
         for f in 0..frames {
@@ -144,13 +157,13 @@ pub fn animated_glb(
             prev = q;
             rot.extend_from_slice(&q.to_array());
         }
-        add(&mut bin, rot, "VEC4", joint.node, "rotation");
+        add(&mut bin, rot, "VEC4", node, "rotation");
     }
     let hips = binding.hips_joint();
     let tr: Vec<f32> = (0..frames)
         .flat_map(|f| clip.trs[f * nj + hips].translation)
         .collect();
-    add(&mut bin, tr, "VEC3", rig.joints()[hips].node, "translation");
+    add(&mut bin, tr, "VEC3", rig.nodes()[hips], "translation");
     let anim = obj([
         ("name", Value::from(clip.name)),
         ("samplers", Value::Array(samplers)),

@@ -639,10 +639,10 @@ mod tests {
             };
             let bytes = humanoid_rig_glb(&spec).unwrap();
             let a = GltfAsset::from_slice(&bytes, None).unwrap();
-            let rig = a.rig(SkinSelect::First).unwrap();
+            let rig = a.rig(SkinSelect::First).unwrap().into_rig();
             assert_eq!(rig.joint_count(), 24 + 2 + 2 + 1);
             // The scene sees metres, Y up: hips about 1 m high, toes near the ground.
-            let hips = rig.rest_position(0);
+            let hips = rig.rest_position(0).unwrap();
             assert!((hips[1] - 0.98).abs() < 0.02, "{names:?} {hips:?}");
             // Inverse bind matrices invert the rest world transforms.
             for j in rig.joints() {

@@ -75,11 +75,12 @@ fn gltf_with_external_buffer_exports_a_valid_animated_glb() {
     let asset = GltfAsset::load(&path).unwrap();
     let model = fixture::tiny_model();
     let rig = asset.rig(SkinSelect::Index(0)).unwrap();
-    let b = RigBinding::new(&rig, model.skeleton(), None).unwrap();
+    let b = rig.bind(model.skeleton(), None).unwrap();
     let frames = 12;
     let trs = stream(&b, frames);
     let bytes = export::animated_glb(
         &asset,
+        &rig,
         &b,
         &Clip {
             name: "dfn",
@@ -98,7 +99,7 @@ fn gltf_with_external_buffer_exports_a_valid_animated_glb() {
     assert_eq!(anim.name(), Some("dfn"));
     let nj = rig.joint_count();
     assert_eq!(anim.channels().count(), nj + 1);
-    let node_to_joint = |n: usize| rig.joints().iter().position(|j| j.node == n).unwrap();
+    let node_to_joint = |n: usize| rig.nodes().iter().position(|&j| j == n).unwrap();
     for ch in anim.channels() {
         let j = node_to_joint(ch.target().node().index());
         let r = ch.reader(|_| Some(&blob[..]));
@@ -133,10 +134,30 @@ fn gltf_with_external_buffer_exports_a_valid_animated_glb() {
         positions(&orig, orig.blob.as_deref().unwrap()),
         positions(&g, &blob)
     );
+    // Errors: a binding of another rig, a clip that is not whole frames.
+    let spec = dfn_io::rigs::RigSpec {
+        forearm_twist: true,
+        ..Default::default()
+    };
+    let other = GltfAsset::from_slice(&dfn_io::rigs::humanoid_rig_glb(&spec).unwrap(), None)
+        .unwrap()
+        .rig(SkinSelect::First)
+        .unwrap();
+    let b_other = other.bind(model.skeleton(), None).unwrap();
+    let clip = Clip {
+        name: "x",
+        rate_hz: 30.0,
+        trs: &trs,
+    };
+    let e = export::animated_glb(&asset, &rig, &b_other, &clip).unwrap_err();
+    assert!(e.to_string().contains("not made from this glTF rig"), "{e}");
+    let e = export::animated_glb(&asset, &other, &b_other, &clip).unwrap_err();
+    assert!(e.to_string().contains("not nodes of this document"), "{e}");
     // Errors: a clip that is not whole frames.
     assert!(
         export::animated_glb(
             &asset,
+            &rig,
             &b,
             &Clip {
                 name: "x",
@@ -179,7 +200,7 @@ fn vrm_humanoid_extension_maps_unnamed_bones() {
     let rig = asset.rig(SkinSelect::First).unwrap();
     assert!(rig.vrm_humanoid().is_some_and(|v| v.len() == 22));
     let model = fixture::tiny_model();
-    let b = RigBinding::new(&rig, model.skeleton(), None).unwrap();
+    let b = rig.bind(model.skeleton(), None).unwrap();
     for bone in HumanBone::ALL {
         assert_eq!(
             b.humanoid_map().kind(bone),
@@ -191,7 +212,7 @@ fn vrm_humanoid_extension_maps_unnamed_bones() {
     json.as_object_mut().unwrap().remove("extensions");
     let asset = GltfAsset::from_slice(&glb(&json, &bin), None).unwrap();
     let rig = asset.rig(SkinSelect::First).unwrap();
-    let e = RigBinding::new(&rig, model.skeleton(), None).unwrap_err();
+    let e = rig.bind(model.skeleton(), None).unwrap_err();
     assert!(matches!(e, BindError::MissingBones { .. }), "{e}");
 }
 
@@ -207,7 +228,7 @@ fn cesium_man_skin_selection_and_explicit_map() {
     assert!(asset.rig(SkinSelect::Index(3)).is_err());
     let rig = asset.rig(SkinSelect::parse("0")).unwrap();
     let model = fixture::tiny_model();
-    let b = RigBinding::new(&rig, model.skeleton(), None).unwrap();
+    let b = rig.bind(model.skeleton(), None).unwrap();
     assert_eq!(
         b.humanoid_map().kind(HumanBone::Hips),
         Some(MatchKind::Bundled("cesium_man"))
@@ -217,7 +238,7 @@ fn cesium_man_skin_selection_and_explicit_map() {
         r#"(name: "test", bones: { "chest": "", "leftToes": "", "rightToes": "" })"#,
     )
     .unwrap();
-    let b = RigBinding::new(&rig, model.skeleton(), Some(&map)).unwrap();
+    let b = rig.bind(model.skeleton(), Some(&map)).unwrap();
     assert_eq!(b.humanoid_map().get(HumanBone::Chest), None);
     assert_eq!(b.humanoid_map().get(HumanBone::LeftToes), None);
     assert_eq!(
@@ -227,7 +248,7 @@ fn cesium_man_skin_selection_and_explicit_map() {
     let _ = stream(&b, 5);
     // A map naming a joint the skin does not have.
     let bad = BoneMapFile::from_ron(r#"(bones: { "head": "Head" })"#).unwrap();
-    let e = RigBinding::new(&rig, model.skeleton(), Some(&bad)).unwrap_err();
+    let e = rig.bind(model.skeleton(), Some(&bad)).unwrap_err();
     assert!(e.to_string().contains("Head"), "{e}");
 }
 
@@ -237,7 +258,9 @@ fn simple_skin_is_refused_without_a_crash() {
     let asset = GltfAsset::load(&dir.join("gltf/SimpleSkin/SimpleSkin.gltf")).unwrap();
     let rig = asset.rig(SkinSelect::First).unwrap();
     assert_eq!(rig.joint_count(), 2);
-    let e = RigBinding::new(&rig, fixture::tiny_model().skeleton(), None).unwrap_err();
+    let e = rig
+        .bind(fixture::tiny_model().skeleton(), None)
+        .unwrap_err();
     let BindError::MissingBones { missing, .. } = &e else {
         panic!("{e}")
     };
@@ -249,7 +272,7 @@ fn apply_rejects_bad_input() {
     let asset = GltfAsset::from_slice(&dfn_io::rigs::mannequin_glb().unwrap(), None).unwrap();
     let model = fixture::tiny_model();
     let rig = asset.rig(SkinSelect::First).unwrap();
-    let b = RigBinding::new(&rig, model.skeleton(), None).unwrap();
+    let b = rig.bind(model.skeleton(), None).unwrap();
     let mut sc = b.scratch();
     let mut out = vec![Trs::IDENTITY; b.joint_count()];
     let mut pose = vec![Transform::IDENTITY; model.joint_count()];
@@ -269,7 +292,7 @@ fn apply_rejects_bad_input() {
         .unwrap()
         .rig(SkinSelect::First)
         .unwrap();
-    let b2 = RigBinding::new(&other, model.skeleton(), None).unwrap();
+    let b2 = other.bind(model.skeleton(), None).unwrap();
     let mut sc2 = b2.scratch();
     pose[2].rotation = [0.0, 0.0, 0.0, 1.0];
     assert!(b.apply(&root, &pose, &mut sc2, &mut out, None).is_err());
@@ -308,7 +331,7 @@ fn extra_root_joints_keep_their_rest_pose() {
     let asset = GltfAsset::from_slice(&glb(&json, &bin), None).unwrap();
     let rig = asset.rig(SkinSelect::First).unwrap();
     assert_eq!(rig.joint_count(), 25);
-    let b = RigBinding::new(&rig, fixture::tiny_model().skeleton(), None).unwrap();
+    let b = rig.bind(fixture::tiny_model().skeleton(), None).unwrap();
     assert_eq!(b.driven_joints().len(), 24);
     assert_eq!(b.hips_joint(), 1);
     let trs = stream(&b, 6);

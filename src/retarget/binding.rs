@@ -1,75 +1,44 @@
-//! [`RigBinding`]: a glTF skin bound to the model's canonical skeleton, driven per tick.
+//! [`RigBinding`]: a [`Rig`] bound to the model's canonical skeleton, driven per tick.
 
 use super::BindError;
-use super::gltf::GltfRig;
 use super::humanoid::{BoneMapFile, HumanBone, HumanoidMap, match_humanoid};
+use super::rig::{Rig, Trs};
 use super::transfer::{Retarget, RetargetScratch};
 use crate::Error;
 use crate::skeleton::Skeleton;
 use crate::stream::Transform;
-use bytemuck::{Pod, Zeroable};
 use glam::{Mat4, Quat, Vec3};
 
-/// A joint's local transform as glTF stores it: translation, rotation `[x, y, z, w]`, scale
-/// (40 bytes, no padding).
-#[repr(C)]
-#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
-pub struct Trs {
-    /// Translation in the parent node's frame.
-    pub translation: [f32; 3],
-    /// Unit quaternion `[x, y, z, w]`.
-    pub rotation: [f32; 4],
-    /// Scale.
-    pub scale: [f32; 3],
-}
-
-impl Trs {
-    /// No translation or rotation, unit scale.
-    pub const IDENTITY: Trs = Trs {
-        translation: [0.0; 3],
-        rotation: [0.0, 0.0, 0.0, 1.0],
-        scale: [1.0; 3],
-    };
-
-    fn matrix(&self) -> Mat4 {
-        Mat4::from_scale_rotation_translation(
-            Vec3::from_array(self.scale),
-            Quat::from_array(self.rotation),
-            Vec3::from_array(self.translation),
-        )
-    }
-}
-
-/// A glTF skin bound to a source skeleton (the model's canonical skeleton): the humanoid map,
+/// A [`Rig`] bound to a source skeleton (the model's canonical skeleton): the humanoid map,
 /// the retarget with its precomputed per-joint corrections, and the fixed transforms needed to
-/// write glTF node transforms and skinning matrices.
+/// write the rig's local transforms and skinning matrices.
 ///
-/// The retarget target is the sub-skeleton of the skin below (and including) the mapped hips,
-/// in scene space: fixed ancestors (non-joint nodes such as a Z-up armature, and joints above
-/// the hips, e.g. a ground-level `root`) are folded into one root-space transform. Joints that
-/// are not below the hips keep their rest pose.
+/// The retarget target is the sub-skeleton of the rig below (and including) the mapped hips,
+/// in the rig's space: fixed ancestors (parent offsets such as a glTF Z-up armature node, and
+/// joints above the hips, e.g. a ground-level `root`) are folded into one root-space
+/// transform. Joints that are not below the hips keep their rest pose.
 #[derive(Clone, Debug)]
 pub struct RigBinding {
-    rig: GltfRig,
+    rig: Rig,
     map: HumanoidMap,
     retarget: Retarget,
-    /// Retarget (target skeleton) index to glTF joint index.
+    /// Retarget (target skeleton) index to rig joint index.
     sub: Vec<usize>,
-    /// glTF joint index to retarget index.
+    /// Rig joint index to retarget index.
     sub_of: Vec<Option<usize>>,
     hips: usize,
-    /// Inverse rotation of the hips' parent frame in the scene.
+    /// Inverse rotation of the hips' parent frame in the rig's space.
     hips_parent_rot_inv: Quat,
-    /// Inverse of the hips' parent frame in the scene.
+    /// Inverse of the hips' parent frame in the rig's space.
     hips_parent_inv: Mat4,
-    /// `pre_rot^-1` per glTF joint.
+    /// `pre_rot^-1` per joint.
     pre_rot_inv: Vec<Quat>,
     ibm: Vec<Mat4>,
     pre: Vec<Mat4>,
 }
 
 /// Scratch for [`RigBinding::apply`], made by [`RigBinding::scratch`]; after `apply` it holds
-/// every joint's world (scene) transform.
+/// every joint's world transform (the rig's space; a glTF rig's scene).
 #[derive(Clone, Debug)]
 pub struct BindingScratch {
     rt: RetargetScratch,
@@ -79,13 +48,13 @@ pub struct BindingScratch {
 }
 
 impl BindingScratch {
-    /// World (scene) transform of glTF joint `j` after the last [`RigBinding::apply`],
+    /// World transform of joint `j` after the last [`RigBinding::apply`],
     /// column-major (`None` when out of range).
     pub fn world_matrix(&self, j: usize) -> Option<[f32; 16]> {
         self.world.get(j).map(|m| m.to_cols_array())
     }
 
-    /// World (scene) position of glTF joint `j` after the last [`RigBinding::apply`].
+    /// World position of joint `j` after the last [`RigBinding::apply`].
     pub fn world_position(&self, j: usize) -> Option<[f32; 3]> {
         self.world.get(j).map(|m| m.w_axis.truncate().to_array())
     }
@@ -93,18 +62,35 @@ impl BindingScratch {
 
 impl RigBinding {
     /// Bind `rig` to `source` (the model's skeleton, canonical joint names): match humanoid
-    /// bones (see [`match_humanoid`]; `bone_map` overrides), map every humanoid bone to the
-    /// source's canonical joint, and precompute the corrections with rest alignment
-    /// (`Retarget::new(source, rig, map, align_rest = true, None)`). The root (hips)
-    /// translation is scaled by the ratio of the rig's to the source's hip height.
+    /// bones by the rig's joint names and hierarchy (see [`match_humanoid`]; `bone_map`
+    /// overrides), map every humanoid bone to the source's canonical joint, and precompute the
+    /// corrections with rest alignment (`Retarget::new(source, rig, map, align_rest = true,
+    /// None)`). The root (hips) translation is scaled by the ratio of the rig's to the
+    /// source's hip height.
+    ///
+    /// For a glTF rig use `GltfRig::bind` (feature `gltf`), which also passes the file's VRM
+    /// humanoid bones.
     pub fn new(
-        rig: &GltfRig,
+        rig: &Rig,
         source: &Skeleton,
         bone_map: Option<&BoneMapFile>,
     ) -> Result<RigBinding, BindError> {
+        Self::with_hints(rig, source, bone_map, None)
+    }
+
+    /// [`new`](Self::new) with humanoid hints: (VRM bone name, joint index) pairs that the
+    /// matching takes after `bone_map` and before the bundled maps, aliases and hierarchy
+    /// (a glTF file's VRM extension, or an engine's own humanoid description). Unknown bone
+    /// names and out-of-range joints are ignored.
+    pub fn with_hints(
+        rig: &Rig,
+        source: &Skeleton,
+        bone_map: Option<&BoneMapFile>,
+        hints: Option<&[(String, usize)]>,
+    ) -> Result<RigBinding, BindError> {
         let names = rig.names();
         let parents = rig.parents();
-        let map = match_humanoid(&names, &parents, rig.vrm_humanoid(), bone_map)?;
+        let map = match_humanoid(&names, &parents, hints, bone_map)?;
         let Some(hips) = map.get(HumanBone::Hips) else {
             return Err(BindError::MissingBones {
                 missing: vec!["hips"],
@@ -132,7 +118,7 @@ impl RigBinding {
         for (k, &j) in sub.iter().enumerate() {
             sub_of[j] = Some(k);
         }
-        // The hips' parent frame in the scene (fixed: everything above the hips keeps rest).
+        // The hips' parent frame in the rig's space (fixed: everything above the hips keeps rest).
         let hips_parent = match joints[hips].parent {
             Some(p) => Mat4::from_cols_array(&joints[p].rest_world) * joints[hips].pre,
             None => joints[hips].pre,
@@ -202,31 +188,31 @@ impl RigBinding {
     }
 
     /// The bound rig.
-    pub fn rig(&self) -> &GltfRig {
+    pub fn rig(&self) -> &Rig {
         &self.rig
     }
 
-    /// The humanoid map (glTF joint indices).
+    /// The humanoid map (the rig's joint indices).
     pub fn humanoid_map(&self) -> &HumanoidMap {
         &self.map
     }
 
-    /// The underlying retarget (target = the rig's hips subtree in scene space).
+    /// The underlying retarget (target = the rig's hips subtree in the rig's space).
     pub fn retarget(&self) -> &Retarget {
         &self.retarget
     }
 
-    /// glTF joint index of the hips.
+    /// Joint index of the hips.
     pub fn hips_joint(&self) -> usize {
         self.hips
     }
 
-    /// Number of glTF joints (the length of `apply`'s output buffers).
+    /// Number of the rig's joints (the length of `apply`'s output buffers).
     pub fn joint_count(&self) -> usize {
         self.rig.joint_count()
     }
 
-    /// The glTF joints the retarget drives (the hips and everything below), parents first.
+    /// The joints the retarget drives (the hips and everything below), parents first.
     pub fn driven_joints(&self) -> &[usize] {
         &self.sub
     }
@@ -251,12 +237,13 @@ impl RigBinding {
     /// `root` and `joints` are a [`Character`](crate::Character)'s pose as
     /// [`pose`](crate::Character::pose)/[`root_transform`](crate::Character::root_transform) or
     /// [`interpolated_pose`](crate::Character::interpolated_pose) give it (joint 0 relative to
-    /// the root, the others local). Writes, in glTF joint order, every joint's local
-    /// [`Trs`] into `out` (rest translation and scale; the hips get the scaled root motion
-    /// expressed in their parent node's frame) and, when given, the skinning matrices
-    /// (`world * inverse bind`, column-major, in scene space: a skinned mesh node's own
-    /// transform is not applied, as glTF specifies) into `skin`. World transforms stay in
-    /// `sc` ([`BindingScratch::world_position`]).
+    /// the root, the others local). Writes, in the rig's joint order, every joint's local
+    /// [`Trs`] into `out` (relative to its parent joint times its parent offset; rest
+    /// translation and scale; the hips get the scaled root motion expressed in their parent
+    /// frame) and, when given, the skinning matrices (`world * inverse bind`, column-major, in
+    /// the rig's space; for a glTF rig the scene: a skinned mesh node's own transform is not
+    /// applied, as glTF specifies) into `skin`. World transforms stay in `sc`
+    /// ([`BindingScratch::world_position`]).
     ///
     /// Allocation-free; errors (short buffers, non-finite input, a scratch of another binding)
     /// leave the outputs unspecified.

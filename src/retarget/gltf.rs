@@ -7,8 +7,11 @@
 //! none of the extensions change nodes or skins.
 
 use super::BindError;
-use super::binding::Trs;
-use glam::{Mat4, Quat};
+use super::binding::RigBinding;
+use super::humanoid::BoneMapFile;
+use super::rig::{IDENTITY_MATRIX, Rig, Trs};
+use crate::skeleton::Skeleton;
+use glam::Mat4;
 use gltf::json::Value;
 use std::path::{Path, PathBuf};
 
@@ -42,8 +45,9 @@ impl<'a> SkinSelect<'a> {
     }
 }
 
-fn io_err(path: &Path, e: impl std::fmt::Display) -> BindError {
+fn io_err(what: &'static str, path: &Path, e: impl std::fmt::Display) -> BindError {
     BindError::Io {
+        what,
         path: path.display().to_string(),
         message: e.to_string(),
     }
@@ -119,13 +123,13 @@ fn read_uri(uri: &str, base: Option<&Path>) -> Result<Vec<u8>, BindError> {
         ))
     })?;
     let p = base.join(percent_decode(uri));
-    std::fs::read(&p).map_err(|e| io_err(&p, e))
+    std::fs::read(&p).map_err(|e| io_err("glTF resource", &p, e))
 }
 
 impl GltfAsset {
     /// Load a `.gltf` or `.glb` file (external buffers are read relative to it).
     pub fn load(path: &Path) -> Result<GltfAsset, BindError> {
-        let bytes = std::fs::read(path).map_err(|e| io_err(path, e))?;
+        let bytes = std::fs::read(path).map_err(|e| io_err("glTF file", path, e))?;
         Self::from_slice(&bytes, path.parent()).map_err(|e| e.in_file(&path.display().to_string()))
     }
 
@@ -207,42 +211,25 @@ impl GltfAsset {
     }
 }
 
-/// One joint of a skin.
-#[derive(Clone, Debug, PartialEq)]
-pub struct RigJoint {
-    /// The node's name, made unique and non-empty (`joint<i>` when unnamed, `name#<i>` for a
-    /// repeated name).
-    pub name: String,
-    /// The node index.
-    pub node: usize,
-    /// The nearest ancestor that is a joint of this skin (glTF joint index).
-    pub parent: Option<usize>,
-    /// The node's rest local transform.
-    pub rest: Trs,
-    /// Inverse bind matrix, column-major.
-    pub inverse_bind: [f32; 16],
-    /// Rest transform from the scene, column-major (all ancestors applied).
-    pub rest_world: [f32; 16],
-    /// Fixed transform from the parent joint's frame (the scene, for a root joint) to the
-    /// node's parent frame: non-joint nodes in between.
-    pub(crate) pre: Mat4,
-    /// Rotation part of `pre`.
-    pub(crate) pre_rot: Quat,
-}
-
-/// A skin's joints in glTF joint order, with their hierarchy and rest pose.
+/// A glTF skin read as a [`Rig`] (joints in glTF joint order, the order of the skin's
+/// `joints`), plus what only glTF has: the skin, the node of every joint and the file's VRM
+/// humanoid bones.
 ///
-/// A skin may have several root joints and non-joint nodes above or between its joints; both
-/// are handled: the fixed transforms of non-joint nodes are folded into a fixed per-joint transform, and
-/// joints that are not below the mapped hips keep their rest pose when driven.
+/// The rig is built by [`Rig::with_parent_offsets`], the constructor an engine-filled rig
+/// goes through too: joint names are the nodes' names made unique and non-empty (`joint<i>`
+/// when unnamed, `name#<i>` for a repeated name); a joint's parent is its nearest ancestor
+/// node that is a joint of this skin; the fixed transforms of non-joint nodes between a joint
+/// and that parent (or above a root joint, like a Z-up `Armature` node) are the joint's parent
+/// offset; inverse bind matrices are the skin's (identity when the skin has none, as glTF
+/// specifies).
 #[derive(Clone, Debug, PartialEq)]
 pub struct GltfRig {
     /// Index of the skin in the document.
     pub skin: usize,
     /// The skin's name.
     pub skin_name: Option<String>,
-    joints: Vec<RigJoint>,
-    order: Vec<usize>,
+    rig: Rig,
+    nodes: Vec<usize>,
     vrm: Option<Vec<(String, usize)>>,
 }
 
@@ -289,31 +276,6 @@ impl GltfRig {
             }
         }
         let local: Vec<Mat4> = nodes.iter().map(|n| mat(n.transform().matrix())).collect();
-        // World transform of every node (cycle-safe: a chain longer than the node count fails).
-        let mut world = vec![None::<Mat4>; nn];
-        for i in 0..nn {
-            let mut chain = vec![i];
-            let mut p = node_parent[i];
-            while let Some(q) = p {
-                if world[q].is_some() {
-                    break;
-                }
-                chain.push(q);
-                if chain.len() > nn {
-                    return Err(BindError::Gltf("the node hierarchy has a cycle".into()));
-                }
-                p = node_parent[q];
-            }
-            let mut m = p.and_then(|q| world[q]).unwrap_or(Mat4::IDENTITY);
-            for &k in chain.iter().rev() {
-                m *= local[k];
-                world[k] = Some(m);
-            }
-        }
-        let world: Vec<Mat4> = world
-            .into_iter()
-            .map(|m| m.unwrap_or(Mat4::IDENTITY))
-            .collect();
 
         let joint_nodes: Vec<usize> = skin.joints().map(|n| n.index()).collect();
         let nj = joint_nodes.len();
@@ -329,12 +291,13 @@ impl GltfRig {
             }
             joint_of_node[n] = Some(j);
         }
-        let ibm: Vec<Mat4> = match skin
+        let ibm: Vec<[f32; 16]> = match skin
             .reader(|b| asset.buffers.get(b.index()).map(|v| v.as_slice()))
             .read_inverse_bind_matrices()
         {
-            Some(it) => it.map(mat).collect(),
-            None => vec![Mat4::IDENTITY; nj],
+            Some(it) => it.map(|m| mat(m).to_cols_array()).collect(),
+            // glTF: "When undefined, each matrix is a 4x4 identity matrix."
+            None => vec![IDENTITY_MATRIX; nj],
         };
         if ibm.len() != nj {
             return Err(BindError::Skin(format!(
@@ -343,22 +306,30 @@ impl GltfRig {
             )));
         }
         let mut used = std::collections::HashSet::new();
-        let mut joints = Vec::with_capacity(nj);
+        let mut names = Vec::with_capacity(nj);
+        let mut parents = Vec::with_capacity(nj);
+        let mut rest = Vec::with_capacity(nj);
+        let mut offsets = Vec::with_capacity(nj);
         for (j, &n) in joint_nodes.iter().enumerate() {
             let node = &nodes[n];
-            // Nearest joint ancestor, and the fixed product of the non-joint nodes in between.
+            // Nearest joint ancestor, and the fixed product of the non-joint nodes in between
+            // (a chain longer than the node count is a cycle).
             let mut pre = Mat4::IDENTITY;
             let mut parent = None;
             let mut p = node_parent[n];
+            let mut steps = 0;
             while let Some(q) = p {
                 if let Some(pj) = joint_of_node[q] {
                     parent = Some(pj);
                     break;
                 }
+                steps += 1;
+                if steps > nn {
+                    return Err(BindError::Gltf("the node hierarchy has a cycle".into()));
+                }
                 pre = local[q] * pre;
                 p = node_parent[q];
             }
-            let (_, pre_rot, _) = pre.to_scale_rotation_translation();
             let (t, r, s) = node.transform().decomposed();
             let base = match node.name() {
                 Some(x) if !x.is_empty() => x.to_string(),
@@ -370,74 +341,48 @@ impl GltfRig {
                 base
             };
             used.insert(name.clone());
-            let q = Quat::from_array(r);
-            let q = if q.length_squared() > 1e-12 && q.is_finite() {
-                q.normalize()
-            } else {
-                Quat::IDENTITY
-            };
-            joints.push(RigJoint {
-                name,
-                node: n,
-                parent,
-                rest: Trs {
-                    translation: t,
-                    rotation: q.to_array(),
-                    scale: s,
-                },
-                inverse_bind: ibm[j].to_cols_array(),
-                rest_world: world[n].to_cols_array(),
-                pre,
-                pre_rot: pre_rot.normalize(),
+            names.push(name);
+            parents.push(parent);
+            rest.push(Trs {
+                translation: t,
+                rotation: r,
+                scale: s,
             });
+            offsets.push(pre.to_cols_array());
         }
-        // Parents-first order: by number of joint ancestors, then joint index.
-        let depth: Vec<usize> = (0..nj)
-            .map(|j| {
-                let mut d = 0;
-                let mut p = joints[j].parent;
-                while let Some(q) = p {
-                    d += 1;
-                    p = joints[q].parent;
-                }
-                d
-            })
-            .collect();
-        let mut order: Vec<usize> = (0..nj).collect();
-        order.sort_by_key(|&j| (depth[j], j));
+        let rig = Rig::with_parent_offsets(&names, &parents, &rest, Some(&ibm), Some(&offsets))
+            .map_err(|e| match e {
+                BindError::Rig(m) => BindError::Skin(m),
+                e => e,
+            })?;
         let vrm = vrm_humanoid(&asset.json, &joint_of_node);
         Ok(GltfRig {
             skin: skin.index(),
             skin_name: skin.name().map(str::to_string),
-            joints,
-            order,
+            rig,
+            nodes: joint_nodes,
             vrm,
         })
     }
 
+    /// The skin as a format-neutral rig (glTF joint order).
+    pub fn rig(&self) -> &Rig {
+        &self.rig
+    }
+
+    /// The rig, without the glTF data.
+    pub fn into_rig(self) -> Rig {
+        self.rig
+    }
+
     /// Number of joints.
     pub fn joint_count(&self) -> usize {
-        self.joints.len()
+        self.rig.joint_count()
     }
 
-    /// The joints in glTF joint order.
-    pub fn joints(&self) -> &[RigJoint] {
-        &self.joints
-    }
-
-    /// Joint names (unique), glTF joint order.
-    pub fn names(&self) -> Vec<String> {
-        self.joints.iter().map(|j| j.name.clone()).collect()
-    }
-
-    /// Parent joint of every joint, glTF joint order.
-    pub fn parents(&self) -> Vec<Option<usize>> {
-        self.joints.iter().map(|j| j.parent).collect()
-    }
-
-    /// Joint indices with parents before children.
-    pub fn order(&self) -> &[usize] {
-        &self.order
+    /// The node index of every joint, glTF joint order.
+    pub fn nodes(&self) -> &[usize] {
+        &self.nodes
     }
 
     /// The document's VRM humanoid bones (from `VRMC_vrm` 1.0 or `VRM` 0.x) as (VRM bone name,
@@ -446,10 +391,14 @@ impl GltfRig {
         self.vrm.as_deref()
     }
 
-    /// Rest position of joint `j` in the scene.
-    pub fn rest_position(&self, j: usize) -> [f32; 3] {
-        let m = Mat4::from_cols_array(&self.joints[j].rest_world);
-        m.w_axis.truncate().to_array()
+    /// Bind the skin to `source`: [`RigBinding::with_hints`] with the file's VRM humanoid
+    /// bones as hints (an explicit `bone_map` still wins).
+    pub fn bind(
+        &self,
+        source: &Skeleton,
+        bone_map: Option<&BoneMapFile>,
+    ) -> Result<RigBinding, BindError> {
+        RigBinding::with_hints(&self.rig, source, bone_map, self.vrm_humanoid())
     }
 }
 

@@ -225,6 +225,7 @@ impl BoneMapFile {
     /// Read and parse a RON bone map file.
     pub fn load(path: &std::path::Path) -> Result<BoneMapFile, BindError> {
         let text = std::fs::read_to_string(path).map_err(|e| BindError::Io {
+            what: "bone map",
             path: path.display().to_string(),
             message: e.to_string(),
         })?;
@@ -275,7 +276,7 @@ impl std::fmt::Display for MatchKind {
 }
 
 /// A resolved humanoid map: per [`HumanBone`], the index of the joint (in the order of the
-/// joint list it was matched against, e.g. the glTF skin's joints) and how it was found.
+/// joint list it was matched against, e.g. the rig's joints) and how it was found.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct HumanoidMap {
     bones: [Option<(usize, MatchKind)>; HumanBone::COUNT],
@@ -629,7 +630,7 @@ fn check_nesting(
         let Some(pj) = m.get(p) else { continue };
         if !is_ancestor(parents, pj, j) {
             return Err(BindError::BoneMap(format!(
-                "{} ({}) is not below {} ({}) in the skin's hierarchy",
+                "{} ({}) is not below {} ({}) in the rig's hierarchy",
                 b.vrm_name(),
                 names[j],
                 p.vrm_name(),

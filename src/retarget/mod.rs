@@ -12,43 +12,57 @@
 //! turned so its bone points at its nearest mapped descendant like the source's rest bone
 //! (several descendants: the least-squares rotation of all those directions).
 //!
-//! For glTF rigs ([`GltfAsset`] → [`GltfRig`] → [`RigBinding`]) bones are matched by VRM
-//! humanoid names ([`humanoid`]), the target is the skin below the hips in scene space, and
-//! [`RigBinding::apply`] writes glTF-order local TRS and skinning matrices per tick without
-//! allocating. See `docs/retarget.md`.
+//! A target rig is a [`Rig`] (joint names, parents, rest local transforms, inverse bind
+//! matrices), filled by an engine from its own skeleton or read from a glTF skin
+//! (`GltfAsset` → `GltfRig`, feature `gltf`). [`RigBinding`] matches its bones by VRM
+//! humanoid names ([`humanoid`]), the target is the rig below the hips in the rig's space,
+//! and [`RigBinding::apply`] writes local TRS and skinning matrices in the rig's joint order
+//! per tick without allocating. See `docs/retarget.md`.
 
 mod binding;
+#[cfg(feature = "gltf")]
 mod gltf;
 pub mod humanoid;
+mod rig;
 mod transfer;
 
-pub use binding::{BindingScratch, RigBinding, Trs};
-pub use gltf::{GltfAsset, GltfRig, RigJoint, SkinSelect};
+pub use binding::{BindingScratch, RigBinding};
+#[cfg(feature = "gltf")]
+pub use gltf::{GltfAsset, GltfRig, SkinSelect};
 pub use humanoid::{BoneMapFile, HumanBone, HumanoidMap, MatchKind, match_humanoid};
+pub use rig::{IDENTITY_MATRIX, Rig, RigJoint, Trs};
 pub use transfer::{Retarget, RetargetError, RetargetScratch, hip_height};
 
-/// Why a glTF rig cannot be loaded or bound.
+/// Why a rig cannot be described, loaded or bound.
 #[derive(Clone, Debug, PartialEq)]
 pub enum BindError {
     /// A file could not be read.
     Io {
+        /// What the file is (`"glTF file"`, `"glTF resource"`, `"bone map"`).
+        what: &'static str,
         /// The file.
         path: String,
         /// The system's message.
         message: String,
     },
-    /// The document is not valid glTF 2.0 (or uses something this loader cannot read).
+    /// The rig description is invalid: array lengths, names, a parent out of range or a
+    /// cycle, non-finite values, rotations that are not unit quaternions, too many joints
+    /// ([`Rig::new`]).
+    Rig(String),
+    /// The document is not valid glTF 2.0 (or uses something this loader cannot read). Only
+    /// the glTF loader (feature `gltf`) returns it.
     Gltf(String),
-    /// The skin cannot be used (none, out of range, bad joints or inverse bind matrices).
+    /// The skin cannot be used (none, out of range, bad joints or inverse bind matrices, a
+    /// degenerate hierarchy).
     Skin(String),
     /// A bone map is malformed or inconsistent with the skin.
     BoneMap(String),
     /// The rig lacks required humanoid bones: it is not a humanoid (a quadruped, a prop) or its
-    /// names are unknown (pass an explicit bone map).
+    /// names are unknown (pass an explicit bone map). The message ends with the joint list.
     MissingBones {
         /// VRM names of the required bones that were not found.
         missing: Vec<&'static str>,
-        /// The skin's joint names.
+        /// The rig's joint names.
         joints: Vec<String>,
     },
     /// The retarget could not be built.
@@ -61,6 +75,7 @@ impl BindError {
         match self {
             BindError::Gltf(m) => BindError::Gltf(format!("{file}: {m}")),
             BindError::Skin(m) => BindError::Skin(format!("{file}: {m}")),
+            BindError::Rig(m) => BindError::Rig(format!("{file}: {m}")),
             e => e,
         }
     }
@@ -69,15 +84,20 @@ impl BindError {
 impl std::fmt::Display for BindError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            BindError::Io { path, message } => write!(f, "{path}: {message}"),
+            BindError::Io {
+                what,
+                path,
+                message,
+            } => write!(f, "{what} {path}: {message}"),
+            BindError::Rig(m) => write!(f, "invalid rig: {m}"),
             BindError::Gltf(m) => write!(f, "invalid glTF: {m}"),
             BindError::Skin(m) => write!(f, "unusable skin: {m}"),
             BindError::BoneMap(m) => write!(f, "bone map: {m}"),
             BindError::MissingBones { missing, joints } => write!(
                 f,
                 "cannot retarget: the rig is not a humanoid this runtime can drive; missing \
-                 required humanoid bones (VRM names): {}. The skin's {} joints are: {}. Give an \
-                 explicit RON bone map if this is a humanoid with unusual names",
+                 required humanoid bones (VRM names): {}. Give an explicit RON bone map if this \
+                 is a humanoid with unusual names. The rig's {} joints are: {}",
                 missing.join(", "),
                 joints.len(),
                 joints.join(", ")

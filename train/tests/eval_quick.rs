@@ -6,13 +6,18 @@ use dfn_train::eval::{EvalOptions, datacheck, report, run};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-fn data() -> Option<dfn_train::data::Dataset> {
+/// The data of `families` (every family of the data directory when empty).
+fn data(families: &[&str]) -> Option<dfn_train::data::Dataset> {
     let dir = data_dir();
     if !dir.join("cmu").join("index.tsv").exists() {
         eprintln!("skipping: DFN data not found at {}", dir.display());
         return None;
     }
-    Some(load(&dir, &DataOptions::default()).expect("the data loads"))
+    let opt = DataOptions {
+        families: families.iter().map(|f| f.to_string()).collect(),
+        ..DataOptions::default()
+    };
+    Some(load(&dir, &opt).expect("the data loads"))
 }
 
 fn out_dir(name: &str) -> PathBuf {
@@ -32,7 +37,11 @@ fn assert_png(p: &Path) {
 
 #[test]
 fn quick_eval_of_the_fixture_writes_json_and_pngs() {
-    let Some(ds) = data() else { return };
+    // The CMU families: they have no idle class, so the fixture's idle seed is evaluated
+    // against all classes (with ACCAD's idle clips it would be evaluated against those).
+    let Some(ds) = data(&["cmu", "cmu_daz"]) else {
+        return;
+    };
     let model = Arc::new(dfn::fixture::dfn_sized_model());
     let dir = out_dir("eval-quick");
     let opts = EvalOptions::quick(&dir);
@@ -86,7 +95,7 @@ fn quick_eval_of_the_fixture_writes_json_and_pngs() {
 
 #[test]
 fn data_check_summarises_and_renders() {
-    let Some(ds) = data() else { return };
+    let Some(ds) = data(&[]) else { return };
     let (classes, families) = datacheck::summarize(&ds);
     let clips: usize = classes.iter().map(|c| c.clips).sum();
     assert_eq!(clips, ds.clips.len());
@@ -95,9 +104,19 @@ fn data_check_summarises_and_renders() {
     assert!(text.contains("walk") && text.contains("total"));
     let dir = out_dir("data-check");
     let files = datacheck::render(&ds, &dir).unwrap();
-    assert_eq!(files.len(), 2);
-    for f in &files {
+    let pngs: Vec<_> = files
+        .iter()
+        .filter(|f| f.extension().is_some_and(|e| e == "png"))
+        .collect();
+    // data-check.png and one class strip per family.
+    assert_eq!(pngs.len(), 1 + families.iter().filter(|f| f.mapped).count());
+    for f in pngs {
         assert_png(f);
     }
+    let json = std::fs::read_to_string(dir.join("data-check.json")).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert!(v["classes"].as_array().is_some_and(|c| !c.is_empty()));
+    let md = std::fs::read_to_string(dir.join("data-check.md")).unwrap();
+    assert!(md.contains("| walk |") && md.contains("**total**"));
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -1,16 +1,19 @@
-//! `dfn data check`: a summary of the dataset per class and per skeleton family, plus stick-
-//! figure filmstrips of the retargeted canonical skeleton so the retarget can be looked at.
+//! `dfn data check`: a summary of the dataset per class, per skeleton family and per
+//! performer (heights, ground, speeds, pose agreement between performers and families, the
+//! source unit and rest pose), plus stick-figure filmstrips of the retargeted canonical
+//! skeleton so the retarget can be looked at, and the summary as JSON and markdown.
 
 use super::datastats::FrameFeat;
 use super::metrics::quantile;
-use crate::data::{Clip, Dataset, RATE_HZ, facing};
+use crate::data::{Clip, Dataset, RATE_HZ, RestFit, facing};
 use crate::plot::{FilmRow, StickSkeleton, View, filmstrip};
-use glam::{Quat, Vec3};
+use glam::{Quat, Vec3, Vec4};
+use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 /// One class of the summary.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct ClassRow {
     /// Class label.
     pub class: String,
@@ -30,14 +33,74 @@ pub struct ClassRow {
     pub trimmed: usize,
     /// Clips held out.
     pub held_out_clips: usize,
+    /// Minutes per family (sorted by family).
+    pub family_minutes: Vec<(String, f64)>,
+}
+
+/// One (performer, class) of a family: per-clip statistics, as (median, min, max) over clips.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct PerformerRow {
+    /// Performer (`subject` of the index).
+    pub subject: String,
+    /// Class.
+    pub class: String,
+    /// Clips.
+    pub clips: usize,
+    /// Minutes.
+    pub minutes: f64,
+    /// Mean hips height of a clip (m).
+    pub hips: [f64; 3],
+    /// Median height of the lowest foot joint of a clip (m).
+    pub foot: [f64; 3],
+    /// Fastest 1-second window of horizontal hips speed of a clip (m/s).
+    pub best_speed: [f64; 3],
+    /// The same in the source's own metres (divided by the clip's root scale over the unit:
+    /// the performer's true speed when the root scale is the hip-height ratio).
+    pub best_speed_source: [f64; 3],
+}
+
+/// Agreement of two mean poses (the mean local rotation of every joint, hips relative to the
+/// facing frame, over all frames of the clips of a class).
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct PoseRow {
+    /// Class.
+    pub class: String,
+    /// First side: `family/subject`, or `family` for all of its clips of the class.
+    pub a: String,
+    /// Second side.
+    pub b: String,
+    /// Mean over joints of the angle between the two mean rotations (degrees).
+    pub mean_deg: f64,
+    /// Largest such angle (degrees).
+    pub max_deg: f64,
+    /// The joint with the largest angle.
+    pub worst: String,
 }
 
 /// Body-shape statistics of one family (metres, world frame, over all its frames), chosen to
-/// expose retarget errors: on the shared canonical skeleton both families should agree.
-#[derive(Clone, Debug, Default, PartialEq)]
+/// expose retarget errors: on the shared canonical skeleton the families should agree.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct FamilyRow {
     /// Family.
     pub family: String,
+    /// Whether the family has a map file (families without one are listed, not loaded).
+    pub mapped: bool,
+    /// The map file's unit (metres per file unit).
+    pub unit: f64,
+    /// Median over clips of the source rest hip height in metres (file units times `unit`).
+    pub source_hip_m: f64,
+    /// Median over clips of the applied root scale (canonical metres per file unit).
+    pub root_scale: f64,
+    /// Median over clips of the ground shift applied (m).
+    pub ground_shift: f64,
+    /// Rest pose of the map (`Zero`, `Motion`) and, for `Motion`, one line per calibration
+    /// group (clips, frames, how each joint was fitted).
+    pub rest: Vec<String>,
+    /// Per performer and class.
+    pub performers: Vec<PerformerRow>,
+    /// Pose agreement between this family's performers (same class), and between this family
+    /// and each family before it (same class).
+    pub poses: Vec<PoseRow>,
     /// Clips.
     pub clips: usize,
     /// Minutes.
@@ -91,12 +154,231 @@ pub fn summarize(ds: &Dataset) -> (Vec<ClassRow>, Vec<FamilyRow>) {
     }
     for r in classes.values_mut() {
         r.minutes = r.frames as f64 / RATE_HZ / 60.0;
+        r.families.sort();
+        r.family_minutes = r
+            .families
+            .iter()
+            .map(|f| {
+                let n: usize = ds
+                    .clips
+                    .iter()
+                    .filter(|c| &c.family == f && c.class == r.class)
+                    .map(|c| c.frames())
+                    .sum();
+                (f.clone(), n as f64 / RATE_HZ / 60.0)
+            })
+            .collect();
     }
+    let fams = families_of(ds);
+    let mut families: Vec<FamilyRow> = fams.iter().map(|f| family_row(ds, f)).collect();
+    for (i, f) in fams.iter().enumerate() {
+        families[i].poses.extend(fams[..i].iter().flat_map(|g| {
+            shared_classes(ds, g, f)
+                .into_iter()
+                .map(|cl| pose_row(ds, &cl, (g, None), (f, None)))
+        }));
+    }
+    for u in &ds.unmapped {
+        families.push(FamilyRow {
+            family: u.clone(),
+            ..Default::default()
+        });
+    }
+    (classes.into_values().collect(), families)
+}
+
+/// The families with clips, sorted.
+fn families_of(ds: &Dataset) -> Vec<String> {
     let mut fams: Vec<String> = ds.clips.iter().map(|c| c.family.clone()).collect();
     fams.sort();
     fams.dedup();
-    let families = fams.iter().map(|f| family_row(ds, f)).collect();
-    (classes.into_values().collect(), families)
+    fams
+}
+
+/// Performers of a family, sorted by frames (most first), then name.
+fn performers_of(ds: &Dataset, family: &str) -> Vec<String> {
+    let mut n: BTreeMap<&str, usize> = BTreeMap::new();
+    for c in ds.clips.iter().filter(|c| c.family == family) {
+        *n.entry(&c.subject).or_default() += c.frames();
+    }
+    let mut v: Vec<(&str, usize)> = n.into_iter().collect();
+    v.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(b.0)));
+    v.into_iter().map(|(s, _)| s.to_string()).collect()
+}
+
+/// Classes present in both families (or both performers of one family), sorted.
+fn shared_classes(ds: &Dataset, a: &str, b: &str) -> Vec<String> {
+    let classes = |f: &str| -> Vec<String> {
+        let mut v: Vec<String> = ds
+            .clips
+            .iter()
+            .filter(|c| c.family == f)
+            .map(|c| c.class.clone())
+            .collect();
+        v.sort();
+        v.dedup();
+        v
+    };
+    let cb = classes(b);
+    classes(a).into_iter().filter(|c| cb.contains(c)).collect()
+}
+
+/// Median, min and max.
+fn spread3(v: &[f64]) -> [f64; 3] {
+    [quantile(v, 0.5), quantile(v, 0.0), quantile(v, 1.0)]
+}
+
+/// Fastest 1-second window of horizontal hips speed (m/s); the whole clip when shorter.
+pub fn best_speed(c: &Clip) -> f64 {
+    let n = c.frames();
+    let w = (RATE_HZ.round() as usize).min(n.saturating_sub(1)).max(1);
+    let h = |f: usize| Vec3::new(c.hips[f][0], 0.0, c.hips[f][2]);
+    (0..n.saturating_sub(w))
+        .map(|f| ((h(f + w) - h(f)).length() as f64) * RATE_HZ / w as f64)
+        .fold(0.0, f64::max)
+}
+
+/// Median height of the lowest foot joint (feet and toes) of a clip (m).
+pub fn foot_height(ds: &Dataset, c: &Clip) -> f64 {
+    foot_median(ds, c)
+}
+
+/// Mean local rotation per joint over `clips` (hips relative to the facing frame).
+pub fn mean_pose<'a>(j: usize, clips: impl Iterator<Item = &'a Clip>) -> Vec<Quat> {
+    let mut acc = vec![Vec4::ZERO; j];
+    let mut first: Vec<Option<Quat>> = vec![None; j];
+    for c in clips {
+        for f in 0..c.frames() {
+            for k in 0..j {
+                let q = Quat::from_array(c.quats[f * j + k]);
+                let r = *first[k].get_or_insert(q);
+                acc[k] += Vec4::from(if q.dot(r) < 0.0 { -q } else { q });
+            }
+        }
+    }
+    acc.into_iter()
+        .map(|a| Quat::from_vec4(a).normalize())
+        .collect()
+}
+
+/// Compare the mean poses of class `class` of `(family, performer)` a and b (`None`: all
+/// performers). The HeadEnd leaf (an End Site: its rotation moves nothing) is left out.
+pub fn pose_row(
+    ds: &Dataset,
+    class: &str,
+    a: (&str, Option<&str>),
+    b: (&str, Option<&str>),
+) -> PoseRow {
+    let s = &ds.skeleton;
+    let j = s.len();
+    let mean = |(f, p): (&str, Option<&str>)| {
+        mean_pose(
+            j,
+            ds.clips
+                .iter()
+                .filter(|c| c.family == f && c.class == class && p.is_none_or(|p| c.subject == p)),
+        )
+    };
+    let (ma, mb) = (mean(a), mean(b));
+    let label = |(f, p): (&str, Option<&str>)| match p {
+        Some(p) => format!("{f}/{p}"),
+        None => f.to_string(),
+    };
+    let mut row = PoseRow {
+        class: class.to_string(),
+        a: label(a),
+        b: label(b),
+        ..Default::default()
+    };
+    let mut n = 0;
+    for k in (0..j).filter(|&k| s.names[k] != "HeadEnd") {
+        let d = ma[k].angle_between(mb[k]).to_degrees() as f64;
+        row.mean_deg += d;
+        n += 1;
+        if d > row.max_deg {
+            row.max_deg = d;
+            row.worst = s.names[k].clone();
+        }
+    }
+    row.mean_deg /= n.max(1) as f64;
+    row
+}
+
+fn performer_rows(ds: &Dataset, family: &str) -> Vec<PerformerRow> {
+    let mut out = Vec::new();
+    for p in performers_of(ds, family) {
+        let mut classes: Vec<&str> = ds
+            .clips
+            .iter()
+            .filter(|c| c.family == family && c.subject == p)
+            .map(|c| c.class.as_str())
+            .collect();
+        classes.sort();
+        classes.dedup();
+        for cl in classes {
+            let clips: Vec<&Clip> = ds
+                .clips
+                .iter()
+                .filter(|c| c.family == family && c.subject == p && c.class == cl)
+                .collect();
+            let hips: Vec<f64> = clips
+                .iter()
+                .map(|c| c.hips.iter().map(|h| h[1] as f64).sum::<f64>() / c.frames() as f64)
+                .collect();
+            let foot: Vec<f64> = clips.iter().map(|c| foot_median(ds, c)).collect();
+            let speed: Vec<f64> = clips.iter().map(|c| best_speed(c)).collect();
+            let unit = ds
+                .maps
+                .get(family)
+                .map(|m| m.unit as f64)
+                .unwrap_or(f64::NAN);
+            let speed_src: Vec<f64> = clips
+                .iter()
+                .map(|c| best_speed(c) * unit / c.root_scale as f64)
+                .collect();
+            out.push(PerformerRow {
+                subject: p.clone(),
+                class: cl.to_string(),
+                clips: clips.len(),
+                minutes: clips.iter().map(|c| c.frames()).sum::<usize>() as f64 / RATE_HZ / 60.0,
+                hips: spread3(&hips),
+                foot: spread3(&foot),
+                best_speed: spread3(&speed),
+                best_speed_source: spread3(&speed_src),
+            });
+        }
+    }
+    out
+}
+
+fn rest_lines(ds: &Dataset, family: &str) -> Vec<String> {
+    let Some(m) = ds.maps.get(family) else {
+        return vec![];
+    };
+    let mut v = vec![format!("{:?}", m.rest)];
+    for (f, first, clips, mr) in &ds.rests {
+        if f != family {
+            continue;
+        }
+        let fits: Vec<String> = ds
+            .skeleton
+            .names
+            .iter()
+            .zip(&mr.fits)
+            .filter_map(|(n, fit)| match fit {
+                RestFit::Unmapped => None,
+                RestFit::Directions(k) => Some(format!("{n}:LSQ{k}")),
+                RestFit::Twist(t) => Some(format!("{n}:twist{t:+.0}")),
+                RestFit::MeanLocal => Some(format!("{n}:mean")),
+            })
+            .collect();
+        v.push(format!(
+            "group of {clips} clips (first {first}), {} frames: {}",
+            mr.frames,
+            fits.join(" ")
+        ));
+    }
+    v
 }
 
 fn family_row(ds: &Dataset, family: &str) -> FamilyRow {
@@ -147,8 +429,45 @@ fn family_row(ds: &Dataset, family: &str) -> FamilyRow {
         }
     }
     let n = n.max(1) as f64;
+    // Through the shortest decimal form: 0.01, not 0.009999999776.
+    let unit = ds
+        .maps
+        .get(family)
+        .and_then(|m| m.unit.to_string().parse::<f64>().ok())
+        .unwrap_or(f64::NAN);
+    let per_clip = |f: &dyn Fn(&Clip) -> f64| -> f64 {
+        quantile(&clips.iter().map(|c| f(c)).collect::<Vec<f64>>(), 0.5)
+    };
+    let perf = performers_of(ds, family);
+    let mut poses = Vec::new();
+    for (i, a) in perf.iter().enumerate() {
+        for b in &perf[i + 1..] {
+            let classes = |p: &str| -> Vec<String> {
+                let mut v: Vec<String> = clips
+                    .iter()
+                    .filter(|c| c.subject == p)
+                    .map(|c| c.class.clone())
+                    .collect();
+                v.sort();
+                v.dedup();
+                v
+            };
+            let cb = classes(b);
+            for cl in classes(a).into_iter().filter(|c| cb.contains(c)) {
+                poses.push(pose_row(ds, &cl, (family, Some(a)), (family, Some(b))));
+            }
+        }
+    }
     FamilyRow {
         family: family.to_string(),
+        mapped: true,
+        unit,
+        source_hip_m: per_clip(&|c| c.source_hip_height as f64 * unit),
+        root_scale: per_clip(&|c| c.root_scale as f64),
+        ground_shift: per_clip(&|c| c.ground_shift as f64),
+        rest: rest_lines(ds, family),
+        performers: performer_rows(ds, family),
+        poses,
         clips: clips.len(),
         minutes: frames as f64 / RATE_HZ / 60.0,
         hips_median: quantile(&v[0], 0.5),
@@ -168,7 +487,22 @@ fn family_row(ds: &Dataset, family: &str) -> FamilyRow {
 /// Warnings about likely retarget or trimming problems in the family rows.
 pub fn warnings(families: &[FamilyRow]) -> Vec<String> {
     let mut w = Vec::new();
-    for f in families {
+    for f in families.iter().filter(|f| !f.mapped) {
+        w.push(format!(
+            "{}: the data directory has this family but assets/joint_maps has no {}.ron: not \
+             loaded (add a map file, docs/training.md)",
+            f.family, f.family
+        ));
+    }
+    let families: Vec<&FamilyRow> = families.iter().filter(|f| f.mapped).collect();
+    for f in &families {
+        if !(0.6..=1.3).contains(&f.source_hip_m) {
+            w.push(format!(
+                "{}: the source rest hip height is {:.2} m at the map's unit {} m (expected \
+                 0.6-1.3 m for an adult): is the unit right?",
+                f.family, f.source_hip_m, f.unit
+            ));
+        }
         if f.upleg_rel_hips > -0.03 {
             w.push(format!(
                 "{}: the up-leg (hip) joints sit {:+.3} m relative to the hips joint (expected about \
@@ -211,7 +545,12 @@ pub fn warnings(families: &[FamilyRow]) -> Vec<String> {
             ));
         }
     }
-    if let [a, b] = families {
+    let reference = families.iter().position(|f| f.family == "cmu").unwrap_or(0);
+    for (i, b) in families.iter().enumerate() {
+        if i == reference {
+            continue;
+        }
+        let a = families[reference];
         for (name, x, y) in [
             ("head above hips", a.head_above_hips, b.head_above_hips),
             (
@@ -272,6 +611,8 @@ pub fn table(classes: &[ClassRow], families: &[FamilyRow]) -> String {
     s.push_str(
         "held-out: frames (clips); trimmed: leading calibration T-pose frames removed (30 Hz)\n\n",
     );
+    s.push_str(&minutes_table(classes));
+    s.push('\n');
     s.push_str(&format!(
         "{:<8} {:>5} {:>7} {:>6} {:>9} {:>10} {:>7} {:>10} {:>10} {:>8} {:>8} {:>8} {:>11}\n",
         "family",
@@ -288,7 +629,7 @@ pub fn table(classes: &[ClassRow], families: &[FamilyRow]) -> String {
         "start v",
         "v p99"
     ));
-    for f in families {
+    for f in families.iter().filter(|f| f.mapped) {
         s.push_str(&format!(
             "{:<8} {:>5} {:>7.2} {:>6.3} {:>9.3} {:>10.3} {:>6.0}d {:>10} {:>10.3} {:>7.1}% {:>7.1}% {:>8.1} {:>11.1}\n",
             f.family,
@@ -314,6 +655,12 @@ pub fn table(classes: &[ClassRow], families: &[FamilyRow]) -> String {
          start v = largest joint\nspeed frame 0 -> 1 (m/s); v p99 = 99th pct of the per-frame \
          largest joint speed elsewhere\n",
     );
+    s.push('\n');
+    s.push_str(&source_table(families));
+    s.push('\n');
+    s.push_str(&performer_table(families));
+    s.push('\n');
+    s.push_str(&pose_table(families));
     let w = warnings(families);
     if !w.is_empty() {
         s.push('\n');
@@ -321,6 +668,132 @@ pub fn table(classes: &[ClassRow], families: &[FamilyRow]) -> String {
             s.push_str(&format!("WARNING {l}\n"));
         }
     }
+    s
+}
+
+/// Minutes per class (rows) and family (columns), with totals.
+pub fn minutes_table(classes: &[ClassRow]) -> String {
+    let mut fams: Vec<&str> = classes
+        .iter()
+        .flat_map(|c| c.family_minutes.iter().map(|(f, _)| f.as_str()))
+        .collect();
+    fams.sort();
+    fams.dedup();
+    let mut s = format!("{:<8}", "minutes");
+    for f in &fams {
+        s.push_str(&format!(" {f:>8}"));
+    }
+    s.push_str(&format!(" {:>8}\n", "total"));
+    let mut tot = vec![0.0; fams.len() + 1];
+    for c in classes {
+        s.push_str(&format!("{:<8}", c.class));
+        for (i, f) in fams.iter().enumerate() {
+            let m = c
+                .family_minutes
+                .iter()
+                .find(|(g, _)| g == f)
+                .map(|x| x.1)
+                .unwrap_or(0.0);
+            tot[i] += m;
+            s.push_str(&format!(" {m:>8.2}"));
+        }
+        tot[fams.len()] += c.minutes;
+        s.push_str(&format!(" {:>8.2}\n", c.minutes));
+    }
+    s.push_str(&format!("{:<8}", "total"));
+    for t in tot {
+        s.push_str(&format!(" {t:>8.2}"));
+    }
+    s.push('\n');
+    s
+}
+
+/// Per family: the map's unit, the source hip height it implies, the root scale and ground
+/// shift applied, the rest pose.
+pub fn source_table(families: &[FamilyRow]) -> String {
+    let mut s = format!(
+        "{:<8} {:>9} {:>11} {:>10} {:>12}  rest\n",
+        "family", "unit (m)", "src hips m", "root scale", "ground shift"
+    );
+    for f in families.iter().filter(|f| f.mapped) {
+        s.push_str(&format!(
+            "{:<8} {:>9} {:>11.3} {:>10.5} {:>12.3}  {}\n",
+            f.family,
+            f.unit,
+            f.source_hip_m,
+            f.root_scale,
+            f.ground_shift,
+            f.rest.first().map(String::as_str).unwrap_or("")
+        ));
+        for l in f.rest.iter().skip(1) {
+            s.push_str(&format!("         {l}\n"));
+        }
+    }
+    s.push_str(
+        "src hips m = source rest hip height x unit; root scale = canonical metres per file unit \
+         (hip-height ratio); ground shift = vertical shift of the hips (medians over clips)\n",
+    );
+    s
+}
+
+/// Per family, performer and class: clip statistics as median [min, max] over clips.
+pub fn performer_table(families: &[FamilyRow]) -> String {
+    let mut s = format!(
+        "{:<8} {:<10} {:<8} {:>5} {:>7}  {:<19}  {:<19}  {:<19}  {:<19}\n",
+        "family",
+        "performer",
+        "class",
+        "clips",
+        "minutes",
+        "hips m",
+        "lowest foot m",
+        "best 1 s m/s",
+        "best 1 s source m/s"
+    );
+    let r3 = |v: [f64; 3]| format!("{:.2} [{:.2}-{:.2}]", v[0], v[1], v[2]);
+    let r3f = |v: [f64; 3]| format!("{:.3} [{:.3}-{:.3}]", v[0], v[1], v[2]);
+    for f in families.iter().filter(|f| f.mapped) {
+        for p in &f.performers {
+            s.push_str(&format!(
+                "{:<8} {:<10} {:<8} {:>5} {:>7.2}  {:<19}  {:<19}  {:<19}  {:<19}\n",
+                f.family,
+                p.subject,
+                p.class,
+                p.clips,
+                p.minutes,
+                r3(p.hips),
+                r3f(p.foot),
+                r3(p.best_speed),
+                r3(p.best_speed_source)
+            ));
+        }
+    }
+    s.push_str(
+        "hips = mean hips height of a clip; lowest foot = median height of the lowest foot joint; \
+         best 1 s = fastest 1-second window of horizontal hips speed\n(source: in the performer's \
+         own metres, before the hip-height root scale); median [min-max] over clips\n",
+    );
+    s
+}
+
+/// Pose agreement rows of every family.
+pub fn pose_table(families: &[FamilyRow]) -> String {
+    let mut s = format!(
+        "{:<8} {:<20} {:<20} {:>9} {:>8}  worst joint\n",
+        "class", "mean pose a", "mean pose b", "mean deg", "max deg"
+    );
+    for f in families {
+        for p in &f.poses {
+            s.push_str(&format!(
+                "{:<8} {:<20} {:<20} {:>9.1} {:>8.1}  {}\n",
+                p.class, p.a, p.b, p.mean_deg, p.max_deg, p.worst
+            ));
+        }
+    }
+    s.push_str(
+        "angle between the mean local rotations (hips: facing-relative) of two sets of clips of a \
+         class, mean and max over joints\n",
+    );
     s
 }
 
@@ -357,20 +830,17 @@ fn foot_median(ds: &Dataset, c: &Clip) -> f64 {
     quantile(&v, 0.5)
 }
 
-/// The clip shown for a family: among its walk clips of at least 3 s the one whose feet are
-/// lowest (flat ground rather than uneven terrain), else its longest clip.
-fn pick_clip<'a>(ds: &'a Dataset, family: &str) -> Option<&'a Clip> {
+/// The clip shown for a family (and performer): among its walk clips of at least 3 s the one
+/// whose feet are lowest (flat ground rather than uneven terrain), else its longest clip.
+fn pick_clip<'a>(ds: &'a Dataset, family: &str, performer: Option<&str>) -> Option<&'a Clip> {
     let three = (3.0 * RATE_HZ) as usize;
+    let mine = |c: &&Clip| c.family == family && performer.is_none_or(|p| c.subject == p);
     ds.clips
         .iter()
-        .filter(|c| c.family == family && c.class == "walk" && c.frames() >= three)
+        .filter(mine)
+        .filter(|c| c.class == "walk" && c.frames() >= three)
         .min_by(|a, b| foot_median(ds, a).total_cmp(&foot_median(ds, b)))
-        .or_else(|| {
-            ds.clips
-                .iter()
-                .filter(|c| c.family == family)
-                .max_by_key(|c| c.frames())
-        })
+        .or_else(|| ds.clips.iter().filter(mine).max_by_key(|c| c.frames()))
 }
 
 /// `n` frames evenly spaced, at most 1 s apart, from the start of `clip`; and the spacing (s).
@@ -383,30 +853,37 @@ fn spaced_frames(clip: &Clip, n: usize) -> (Vec<usize>, f64) {
     )
 }
 
-/// Render `data-check.png` (one clip per family, 6 frames 1 s apart, front and side view) and
-/// `data-check-classes.png` (the first clip of every family and class, front view) into
-/// `out_dir`. Returns the files written.
+/// The performers shown per family: the two with the most frames.
+fn shown_performers(ds: &Dataset, family: &str) -> Vec<String> {
+    performers_of(ds, family).into_iter().take(2).collect()
+}
+
+/// Render into `out_dir`: `data-check.png` (per family, one clip of each of its two largest
+/// performers, 6 frames 1 s apart, front and side view), `data-check-classes-<family>.png`
+/// (per family, the first clip of every class and shown performer, front view), and the
+/// summary as `data-check.json` ([`summarize`]'s rows) and `data-check.md`. Returns the files
+/// written.
 pub fn render(ds: &Dataset, out_dir: &Path) -> Result<Vec<PathBuf>, String> {
     std::fs::create_dir_all(out_dir).map_err(|e| format!("{}: {e}", out_dir.display()))?;
     let s = &ds.skeleton;
     let j = s.len();
     let sk = StickSkeleton::from_names(&s.names, &s.parents);
-    let mut fams: Vec<String> = ds.clips.iter().map(|c| c.family.clone()).collect();
-    fams.sort();
-    fams.dedup();
+    let fams = families_of(ds);
     let mut rows = Vec::new();
     for fam in &fams {
-        let Some(c) = pick_clip(ds, fam) else {
-            continue;
-        };
-        let (at, step) = spaced_frames(c, 6);
-        let frames: Vec<Vec<[f32; 3]>> = at.into_iter().map(|f| rel_frame(c, f, j)).collect();
-        for view in [View::Front, View::Side] {
-            rows.push(FilmRow {
-                label: format!("{} {} {} DT={:.1}S", fam, c.class, c.name, step),
-                view,
-                frames: frames.clone(),
-            });
+        for p in shown_performers(ds, fam) {
+            let Some(c) = pick_clip(ds, fam, Some(&p)) else {
+                continue;
+            };
+            let (at, step) = spaced_frames(c, 6);
+            let frames: Vec<Vec<[f32; 3]>> = at.into_iter().map(|f| rel_frame(c, f, j)).collect();
+            for view in [View::Front, View::Side] {
+                rows.push(FilmRow {
+                    label: format!("{} {} {} DT={:.1}S", fam, c.class, c.name, step),
+                    view,
+                    frames: frames.clone(),
+                });
+            }
         }
     }
     let labels: Vec<String> = (0..6).map(|k| format!("FRAME {k}")).collect();
@@ -415,15 +892,15 @@ pub fn render(ds: &Dataset, out_dir: &Path) -> Result<Vec<PathBuf>, String> {
         &sk,
         &rows,
         &labels,
-        "CANONICAL SKELETON PER FAMILY (BLUE LEFT, RED RIGHT)",
+        "CANONICAL SKELETON PER FAMILY AND PERFORMER (BLUE LEFT, RED RIGHT)",
         170,
         2.2,
     );
     let p = out_dir.join("data-check.png");
     c.save_png(&p)?;
     written.push(p);
-    // Every family x class.
-    let mut rows = Vec::new();
+    // Every family x class x shown performer.
+    let labels: Vec<String> = (0..6).map(|k| format!("T={k}S")).collect();
     for fam in &fams {
         let mut classes: Vec<&str> = ds
             .clips
@@ -433,31 +910,100 @@ pub fn render(ds: &Dataset, out_dir: &Path) -> Result<Vec<PathBuf>, String> {
             .collect();
         classes.sort();
         classes.dedup();
+        let mut rows = Vec::new();
         for cl in classes {
-            let Some(c) = ds.clips.iter().find(|c| &c.family == fam && c.class == cl) else {
-                continue;
-            };
-            rows.push(FilmRow {
-                label: format!("{fam} {cl} {}", c.name),
-                view: View::Front,
-                frames: second_frames(c, 6)
-                    .into_iter()
-                    .map(|f| rel_frame(c, f, j))
-                    .collect(),
-            });
+            for p in shown_performers(ds, fam) {
+                let Some(c) = ds
+                    .clips
+                    .iter()
+                    .find(|c| &c.family == fam && c.class == cl && c.subject == p)
+                else {
+                    continue;
+                };
+                rows.push(FilmRow {
+                    label: format!("{fam} {cl} {}", c.name),
+                    view: View::Front,
+                    frames: second_frames(c, 6)
+                        .into_iter()
+                        .map(|f| rel_frame(c, f, j))
+                        .collect(),
+                });
+            }
         }
+        let c = filmstrip(
+            &sk,
+            &rows,
+            &labels,
+            &format!(
+                "{}: FIRST CLIP OF EVERY CLASS AND PERFORMER, FRONT",
+                fam.to_uppercase()
+            ),
+            120,
+            2.4,
+        );
+        let p = out_dir.join(format!("data-check-classes-{fam}.png"));
+        c.save_png(&p)?;
+        written.push(p);
     }
-    let labels: Vec<String> = (0..6).map(|k| format!("T={k}S")).collect();
-    let c = filmstrip(
-        &sk,
-        &rows,
-        &labels,
-        "FIRST CLIP OF EVERY FAMILY AND CLASS, FRONT",
-        120,
-        2.4,
-    );
-    let p = out_dir.join("data-check-classes.png");
-    c.save_png(&p)?;
+    // The summary as JSON and markdown.
+    let (classes, families) = summarize(ds);
+    let json = serde_json::json!({ "classes": classes, "families": families, "warnings": warnings(&families) });
+    let p = out_dir.join("data-check.json");
+    let text = serde_json::to_string_pretty(&json).map_err(|e| e.to_string())?;
+    std::fs::write(&p, text).map_err(|e| format!("{}: {e}", p.display()))?;
+    written.push(p);
+    let p = out_dir.join("data-check.md");
+    std::fs::write(&p, markdown(&classes, &families))
+        .map_err(|e| format!("{}: {e}", p.display()))?;
     written.push(p);
     Ok(written)
+}
+
+/// The summary as markdown: minutes per class and family as a table, then the text report.
+pub fn markdown(classes: &[ClassRow], families: &[FamilyRow]) -> String {
+    let mut fams: Vec<&str> = classes
+        .iter()
+        .flat_map(|c| c.family_minutes.iter().map(|(f, _)| f.as_str()))
+        .collect();
+    fams.sort();
+    fams.dedup();
+    let mut s = String::from("# Data check\n\n## Minutes per class and family\n\n| class |");
+    for f in &fams {
+        s.push_str(&format!(" {f} |"));
+    }
+    s.push_str(" total | clips | held-out clips |\n|---|");
+    s.push_str(&"---:|".repeat(fams.len() + 3));
+    s.push('\n');
+    let mut tot = vec![0.0; fams.len() + 1];
+    let (mut clips, mut held) = (0, 0);
+    for c in classes {
+        s.push_str(&format!("| {} |", c.class));
+        for (i, f) in fams.iter().enumerate() {
+            let m = c
+                .family_minutes
+                .iter()
+                .find(|(g, _)| g == f)
+                .map(|x| x.1)
+                .unwrap_or(0.0);
+            tot[i] += m;
+            s.push_str(&format!(" {m:.2} |"));
+        }
+        tot[fams.len()] += c.minutes;
+        clips += c.clips;
+        held += c.held_out_clips;
+        s.push_str(&format!(
+            " {:.2} | {} | {} |\n",
+            c.minutes, c.clips, c.held_out_clips
+        ));
+    }
+    s.push_str("| **total** |");
+    for t in tot {
+        s.push_str(&format!(" **{t:.2}** |"));
+    }
+    s.push_str(&format!(
+        " **{clips}** | **{held}** |\n\n## Report\n\n```text\n"
+    ));
+    s.push_str(&table(classes, families));
+    s.push_str("```\n");
+    s
 }

@@ -1,0 +1,293 @@
+//! The data pipeline: BVH clips of every skeleton family in the data directory that has a map
+//! file -> the canonical skeleton -> 30 Hz frame features, quaternion targets, normalisation
+//! statistics, classes, split (`docs/training.md`, "Data pipeline").
+//!
+//! One idea per module: [`family`] (map files, discovery), [`index`] (clip lists),
+//! [`skeleton`] (canonical and source skeletons), [`rest`] (rest poses derived from motion),
+//! [`retarget`] (motion onto the canonical skeleton), [`frames`] (resampling, trimming,
+//! features), [`split`] (held-out clips), [`stats`] (normalisation).
+
+pub mod family;
+pub mod frames;
+pub mod index;
+pub mod rest;
+pub mod retarget;
+pub mod skeleton;
+pub mod split;
+pub mod stats;
+
+pub use family::{Discovery, Ground, JointMap, Rest, RootPosition, RootScale, discover, maps_dir};
+pub use frames::{
+    clip_features, leading_jumps, lowest_joint_p5, resample, tpose_lead, world_positions,
+};
+pub use index::{IndexEntry, read_index};
+pub use rest::{MotionRest, RestFit, motion_rest};
+pub use retarget::{Retargeted, retarget_bvh, retarget_clip};
+pub use skeleton::{
+    CANONICAL_OFFSETS, CMU_UNIT, GROUND_HEIGHT, bvh_skeleton, canonical_skeleton, hierarchy_key,
+    mean_canonical_offsets, source_map,
+};
+pub use stats::stats;
+
+use dfn::model::FacingJoints;
+use dfn::skeleton::{Skeleton, canonical};
+use dfn_io::bvh::Bvh;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// The model rate the pipeline resamples to.
+pub const RATE_HZ: f64 = 30.0;
+
+/// Where the data lives: `$DFN_DATA_DIR`, default `<workspace>/../shared/data`.
+pub fn data_dir() -> PathBuf {
+    std::env::var_os("DFN_DATA_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| {
+            Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("..")
+                .join("..")
+                .join("shared")
+                .join("data")
+        })
+}
+
+/// The canonical facing joints.
+pub fn facing() -> FacingJoints {
+    FacingJoints {
+        left_hip: canonical::LEFT_HIP,
+        right_hip: canonical::RIGHT_HIP,
+        left_shoulder: canonical::LEFT_SHOULDER,
+        right_shoulder: canonical::RIGHT_SHOULDER,
+    }
+}
+
+/// One clip on the canonical skeleton at the model rate.
+#[derive(Clone, Debug)]
+pub struct Clip {
+    /// Family.
+    pub family: String,
+    /// Class label.
+    pub class: String,
+    /// Clip name.
+    pub name: String,
+    /// Performer (`subject` column of the index; empty when absent).
+    pub subject: String,
+    /// Local rotations, `frames * J` (joint 0: hips world rotation).
+    pub rotations: Vec<[f32; 4]>,
+    /// Hips world positions (metres).
+    pub hips: Vec<[f32; 3]>,
+    /// Raw (unnormalised) features, `frames * (3J + 4)`.
+    pub features: Vec<f32>,
+    /// Quaternion decoder targets, `frames * J` (joint 0 relative to the facing frame).
+    pub quats: Vec<[f32; 4]>,
+    /// World joint positions, `frames * J`.
+    pub world: Vec<[f32; 3]>,
+    /// Leading frames trimmed as calibration T-pose.
+    pub trimmed: usize,
+    /// Held out from training.
+    pub held_out: bool,
+    /// Source rest hip height in file units (times the family's unit: metres).
+    pub source_hip_height: f32,
+    /// Root translation scale the retarget applied (canonical metres per file unit).
+    pub root_scale: f32,
+    /// Vertical shift applied to the hips by the ground handling (metres).
+    pub ground_shift: f32,
+}
+
+impl Clip {
+    /// Number of frames.
+    pub fn frames(&self) -> usize {
+        self.hips.len()
+    }
+}
+
+/// All clips plus the canonical skeleton and statistics.
+#[derive(Clone, Debug)]
+pub struct Dataset {
+    /// Canonical skeleton ([`canonical_skeleton`], metres).
+    pub skeleton: Skeleton,
+    /// Clips.
+    pub clips: Vec<Clip>,
+    /// Feature mean over training frames.
+    pub mean: Vec<f32>,
+    /// Feature std over training frames (floored).
+    pub std: Vec<f32>,
+    /// The map of every family loaded, by family.
+    pub maps: BTreeMap<String, JointMap>,
+    /// Families of the data directory that have an `index.tsv` but no map file, so were not
+    /// loaded (only when the families were discovered, [`DataOptions::families`] empty).
+    pub unmapped: Vec<String>,
+    /// The motion-derived rest poses ([`Rest::Motion`] families), one per calibration group:
+    /// (family, first clip of the group, clips, the derivation).
+    pub rests: Vec<(String, String, usize, MotionRest)>,
+}
+
+/// Pipeline options.
+#[derive(Clone, Debug)]
+pub struct DataOptions {
+    /// Families to read, in this order; empty (the default): every family of the data
+    /// directory that has a map file ([`discover`]), sorted by name.
+    pub families: Vec<String>,
+    /// Keep only these classes (all when empty).
+    pub classes: Vec<String>,
+    /// Hold out every n-th clip of a (split group, class) that has at least 3 clips (0 = none).
+    pub hold_out_every: usize,
+    /// Read at most this many clips per family (0 = all), for smoke runs.
+    pub max_clips: usize,
+}
+
+impl Default for DataOptions {
+    fn default() -> Self {
+        DataOptions {
+            families: vec![],
+            classes: vec![],
+            hold_out_every: 5,
+            max_clips: 0,
+        }
+    }
+}
+
+/// A clip read from disk, not yet retargeted.
+struct RawClip {
+    entry: IndexEntry,
+    bvh: Bvh,
+    src: Skeleton,
+    map: Vec<Option<usize>>,
+}
+
+/// Run the whole pipeline.
+pub fn load(dir: &Path, opt: &DataOptions) -> Result<Dataset, String> {
+    let (families, unmapped) = if opt.families.is_empty() {
+        let d = discover(dir)?;
+        (d.families, d.unmapped)
+    } else {
+        (opt.families.clone(), vec![])
+    };
+    let skel = canonical_skeleton();
+    let j = skel.len();
+    let mut maps = BTreeMap::new();
+    let mut raw: Vec<RawClip> = Vec::new();
+    for fam in &families {
+        let map = JointMap::bundled(fam)?;
+        let mut idx = read_index(dir, fam)?;
+        if !opt.classes.is_empty() {
+            idx.retain(|e| opt.classes.contains(&e.class));
+        }
+        if opt.max_clips > 0 {
+            idx.truncate(opt.max_clips);
+        }
+        for e in idx {
+            let b = Bvh::load(&e.path).map_err(|er| format!("{}: {er}", e.path.display()))?;
+            let s = bvh_skeleton(&b);
+            let m = source_map(&map, &s).map_err(|er| format!("{}: {er}", e.path.display()))?;
+            raw.push(RawClip {
+                entry: e,
+                bvh: b,
+                src: s,
+                map: m,
+            });
+        }
+        maps.insert(fam.clone(), map);
+    }
+    // Motion-derived rest poses, one per (family, hierarchy).
+    let mut rests = Vec::new();
+    let mut groups: BTreeMap<(String, String), Vec<usize>> = BTreeMap::new();
+    for (i, r) in raw.iter().enumerate() {
+        if maps[&r.entry.family].rest == Rest::Motion {
+            groups
+                .entry((r.entry.family.clone(), hierarchy_key(&r.src)))
+                .or_default()
+                .push(i);
+        }
+    }
+    for ((fam, _), members) in groups {
+        let first = &raw[members[0]];
+        let bvhs: Vec<&Bvh> = members.iter().map(|&i| &raw[i].bvh).collect();
+        let mr = motion_rest(&first.src, &first.map, &skel, &bvhs)
+            .map_err(|e| format!("{}: rest pose: {e}", first.entry.path.display()))?;
+        let name = first.entry.clip.clone();
+        for &i in &members {
+            raw[i].src.rest_rotations = mr.skeleton.rest_rotations.clone();
+        }
+        rests.push((fam, name, members.len(), mr));
+    }
+    let mut clips = Vec::new();
+    for r in raw {
+        let (e, b) = (r.entry, r.bvh);
+        let fm = &maps[&e.family];
+        let rt = retarget_clip(&b, &r.src, &r.map, &skel, fm)
+            .map_err(|er| format!("{}: {er}", e.path.display()))?;
+        let (rot, hips) = resample(&rt.rotations, &rt.hips, j, b.fps(), RATE_HZ);
+        let world = world_positions(&skel, &rot, &hips);
+        let lead = tpose_lead(&world, j);
+        let lead = lead + leading_jumps(&world[lead * j..], j);
+        let (rot, hips) = (rot[lead * j..].to_vec(), hips[lead..].to_vec());
+        if hips.len() < 8 {
+            continue;
+        }
+        clips.push(Clip {
+            family: e.family,
+            class: e.class,
+            name: e.clip,
+            subject: e.subject,
+            rotations: rot,
+            hips,
+            features: vec![],
+            quats: vec![],
+            world: vec![],
+            trimmed: lead,
+            held_out: false,
+            source_hip_height: rt.source_hip_height,
+            root_scale: rt.root_scale,
+            ground_shift: 0.0,
+        });
+    }
+    // Ground: families captured on y = 0 stay; the others are shifted per clip so the 5th
+    // percentile of their lowest joint matches the reference floor (the Daz files' feet float
+    // 6-12 cm above y = 0, ACCAD Female1's about 5 cm).
+    for c in clips.iter_mut() {
+        if maps[&c.family].ground == Ground::Align {
+            let g = lowest_joint_p5(&world_positions(&skel, &c.rotations, &c.hips), j);
+            c.ground_shift = GROUND_HEIGHT - g;
+            for h in c.hips.iter_mut() {
+                h[1] += GROUND_HEIGHT - g;
+            }
+        }
+        let (features, quats, world) = clip_features(&skel, &c.rotations, &c.hips);
+        c.features = features;
+        c.quats = quats;
+        c.world = world;
+    }
+    split::hold_out(&mut clips, opt.hold_out_every, |c| maps[&c.family].group());
+    let (mean, std) = stats(&clips, 3 * j + 4);
+    Ok(Dataset {
+        skeleton: skel,
+        clips,
+        mean,
+        std,
+        maps,
+        unmapped,
+        rests,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::Quat;
+
+    #[test]
+    fn tpose_detection() {
+        let s = canonical::skeleton();
+        let j = s.len();
+        let mut rot = vec![[0.0, 0.0, 0.0, 1.0]; 10 * j];
+        // Frames 4.. lower the arms.
+        for f in 4..10 {
+            rot[f * j + 9] = Quat::from_rotation_z(-1.2).to_array();
+            rot[f * j + 13] = Quat::from_rotation_z(1.2).to_array();
+        }
+        let hips = vec![[0.0, 0.95, 0.0]; 10];
+        let w = world_positions(&s, &rot, &hips);
+        assert_eq!(tpose_lead(&w, j), 4);
+    }
+}

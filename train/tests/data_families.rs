@@ -9,8 +9,8 @@ use dfn::model::ModelFile;
 use dfn_train::data::{
     CANONICAL_OFFSETS, CMU_UNIT, Clip, DataOptions, Dataset, GROUND_HEIGHT, JointMap, Rest,
     bvh_skeleton, canonical_skeleton, data_dir, discover, hierarchy_key, load, lowest_joint_p5,
-    mean_canonical_offsets, motion_rest, read_index, retarget_bvh, retarget_clip, source_map,
-    world_positions,
+    mean_canonical_offsets, motion_rest, read_index, retarget_bvh, retarget_clip, retarget_file,
+    source_map, world_positions,
 };
 use dfn_train::eval::datacheck;
 use glam::Quat;
@@ -417,4 +417,42 @@ fn motion_rest_reproduces_the_cmu_retarget() {
         eprintln!("{name:<14} {mean:5.1} deg");
         assert!(mean < limit, "{name}: {mean:.1} deg");
     }
+}
+
+#[test]
+fn accad_clips_calibrate_on_their_own() {
+    // A file of a known family that is not in the data (a priming prefix) is calibrated from
+    // its own motion: per clip, the mean over joints and frames of the angle between its local
+    // rotations and those of the pooled (per performer) calibration.
+    if !have_data("accad") {
+        return;
+    }
+    let ds = all().unwrap();
+    let skel = &ds.skeleton;
+    let j = skel.len();
+    let map = &ds.maps["accad"];
+    let mut worst = (0.0f64, String::new());
+    for e in read_index(&data_dir(), "accad").unwrap() {
+        if !["walk", "idle", "box"].contains(&e.class.as_str()) {
+            continue;
+        }
+        let b = dfn_io::bvh::Bvh::load(&e.path).unwrap();
+        let own = retarget_file(&b, map, skel).unwrap();
+        let c = ds.clips.iter().find(|c| c.name == e.clip).unwrap();
+        let n = c.frames().min(own.hips.len() - c.trimmed);
+        let mut sum = 0.0f64;
+        for f in 0..n {
+            for k in (0..j).filter(|&k| skel.names[k] != "HeadEnd") {
+                let a = Quat::from_array(c.rotations[f * j + k]);
+                let b = Quat::from_array(own.rotations[(f + c.trimmed) * j + k]);
+                sum += a.angle_between(b).to_degrees() as f64;
+            }
+        }
+        let mean = sum / (n * (j - 1)) as f64;
+        if mean > worst.0 {
+            worst = (mean, e.clip.clone());
+        }
+    }
+    eprintln!("largest mean difference {:.1} deg ({})", worst.0, worst.1);
+    assert!(worst.0 < 10.0, "{worst:?}");
 }

@@ -117,9 +117,21 @@ pub struct Dataset {
     /// Families of the data directory that have an `index.tsv` but no map file, so were not
     /// loaded (only when the families were discovered, [`DataOptions::families`] empty).
     pub unmapped: Vec<String>,
-    /// The motion-derived rest poses ([`Rest::Motion`] families), one per calibration group:
-    /// (family, first clip of the group, clips, the derivation).
-    pub rests: Vec<(String, String, usize, MotionRest)>,
+    /// The motion-derived rest poses ([`Rest::Motion`] families), one per calibration group.
+    pub rests: Vec<RestGroup>,
+}
+
+/// One calibration group of a [`Rest::Motion`] family: the clips sharing one hierarchy.
+#[derive(Clone, Debug)]
+pub struct RestGroup {
+    /// Family.
+    pub family: String,
+    /// The group's first clip (names the group in reports).
+    pub first_clip: String,
+    /// Clips in the group.
+    pub clips: usize,
+    /// The derived rest pose.
+    pub rest: MotionRest,
 }
 
 /// Pipeline options.
@@ -145,6 +157,19 @@ impl Default for DataOptions {
             max_clips: 0,
         }
     }
+}
+
+/// Retarget one BVH file of a family on its own (e.g. a priming prefix that is not in the
+/// dataset): as [`load`] does, except that a [`Rest::Motion`] rest pose is derived from this
+/// file's motion alone rather than from its whole calibration group. Hips positions before
+/// any ground shift, at the file's rate.
+pub fn retarget_file(b: &Bvh, map: &JointMap, skel: &Skeleton) -> Result<Retargeted, String> {
+    let mut src = bvh_skeleton(b);
+    let m = source_map(map, &src)?;
+    if map.rest == Rest::Motion {
+        src.rest_rotations = motion_rest(&src, &m, skel, &[b])?.skeleton.rest_rotations;
+    }
+    retarget_clip(b, &src, &m, skel, map)
 }
 
 /// A clip read from disk, not yet retargeted.
@@ -209,7 +234,12 @@ pub fn load(dir: &Path, opt: &DataOptions) -> Result<Dataset, String> {
         for &i in &members {
             raw[i].src.rest_rotations = mr.skeleton.rest_rotations.clone();
         }
-        rests.push((fam, name, members.len(), mr));
+        rests.push(RestGroup {
+            family: fam,
+            first_clip: name,
+            clips: members.len(),
+            rest: mr,
+        });
     }
     let mut clips = Vec::new();
     for r in raw {

@@ -356,10 +356,8 @@ fn rest_lines(ds: &Dataset, family: &str) -> Vec<String> {
         return vec![];
     };
     let mut v = vec![format!("{:?}", m.rest)];
-    for (f, first, clips, mr) in &ds.rests {
-        if f != family {
-            continue;
-        }
+    for g in ds.rests.iter().filter(|g| g.family == family) {
+        let (first, clips, mr) = (&g.first_clip, g.clips, &g.rest);
         let fits: Vec<String> = ds
             .skeleton
             .names

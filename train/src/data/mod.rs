@@ -5,7 +5,7 @@
 //! One idea per module: [`family`] (map files, discovery), [`index`] (clip lists),
 //! [`skeleton`] (canonical and source skeletons), [`rest`] (rest poses derived from motion),
 //! [`retarget`] (motion onto the canonical skeleton), [`frames`] (resampling, trimming,
-//! features), [`split`] (held-out clips), [`stats`] (normalisation).
+//! features), [`split`] (held-out clips), [`stats`](mod@stats) (normalisation).
 
 pub mod family;
 pub mod frames;

@@ -14,7 +14,7 @@ fn bench_tick(c: &mut Criterion) {
         model.parameter_count(),
         model.flops_per_tick()
     );
-    let mut ch = Character::new(model.clone(), 0, 1).unwrap();
+    let mut ch = Character::new(model.clone(), &seeded(0, 1)).unwrap();
     c.bench_function("tick/1 character (DFN sizes)", |b| {
         b.iter(|| {
             ch.tick();
@@ -23,7 +23,7 @@ fn bench_tick(c: &mut Criterion) {
     });
     // The same stream without the foot lock (the fixture's feet are pinned on about 40 % of
     // ticks, so the lock's IK runs often).
-    let mut raw = Character::new(model.clone(), 0, 1).unwrap();
+    let mut raw = Character::new(model.clone(), &seeded(0, 1)).unwrap();
     raw.set_foot_lock(false).unwrap();
     c.bench_function("tick/1 character (DFN sizes, foot lock off)", |b| {
         b.iter(|| {
@@ -47,7 +47,7 @@ fn bench_tick(c: &mut Criterion) {
 fn bench_retarget(c: &mut Criterion) {
     use dfn::retarget::{GltfAsset, RigBinding, SkinSelect, Trs};
     let model = Arc::new(fixture::dfn_sized_model());
-    let mut ch = Character::new(model.clone(), 0, 1).unwrap();
+    let mut ch = Character::new(model.clone(), &seeded(0, 1)).unwrap();
     ch.tick();
     let glb = dfn_io::rigs::mannequin_glb().unwrap();
     let asset = GltfAsset::from_slice(&glb, None).unwrap();
@@ -81,3 +81,12 @@ fn bench_retarget(c: &mut Criterion) {
 
 criterion_group!(benches, bench_tick, bench_retarget);
 criterion_main!(benches);
+
+/// Default options starting from seed state `seed_state` with RNG seed `rng_seed`.
+fn seeded(seed_state: usize, rng_seed: u64) -> dfn::CharacterOptions<'static> {
+    dfn::CharacterOptions {
+        start: dfn::Start::SeedState(seed_state),
+        rng_seed,
+        ..Default::default()
+    }
+}

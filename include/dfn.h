@@ -56,6 +56,11 @@
 // are recorded).
 #define DFN_ERROR_MESSAGE_MAX 512
 
+// Most frames a priming prefix may hold (`dfn_character_prime`, the prefix of
+// `dfn_character_options`): 65536, over 36 minutes at 30 Hz. Priming runs the model's encoders
+// once per frame, so the cap bounds the time one call takes.
+#define DFN_MAX_PREFIX_FRAMES 65536
+
 // Result of every fallible `dfn_*` call. `DFN_OK` is 0; every other value is an error, and the
 // call that returned it has recorded a message for `dfn_last_error_message` on the calling
 // thread. The type is a `uint32_t` in C, so its size does not depend on the compiler's enum
@@ -77,7 +82,8 @@ enum dfn_status
     DFN_ERR_BUFFER_TOO_SMALL = 3,
     // A model, rig or bone map file could not be read.
     DFN_ERR_IO = 4,
-    // Model bytes are invalid: truncated, corrupted (checksum), wrong magic, inconsistent
+    // Model bytes are invalid: truncated, corrupted (checksum, verified before the header is
+    // interpreted: a damaged header is reported as corruption), wrong magic, inconsistent
     // layout, shapes or values; or a glTF rig or bone map is invalid or unusable.
     DFN_ERR_FORMAT = 5,
     // No seed state with that index or name.
@@ -89,7 +95,8 @@ enum dfn_status
     DFN_ERR_SNAPSHOT = 8,
     // A bug in dfn: a Rust panic was caught at the C boundary. Only free the handles involved.
     DFN_ERR_PANIC = 9,
-    // The model file was written for a format version this library does not read.
+    // The model file is intact (its checksum matches) but was written for a format version
+    // this library does not read.
     DFN_ERR_UNSUPPORTED_VERSION = 10,
     // A glTF rig cannot be driven: it lacks required humanoid bones (a quadruped, a prop, or
     // unknown names: pass a bone map). The message lists the missing bones and the joints.
@@ -108,7 +115,7 @@ typedef uint32_t dfn_status;
 // Thread safety: use a character from one thread at a time (it may move between threads, e.g.
 // a job system, with the usual happens-before of a hand-off). Different characters may run on
 // different threads at once, sharing one model.
-// Lifetime: created by `dfn_character_new*`, freed by `dfn_character_free`. The character keeps
+// Lifetime: created by `dfn_character_new`, freed by `dfn_character_free`. The character keeps
 // its model alive, so freeing the model first is safe.
 // Memory: everything it needs is allocated at creation; from then on advancing, ticking,
 // reading poses, priming, resetting, snapshot and restore allocate nothing, also when they
@@ -154,6 +161,53 @@ typedef struct dfn_transform {
     // Translation, metres.
     float translation[3];
 } dfn_transform;
+
+// How a character starts and runs: given once to `dfn_character_new`. Fill it with
+// `dfn_character_options_default`, then set the fields you need:
+//
+// ```c
+// dfn_character_options o;
+// dfn_character_options_default(&o);
+// o.seed_state_name = "walk";
+// o.rng_seed = 42;
+// dfn_character *c;
+// dfn_status s = dfn_character_new(model, &o, &c);
+// ```
+//
+// The start is the prefix when `prefix_rotations` or `prefix_hips` is non-NULL, otherwise the
+// seed state `seed_state_name` when it is non-NULL, otherwise seed state `seed_state_index`.
+// Giving both a name and a prefix is `DFN_ERR_INVALID_ARG`. The struct may gain fields in a
+// later minor version (see `DFN_ABI_VERSION`): always start from the defaults.
+typedef struct dfn_character_options {
+    // Seed of the character's random number generator (default 0). The same model, options
+    // and seed give the same stream, bit for bit.
+    uint64_t rng_seed;
+    // The seed state to start from, by index (default 0; see `dfn_model_seed_state_count`).
+    // Used when `seed_state_name` is NULL and no prefix is given.
+    size_t seed_state_index;
+    // The seed state to start from, by name: a NUL-terminated UTF-8 string, or NULL (default)
+    // to use `seed_state_index`. Read only during `dfn_character_new`.
+    const char *seed_state_name;
+    // A prefix of motion to prime from instead of a seed state (see `dfn_character_prime`
+    // for the layout): `prefix_frames * joint_count * 4` floats, or NULL (default). Read only
+    // during `dfn_character_new`.
+    const float *prefix_rotations;
+    // The prefix's hips positions: `prefix_frames * 3` floats, or NULL (default).
+    const float *prefix_hips;
+    // Frames of the prefix, `1..=DFN_MAX_PREFIX_FRAMES` when a prefix is given (default 0).
+    size_t prefix_frames;
+    // Scale on the sampled noise, `0..=10` (default 1: the model's own scales, see
+    // `dfn_model_sampling`; 0: its mean path). Can be changed later with
+    // `dfn_character_set_temperature`.
+    float temperature;
+    // Non-zero (default 1): lock the feet to the ground (docs/foot-lock.md) when the model has
+    // foot-contact information; a model without it streams unlocked either way. 0: off. Can
+    // be changed later with `dfn_character_set_foot_lock`.
+    int32_t foot_lock;
+    // Most ticks one `dfn_character_advance` call runs, `1..=100000` (default 30). Can be
+    // changed later with `dfn_character_set_max_ticks_per_advance`.
+    uint32_t max_ticks_per_advance;
+} dfn_character_options;
 
 // A joint's local transform as glTF stores it, 40 bytes, no padding; the layout of
 // `dfn::retarget::Trs`.
@@ -352,54 +406,39 @@ dfn_status dfn_model_sampling(const struct dfn_model *model,
                               float *future,
                               float *current);
 
-// Create a character starting from seed state `seed_state_index` (see
-// `dfn_model_seed_state_count` / `_name`) with RNG seed `rng_seed` and temperature 1. Runs the
-// first tick, so a pose is available at once. Allocates the character's memory (the only
-// allocation of its life). On success stores the handle in `*out`.
+// Fill `*options` with the defaults: seed state 0, RNG seed 0, temperature 1, foot lock on,
+// 30 ticks per advance, no name, no prefix. Overwrites every field.
 //
-// Errors: `DFN_ERR_NULL`, `DFN_ERR_UNKNOWN_SEED_STATE`.
+// Errors: `DFN_ERR_NULL`.
 //
 // # Safety
-// `model` must be a live model handle; `out` valid for a write.
+// `options` must be valid for a write.
+dfn_status dfn_character_options_default(struct dfn_character_options *options);
+
+// Create a character of `model` set up by `*options` (see `dfn_character_options`): it
+// starts from a seed state (the first tick has run, so a pose is available at once) or is
+// primed from a prefix (the pose is the prefix's last frame), with the options' RNG seed,
+// temperature, foot lock and tick cap. Allocates the character's memory (the only allocation
+// of its life). On success stores the handle in `*out` (free it with `dfn_character_free`).
+//
+// Errors: `DFN_ERR_NULL` (also for one prefix pointer NULL and the other not),
+// `DFN_ERR_UNKNOWN_SEED_STATE` (the message lists the model's seed states for a name),
+// `DFN_ERR_INVALID_ARG` (temperature or tick cap out of range, a name not UTF-8, both a name
+// and a prefix, `prefix_frames` 0 or more than `DFN_MAX_PREFIX_FRAMES`), `DFN_ERR_NON_FINITE`
+// (the prefix holds NaN, infinity or a zero quaternion).
+//
+// # Safety
+// `model` must be a live model handle; `options` valid for a read of a
+// `dfn_character_options` whose non-NULL pointers are valid as its fields document; `out`
+// valid for a write.
 dfn_status dfn_character_new(const struct dfn_model *model,
-                             size_t seed_state_index,
-                             uint64_t rng_seed,
+                             const struct dfn_character_options *options,
                              struct dfn_character **out);
-
-// Like `dfn_character_new`, selecting the seed state by its name (NUL-terminated UTF-8).
-//
-// Errors: `DFN_ERR_NULL`, `DFN_ERR_INVALID_ARG` (not UTF-8), `DFN_ERR_UNKNOWN_SEED_STATE`
-// (the message lists the model's seed states).
-//
-// # Safety
-// `model` must be a live model handle; `name` a NUL-terminated string; `out` valid for a
-// write.
-dfn_status dfn_character_new_named(const struct dfn_model *model,
-                                   const char *name,
-                                   uint64_t rng_seed,
-                                   struct dfn_character **out);
-
-// Create a character primed from a prefix of `frames` frames of motion (see
-// `dfn_character_prime` for the layout), with RNG seed `rng_seed`. On success stores the
-// handle in `*out`.
-//
-// Errors: `DFN_ERR_NULL`, `DFN_ERR_INVALID_ARG` (`frames` 0 or too large),
-// `DFN_ERR_NON_FINITE`.
-//
-// # Safety
-// `model` must be a live model handle; `rotations` valid for reads of
-// `frames * joint_count * 4` floats, `hips` of `frames * 3` floats; `out` valid for a write.
-dfn_status dfn_character_new_from_prefix(const struct dfn_model *model,
-                                         const float *rotations,
-                                         const float *hips,
-                                         size_t frames,
-                                         uint64_t rng_seed,
-                                         struct dfn_character **out);
 
 // Release a character handle (and its reference to the model). NULL is ignored.
 //
 // # Safety
-// `character` must be NULL or a handle from `dfn_character_new*` not freed before; it must not
+// `character` must be NULL or a handle from `dfn_character_new` not freed before; it must not
 // be used afterwards.
 void dfn_character_free(struct dfn_character *character);
 
@@ -425,8 +464,8 @@ dfn_status dfn_character_reset(struct dfn_character *character,
 // frame and the root continues from it. Allocation-free.
 //
 // Errors (the character is then unchanged): `DFN_ERR_NULL`, `DFN_ERR_INVALID_ARG` (`frames`
-// 0 or too large), `DFN_ERR_NON_FINITE` (NaN, infinity or a zero quaternion; the message
-// names the first bad frame).
+// 0 or more than `DFN_MAX_PREFIX_FRAMES`), `DFN_ERR_NON_FINITE` (NaN, infinity or a zero
+// quaternion; the message names the first bad frame).
 //
 // # Safety
 // `character` must be a live character handle not in use by another thread; `rotations`
@@ -461,7 +500,8 @@ dfn_status dfn_character_advance(struct dfn_character *character,
 dfn_status dfn_character_tick(struct dfn_character *character);
 
 // Store the render-time interpolation factor in `*alpha`: the time accumulated since the last
-// tick as a fraction of a tick, in `[0, 1)`. Pass it to `dfn_character_interpolated_pose`.
+// tick as a fraction of a tick, in `[0, 1)` (never 1: at most the largest float below 1, also
+// when the fraction rounds to 1). Pass it to `dfn_character_interpolated_pose`.
 //
 // # Safety
 // `character` must be a live character handle; `alpha` valid for a write.
@@ -515,13 +555,15 @@ dfn_status dfn_character_pose(const struct dfn_character *character,
                               size_t capacity,
                               struct dfn_transform *root);
 
-// Write the pose interpolated between the previous tick (`alpha` 0) and the current tick
-// (`alpha` 1; clamped to `[0, 1]`) into `joints` (`capacity` transforms, at least the joint
-// count) and the interpolated root transform into `*root`. Rendering with
-// `alpha = dfn_character_alpha()` gives smooth motion one tick behind the simulation.
-// Rotations are blended by normalised lerp along the short arc. Allocation-free.
+// Write the pose interpolated between the previous tick and the current tick into `joints`
+// (`capacity` transforms, at least the joint count) and the interpolated root transform into
+// `*root`. `alpha` is clamped to `[0, 1]`: 0 and below give the previous tick's pose and root,
+// 1 and above the current tick's (bit for bit what `dfn_character_pose` gives); NaN and
+// infinities are `DFN_ERR_INVALID_ARG`. Rendering with `alpha = dfn_character_alpha()` gives
+// smooth motion one tick behind the simulation. Rotations are blended by normalised lerp
+// along the short arc. Allocation-free.
 //
-// Errors: `DFN_ERR_NULL`, `DFN_ERR_INVALID_ARG` (`alpha` not finite),
+// Errors: `DFN_ERR_NULL`, `DFN_ERR_INVALID_ARG` (`alpha` NaN or infinite),
 // `DFN_ERR_BUFFER_TOO_SMALL`.
 //
 // # Safety
@@ -637,7 +679,8 @@ dfn_status dfn_character_snapshot(const struct dfn_character *character,
 // original stream bit for bit. Allocation-free.
 //
 // Errors: `DFN_ERR_NULL`, `DFN_ERR_SNAPSHOT` (wrong length, magic, model, checksum or values;
-// the character is unchanged).
+// the message gives the expected and the given length for a wrong length; the character is
+// unchanged).
 //
 // # Safety
 // `character` must be a live character handle not in use by another thread; `bytes` valid for

@@ -10,7 +10,8 @@
 # 2. Every function the header declares is defined by libdfn.a.
 # 3. libdfn.a is built in release mode; its native link flags come from rustc.
 # 4. examples/c/stream.c builds with cc -std=c99 -Wall -Wextra -Werror -pedantic against it and
-#    runs on a fixture model written by `dfn fixture` (the trained model comes later).
+#    runs on a fixture model written by `dfn fixture` (a known model at the real sizes; the
+#    bundled trained model is exercised by the Rust tests).
 # 5. Its BVH matches the BVH that `dfn generate` writes for the same seed (same stream through
 #    the C ABI and the Rust API; checks the example's own BVH/Euler code).
 # 6. examples/c/rig.c (issue #5) builds the same way and drives the project's
@@ -96,10 +97,9 @@ echo "all $(echo "$declared" | wc -l) functions of the header are in the library
 
 # ---------------------------------------------------------------------------------------------
 step "fixture model"
-# Build the CLI with the whole workspace's feature set (the one `cargo test --workspace
-# --release` used): selecting `-p dfn-cli` alone unifies features differently and would
-# rebuild burn.
-cargo build -q --release --workspace --all-targets
+# The CLI alone: it builds without the trainer (burn), so this is cheap also after
+# `cargo test --workspace --release` (only dfn-train and dfn-cli are rebuilt without burn).
+cargo build -q --release -p dfn-cli
 dfn_cli="$target_dir/release/dfn"
 "$dfn_cli" fixture --out "$work/fixture.dfn"
 

@@ -1,8 +1,9 @@
 //! The crate's error type.
 //!
 //! Errors raised on the tick path ([`Error::InvalidArgument`], [`Error::BufferTooSmall`],
-//! [`Error::NonFinite`], [`Error::Snapshot`]) carry only static text and numbers, so returning
-//! them allocates nothing.
+//! [`Error::NonFinite`], [`Error::PrefixTooLong`], [`Error::Snapshot`],
+//! [`Error::SnapshotLength`]) carry only static text and numbers, so returning them allocates
+//! nothing.
 
 use crate::model::ModelError;
 use std::fmt;
@@ -30,8 +31,23 @@ pub enum Error {
         /// Index of the first bad element (frame for prefixes).
         index: usize,
     },
+    /// A priming prefix holds more frames than [`MAX_PREFIX_FRAMES`](crate::MAX_PREFIX_FRAMES).
+    PrefixTooLong {
+        /// Frames given.
+        frames: usize,
+        /// The limit, [`MAX_PREFIX_FRAMES`](crate::MAX_PREFIX_FRAMES).
+        max: usize,
+    },
     /// Snapshot bytes are not a snapshot of a character of this model.
     Snapshot(&'static str),
+    /// Snapshot bytes are not as long as this character's snapshots
+    /// ([`Character::snapshot_len`](crate::Character::snapshot_len)).
+    SnapshotLength {
+        /// This character's snapshot length in bytes.
+        expected: usize,
+        /// Bytes given.
+        got: usize,
+    },
 }
 
 impl fmt::Display for Error {
@@ -49,7 +65,16 @@ impl fmt::Display for Error {
                     "{what} holds a non-finite or degenerate value at index {index}"
                 )
             }
+            Error::PrefixTooLong { frames, max } => write!(
+                f,
+                "invalid argument: the prefix holds {frames} frames, more than the limit of \
+                 {max} (MAX_PREFIX_FRAMES)"
+            ),
             Error::Snapshot(m) => write!(f, "invalid snapshot: {m}"),
+            Error::SnapshotLength { expected, got } => write!(
+                f,
+                "invalid snapshot: {got} bytes, this character's snapshots are {expected} bytes"
+            ),
         }
     }
 }

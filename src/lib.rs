@@ -3,13 +3,20 @@
 //! `dfn` streams one pose per fixed-timestep tick from a frozen *Dynamic Future Net* (DFN), a
 //! stochastic generative motion model (Chen et al., ACM MM 2020). The model is loaded once
 //! ([`Model`]), is immutable and `Send + Sync`, and is shared by any number of characters
-//! ([`Character`]), each of which owns all of its state and scratch memory.
+//! ([`Character`]), each of which owns all of its state and scratch memory. A character is
+//! created once with its [`CharacterOptions`] (where it starts, RNG seed, temperature, foot
+//! lock, tick cap) and streams from there.
 //!
 //! ```
 //! use std::sync::Arc;
 //! # let model = Arc::new(dfn::fixture::tiny_model());
 //! // let model = Arc::new(dfn::Model::load("assets/models/cmu-mixed.dfn")?);
-//! let mut c = dfn::Character::new(model.clone(), 0, 42)?;
+//! let options = dfn::CharacterOptions {
+//!     start: dfn::Start::SeedStateName("walk"),
+//!     rng_seed: 42,
+//!     ..Default::default()
+//! };
+//! let mut c = dfn::Character::new(model.clone(), &options)?;
 //! let mut pose = vec![dfn::Transform::IDENTITY; model.joint_count()];
 //! for _ in 0..10 {
 //!     c.advance(1.0 / 60.0)?;                         // game frame
@@ -22,7 +29,12 @@
 //! The tick path ([`Character::advance`], pose reads, snapshot/restore, priming) allocates
 //! nothing, locks nothing and never panics.
 //!
-//! Layering (no module imports upward): `skeleton` is a leaf; [`model`] (the file container)
+//! The public surface: [`Model`], [`Character`] with [`CharacterOptions`] and [`Start`],
+//! [`Transform`] (the pose type at the boundary: plain arrays, `#[repr(C)]`), [`Error`], the
+//! model-file types in [`model`] (including [`model::Sampling`]), the skeleton data in
+//! [`skeleton`] and the rig retargeting in [`retarget`]. No glam type appears in it.
+//!
+//! Layering (no module imports upward): [`skeleton`] is a leaf; [`model`] (the file container)
 //! and `nn` (kernels) know nothing about streams; `generator` (the networks and the
 //! generation step) uses `nn` and `model`; `stream` uses `generator` and `skeleton`;
 //! [`retarget`] uses `skeleton`. File formats other than the model file (BVH, glTF export)
@@ -30,8 +42,10 @@
 //!
 //! Features: `gltf` (default) loads glTF rigs for retargeting; `write` adds the model writer;
 //! `fixtures` adds models with seeded random weights (tests and benchmarks); `internals`
-//! makes the kernels, the generation step and the foot-lock maths public for the trainer,
-//! the parity test and the benches (no stability promise).
+//! makes the kernels, the generation step, forward kinematics, the foot-lock maths and the
+//! model's networks and the character's latent state public for the trainer, the parity test
+//! and the benches (no stability promise; they take glam types).
+#![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
 mod error;
@@ -50,8 +64,12 @@ pub mod nn;
 mod nn;
 pub mod retarget;
 pub mod skeleton;
-pub mod stream;
+mod stream;
 
 pub use crate::generator::Model;
 pub use error::Error;
-pub use stream::{Character, Transform};
+#[cfg(feature = "internals")]
+pub use stream::foot_lock;
+pub use stream::{
+    Character, CharacterOptions, DEFAULT_MAX_TICKS_PER_ADVANCE, MAX_PREFIX_FRAMES, Start, Transform,
+};

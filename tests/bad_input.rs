@@ -28,6 +28,60 @@ fn truncated_at_every_length_is_truncated() {
     }
 }
 
+/// Store a fresh checksum in `b` (as a writer of an intact file would).
+fn rechecksum(b: &mut [u8]) {
+    let n = b.len();
+    let c = dfn::model::checksum(&b[..n - 8]);
+    b[n - 8..].copy_from_slice(&c.to_le_bytes());
+}
+
+#[test]
+fn a_flipped_bit_in_any_header_field_reads_as_corruption() {
+    let b = good();
+    // magic 0..8, version 8..12, reserved 12..16, manifest length 16..24, blob offset 24..32,
+    // blob length 32..40: every bit of the fixed header.
+    for at in 0..dfn::model::HEADER_LEN {
+        for bit in 0..8 {
+            let mut c = b.clone();
+            c[at] ^= 1 << bit;
+            let e = Model::from_bytes(&c).unwrap_err();
+            assert!(
+                matches!(
+                    e,
+                    ModelError::ChecksumMismatch { .. } | ModelError::Truncated { .. }
+                ),
+                "byte {at} bit {bit}: {e:?}"
+            );
+            assert!(
+                e.to_string().contains("corrupted"),
+                "byte {at} bit {bit}: {e}"
+            );
+            // The size fields are the only ones that can make the file look short.
+            if at < 24 {
+                assert!(
+                    matches!(e, ModelError::ChecksumMismatch { .. }),
+                    "byte {at} bit {bit}: {e:?}"
+                );
+            }
+        }
+    }
+    // The checksum itself, the manifest and the blob.
+    let n = b.len();
+    for at in [n - 8, n - 1, dfn::model::HEADER_LEN, n / 2, n - 9] {
+        let mut c = b.clone();
+        c[at] ^= 0x01;
+        let e = Model::from_bytes(&c).unwrap_err();
+        assert!(
+            matches!(e, ModelError::ChecksumMismatch { .. }),
+            "byte {at}: {e:?}"
+        );
+        assert!(
+            e.to_string().starts_with("model file corrupted: checksum"),
+            "{e}"
+        );
+    }
+}
+
 #[test]
 fn bit_flips_are_checksum_errors() {
     let b = good();
@@ -47,8 +101,10 @@ fn bit_flips_are_checksum_errors() {
 
 #[test]
 fn wrong_version_and_magic() {
+    // A newer file (intact: its checksum matches) is an unsupported version...
     let mut b = good();
     b[8] = 2;
+    rechecksum(&mut b);
     assert_eq!(
         Model::from_bytes(&b).unwrap_err(),
         ModelError::UnsupportedVersion {
@@ -56,11 +112,36 @@ fn wrong_version_and_magic() {
             supported: 1
         }
     );
+    // ... the same change without the checksum is damage.
+    let mut b = good();
+    b[8] = 2;
+    assert!(matches!(
+        Model::from_bytes(&b),
+        Err(ModelError::ChecksumMismatch { .. })
+    ));
+    // Another magic: another kind of file, whether its checksum matches or not.
+    let mut b = good();
+    b[..8].copy_from_slice(b"DFNSNAP2");
+    assert_eq!(Model::from_bytes(&b).unwrap_err(), ModelError::BadMagic);
+    rechecksum(&mut b);
+    assert_eq!(Model::from_bytes(&b).unwrap_err(), ModelError::BadMagic);
+    // A magic a few bits off in an intact file is still another kind of file.
     let mut b = good();
     b[0] = b'X';
+    rechecksum(&mut b);
     assert_eq!(Model::from_bytes(&b).unwrap_err(), ModelError::BadMagic);
+    // Bytes appended to an intact file.
     let mut b = good();
-    b.push(0);
+    b.extend_from_slice(&[0; 3]);
+    match Model::from_bytes(&b) {
+        Err(ModelError::Layout(m)) => assert!(m.contains("3 trailing bytes"), "{m}"),
+        other => panic!("{other:?}"),
+    }
+    // Header sizes inconsistent with the file in an intact file.
+    let mut b = good();
+    let len = u64::from_le_bytes(b[32..40].try_into().unwrap());
+    b[32..40].copy_from_slice(&(len - 4).to_le_bytes());
+    rechecksum(&mut b);
     assert!(matches!(Model::from_bytes(&b), Err(ModelError::Layout(_))));
 }
 
@@ -149,14 +230,21 @@ fn bad_caller_data() {
     let m = Arc::new(Model::from_bytes(&good()).unwrap());
     let j = m.joint_count();
     assert_eq!(
-        Character::new(m.clone(), 5, 1).unwrap_err(),
+        Character::new(m.clone(), &seeded(5, 1)).unwrap_err(),
         Error::UnknownSeedState
     );
     assert_eq!(
-        Character::with_seed_state(m.clone(), "nope", 1).unwrap_err(),
+        Character::new(
+            m.clone(),
+            &dfn::CharacterOptions {
+                start: dfn::Start::SeedStateName("nope"),
+                ..Default::default()
+            }
+        )
+        .unwrap_err(),
         Error::UnknownSeedState
     );
-    let mut c = Character::new(m.clone(), 0, 1).unwrap();
+    let mut c = Character::new(m.clone(), &seeded(0, 1)).unwrap();
     let before = c.gru_state().to_vec();
     let rot = vec![[0.0, 0.0, 0.0, 1.0]; 10 * j];
     let hips = vec![[0.0, 0.9, 0.0]; 10];
@@ -215,6 +303,112 @@ fn bad_caller_data() {
         ))
         .unwrap(),
     );
-    let mut o = Character::new(other, 0, 1).unwrap();
+    let mut o = Character::new(other, &seeded(0, 1)).unwrap();
     assert!(matches!(o.restore(&snap), Err(Error::Snapshot(_))));
+    // A wrong length gives both lengths.
+    let n = snap.len();
+    for len in [0, 9, n - 1] {
+        let e = c.restore(&snap[..len]).unwrap_err();
+        assert_eq!(
+            e,
+            Error::SnapshotLength {
+                expected: n,
+                got: len
+            }
+        );
+        assert_eq!(
+            e.to_string(),
+            format!("invalid snapshot: {len} bytes, this character's snapshots are {n} bytes")
+        );
+    }
+    let mut long = snap.clone();
+    long.push(0);
+    assert_eq!(
+        c.restore(&long).unwrap_err(),
+        Error::SnapshotLength {
+            expected: n,
+            got: n + 1
+        }
+    );
+}
+
+#[test]
+fn a_prefix_longer_than_the_limit_is_refused_with_the_numbers() {
+    let m = Arc::new(Model::from_bytes(&good()).unwrap());
+    let j = m.joint_count();
+    let max = dfn::MAX_PREFIX_FRAMES;
+    assert_eq!(max, 65_536);
+    let hips = vec![[0.0, 0.9, 0.0]; max + 1];
+    let mut c = Character::new(m.clone(), &seeded(0, 1)).unwrap();
+    // Checked before the rotations are looked at.
+    let e = c.prime(&[], &hips, 1).unwrap_err();
+    assert_eq!(
+        e,
+        Error::PrefixTooLong {
+            frames: max + 1,
+            max
+        }
+    );
+    assert_eq!(
+        e.to_string(),
+        "invalid argument: the prefix holds 65537 frames, more than the limit of 65536 \
+         (MAX_PREFIX_FRAMES)"
+    );
+    let options = dfn::CharacterOptions {
+        start: dfn::Start::Prefix {
+            rotations: &[],
+            hips: &hips,
+        },
+        ..Default::default()
+    };
+    assert_eq!(Character::new(m.clone(), &options).unwrap_err(), e);
+    // Exactly the limit is accepted.
+    let rot = vec![[0.0, 0.0, 0.0, 1.0]; max * j];
+    c.prime(&rot, &hips[..max], 1).unwrap();
+    assert_eq!(c.ticks(), 0);
+}
+
+#[test]
+fn bad_options_are_refused() {
+    let m = Arc::new(Model::from_bytes(&good()).unwrap());
+    let with = |o: dfn::CharacterOptions<'_>| Character::new(m.clone(), &o).map(|_| ());
+    for temperature in [-0.1, 10.01, f32::NAN, f32::INFINITY] {
+        let e = with(dfn::CharacterOptions {
+            temperature,
+            ..Default::default()
+        });
+        assert!(matches!(e, Err(Error::InvalidArgument(m)) if m.contains("temperature")));
+    }
+    for max_ticks_per_advance in [0, 100_001] {
+        let e = with(dfn::CharacterOptions {
+            max_ticks_per_advance,
+            ..Default::default()
+        });
+        assert!(matches!(e, Err(Error::InvalidArgument(m)) if m.contains("max ticks")));
+    }
+    for start in [
+        dfn::Start::SeedState(2),
+        dfn::Start::SeedState(usize::MAX),
+        dfn::Start::SeedStateName(""),
+        dfn::Start::SeedStateName("Walk"),
+    ] {
+        let e = with(dfn::CharacterOptions {
+            start,
+            ..Default::default()
+        });
+        assert_eq!(e, Err(Error::UnknownSeedState), "{start:?}");
+    }
+    // The foot lock option asks for the lock where the model has foot contacts; this fixture
+    // has them.
+    let c = Character::new(m.clone(), &dfn::CharacterOptions::default()).unwrap();
+    assert!(c.is_foot_lock_on());
+}
+
+/// Default options starting from seed state `seed_state` with RNG seed `rng_seed`.
+fn seeded(seed_state: usize, rng_seed: u64) -> dfn::CharacterOptions<'static> {
+    dfn::CharacterOptions {
+        start: dfn::Start::SeedState(seed_state),
+        rng_seed,
+        ..Default::default()
+    }
 }

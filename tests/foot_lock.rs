@@ -16,13 +16,15 @@ fn sized() -> Arc<Model> {
 fn pinned_travel(c: &mut Character, n: usize) -> (f32, usize) {
     let contacts = c.model().manifest().contacts.clone().unwrap();
     let mut prev: Vec<[f32; 3]> = c.world_positions().to_vec();
-    let mut was: Vec<bool> = (0..contacts.feet.len()).map(|i| c.foot_pinned(i)).collect();
+    let mut was: Vec<bool> = (0..contacts.feet.len())
+        .map(|i| c.is_foot_pinned(i))
+        .collect();
     let (mut travel, mut count) = (0.0, 0);
     for _ in 0..n {
         c.tick();
         let w = c.world_positions();
         for (i, f) in contacts.feet.iter().enumerate() {
-            let now = c.foot_pinned(i);
+            let now = c.is_foot_pinned(i);
             if now && was[i] {
                 let (a, b) = (prev[f.ankle], w[f.ankle]);
                 travel += (b[0] - a[0]).hypot(b[2] - a[2]);
@@ -37,17 +39,17 @@ fn pinned_travel(c: &mut Character, n: usize) -> (f32, usize) {
 
 #[test]
 fn on_by_default_and_a_pinned_ankle_stays_put() {
-    let mut c = Character::new(sized(), 0, 3).unwrap();
-    assert!(c.foot_lock());
+    let mut c = Character::new(sized(), &seeded(0, 3)).unwrap();
+    assert!(c.is_foot_lock_on());
     let (travel, count) = pinned_travel(&mut c, 3000);
     assert!(count > 100, "feet were pinned on only {count} ticks");
     // Held exactly, except where the pin is dragged at MAX_REACH or the leg cannot reach.
     let mean = travel / count as f32;
     assert!(mean < 0.002, "a pinned ankle moved {mean} m per tick");
     // Without the lock the same ankles slide.
-    let mut raw = Character::new(sized(), 0, 3).unwrap();
+    let mut raw = Character::new(sized(), &seeded(0, 3)).unwrap();
     raw.set_foot_lock(false).unwrap();
-    assert!(!raw.foot_lock() && !raw.foot_pinned(0));
+    assert!(!raw.is_foot_lock_on() && !raw.is_foot_pinned(0));
     let contacts = raw.model().manifest().contacts.clone().unwrap();
     let ankle = contacts.feet[0].ankle;
     let (mut slide, mut n) = (0.0, 0);
@@ -71,8 +73,8 @@ fn on_by_default_and_a_pinned_ankle_stays_put() {
 #[test]
 fn locked_streams_are_deterministic_and_restorable() {
     let m = sized();
-    let mut a = Character::new(m.clone(), 1, 42).unwrap();
-    let mut b = Character::new(m.clone(), 1, 42).unwrap();
+    let mut a = Character::new(m.clone(), &seeded(1, 42)).unwrap();
+    let mut b = Character::new(m.clone(), &seeded(1, 42)).unwrap();
     for _ in 0..500 {
         a.tick();
         b.tick();
@@ -80,7 +82,7 @@ fn locked_streams_are_deterministic_and_restorable() {
     assert_eq!(a.world_positions(), b.world_positions());
     assert_eq!(a.pose(), b.pose());
     // A snapshot taken with feet pinned reproduces the continuation bit for bit.
-    while !(a.foot_pinned(0) || a.foot_pinned(1)) {
+    while !(a.is_foot_pinned(0) || a.is_foot_pinned(1)) {
         a.tick();
     }
     let mut snap = vec![0u8; a.snapshot_len()];
@@ -90,10 +92,10 @@ fn locked_streams_are_deterministic_and_restorable() {
         a.tick();
         after.push(a.world_positions().to_vec());
     }
-    let mut c = Character::new(m.clone(), 0, 1).unwrap();
+    let mut c = Character::new(m.clone(), &seeded(0, 1)).unwrap();
     c.set_foot_lock(false).unwrap();
     c.restore(&snap).unwrap();
-    assert!(c.foot_lock(), "the snapshot carries the setting");
+    assert!(c.is_foot_lock_on(), "the snapshot carries the setting");
     for w in &after {
         c.tick();
         assert_eq!(c.world_positions(), &w[..]);
@@ -103,8 +105,8 @@ fn locked_streams_are_deterministic_and_restorable() {
 #[test]
 fn turning_the_lock_off_gives_the_raw_stream() {
     let m = sized();
-    let mut a = Character::new(m.clone(), 0, 9).unwrap();
-    let mut b = Character::new(m.clone(), 0, 9).unwrap();
+    let mut a = Character::new(m.clone(), &seeded(0, 9)).unwrap();
+    let mut b = Character::new(m.clone(), &seeded(0, 9)).unwrap();
     a.set_foot_lock(false).unwrap();
     b.set_foot_lock(false).unwrap();
     b.set_foot_lock(true).unwrap();
@@ -115,7 +117,7 @@ fn turning_the_lock_off_gives_the_raw_stream() {
     }
     assert_eq!(a.pose(), b.pose());
     // The lock changes legs and root, never the generated latent stream.
-    let mut l = Character::new(m, 0, 9).unwrap();
+    let mut l = Character::new(m, &seeded(0, 9)).unwrap();
     for _ in 0..300 {
         l.tick();
     }
@@ -130,12 +132,12 @@ fn a_model_without_contacts_has_no_lock() {
     man.contacts = None;
     let w: ModelWriter = fixture::writer(d, &fixture::Hidden::tiny(), &["idle", "walk"], 1);
     let m = Arc::new(Model::from_bytes(&w.to_bytes(&man)).unwrap());
-    let mut c = Character::new(m, 0, 1).unwrap();
-    assert!(!c.foot_lock());
+    let mut c = Character::new(m, &seeded(0, 1)).unwrap();
+    assert!(!c.is_foot_lock_on());
     assert!(c.set_foot_lock(true).is_err());
-    assert!(!c.foot_lock());
+    assert!(!c.is_foot_lock_on());
     assert!(c.set_foot_lock(false).is_ok());
-    assert!(!c.foot_pinned(0) && !c.foot_pinned(99));
+    assert!(!c.is_foot_pinned(0) && !c.is_foot_pinned(99));
 }
 
 #[test]
@@ -161,5 +163,14 @@ fn bad_contacts_are_rejected_at_load() {
         let e = Model::from_bytes(&w.to_bytes(&man));
         assert!(e.is_err(), "case {i} was accepted");
         assert!(e.unwrap_err().to_string().contains("contacts"), "case {i}");
+    }
+}
+
+/// Default options starting from seed state `seed_state` with RNG seed `rng_seed`.
+fn seeded(seed_state: usize, rng_seed: u64) -> dfn::CharacterOptions<'static> {
+    dfn::CharacterOptions {
+        start: dfn::Start::SeedState(seed_state),
+        rng_seed,
+        ..Default::default()
     }
 }

@@ -18,7 +18,7 @@ fn tick_path_allocates_nothing() {
     // The real DFN sizes, so every buffer has its production size.
     let model = Arc::new(fixture::dfn_sized_model());
     let j = model.joint_count();
-    let mut c = Character::new(model.clone(), 0, 7).unwrap();
+    let mut c = Character::new(model.clone(), &seeded(0, 7)).unwrap();
     let mut pose = vec![Transform::IDENTITY; j];
     let mut snap = vec![0u8; c.snapshot_len()];
     let frames = 40;
@@ -26,6 +26,7 @@ fn tick_path_allocates_nothing() {
     let hips: Vec<[f32; 3]> = (0..frames).map(|i| [0.0, 0.95, i as f32 * 0.04]).collect();
     let mut bad = rotations.clone();
     bad[5 * j + 3] = [f32::NAN, 0.0, 0.0, 1.0];
+    let too_long = vec![[0.0, 0.95, 0.0]; dfn::MAX_PREFIX_FRAMES + 1];
 
     let (pinned, n) = counted(|| {
         c.prime(&rotations, &hips, 11).unwrap();
@@ -39,7 +40,7 @@ fn tick_path_allocates_nothing() {
             c.interpolated_pose(c.alpha(), &mut pose).unwrap();
             let _ = c.pose();
             let _ = c.world_positions();
-            pinned += (c.foot_pinned(0) || c.foot_pinned(1)) as u64;
+            pinned += (c.is_foot_pinned(0) || c.is_foot_pinned(1)) as u64;
             k += 1;
             if k % 997 == 0 {
                 c.snapshot(&mut snap).unwrap();
@@ -52,7 +53,7 @@ fn tick_path_allocates_nothing() {
     assert_eq!(n, 0, "the tick path allocated {n} times");
     // The foot lock ran (it is on by default for a model with contacts) and pinned feet, so
     // its IK path was among the counted ticks.
-    assert!(c.foot_lock());
+    assert!(c.is_foot_lock_on());
     assert!(
         pinned > 0,
         "no foot was ever pinned: the IK path did not run"
@@ -70,6 +71,9 @@ fn tick_path_allocates_nothing() {
         assert!(c.snapshot(&mut snap[..10]).is_err());
         assert!(c.restore(&snap[..10]).is_err());
         assert!(c.prime(&bad, &hips, 1).is_err());
+        assert!(c.prime(&rotations, &too_long, 1).is_err());
+        assert!(c.restore(&snap[..snap.len() - 1]).is_err());
+        assert!(c.interpolated_pose(f32::NAN, &mut pose).is_err());
         assert!(c.reset(99, 1).is_err());
         assert!(c.set_temperature(f32::NAN).is_err());
     });
@@ -84,7 +88,7 @@ fn tick_path_allocates_nothing() {
             })
             .unwrap(),
     );
-    let mut c = Character::new(scaled, 0, 7).unwrap();
+    let mut c = Character::new(scaled, &seeded(0, 7)).unwrap();
     let ((), n) = counted(|| {
         for _ in 0..2_000 {
             c.tick();
@@ -92,4 +96,13 @@ fn tick_path_allocates_nothing() {
         let _ = c.sampling();
     });
     assert_eq!(n, 0, "the tick path allocated {n} times");
+}
+
+/// Default options starting from seed state `seed_state` with RNG seed `rng_seed`.
+fn seeded(seed_state: usize, rng_seed: u64) -> dfn::CharacterOptions<'static> {
+    dfn::CharacterOptions {
+        start: dfn::Start::SeedState(seed_state),
+        rng_seed,
+        ..Default::default()
+    }
 }

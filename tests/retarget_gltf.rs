@@ -135,7 +135,7 @@ struct Stats {
 /// Stream `ticks` poses from a fixture model through the binding; measure bone directions and
 /// foot heights against the source.
 fn run(model: Arc<Model>, b: &RigBinding, ticks: usize, seed: u64) -> Stats {
-    let mut c = Character::new(model.clone(), 0, seed).unwrap();
+    let mut c = Character::new(model.clone(), &seeded(0, seed)).unwrap();
     let n = b.joint_count();
     let mut sc: BindingScratch = b.scratch();
     let mut out = vec![Trs::IDENTITY; n];
@@ -313,4 +313,13 @@ fn fox_is_refused_with_the_missing_bones() {
     };
     assert!(missing.contains(&"hips") && missing.contains(&"leftUpperLeg"));
     assert!(e.to_string().contains("leftUpperLeg"));
+}
+
+/// Default options starting from seed state `seed_state` with RNG seed `rng_seed`.
+fn seeded(seed_state: usize, rng_seed: u64) -> dfn::CharacterOptions<'static> {
+    dfn::CharacterOptions {
+        start: dfn::Start::SeedState(seed_state),
+        rng_seed,
+        ..Default::default()
+    }
 }

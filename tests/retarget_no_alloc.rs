@@ -24,7 +24,7 @@ fn check(asset: &GltfAsset, what: &str) {
     let rig = asset.rig(SkinSelect::First).unwrap();
     let b = RigBinding::new(&rig, model.skeleton(), None).unwrap();
     let n = b.joint_count();
-    let mut c = Character::new(model.clone(), 0, 21).unwrap();
+    let mut c = Character::new(model.clone(), &seeded(0, 21)).unwrap();
     let mut sc = b.scratch();
     let mut out = vec![Trs::IDENTITY; n];
     let mut skin = vec![[0.0f32; 16]; n];
@@ -94,5 +94,14 @@ fn apply_allocates_nothing() {
             "SKIPPED CesiumMan part: {} not found (set DFN_ASSETS_DIR)",
             p.display()
         );
+    }
+}
+
+/// Default options starting from seed state `seed_state` with RNG seed `rng_seed`.
+fn seeded(seed_state: usize, rng_seed: u64) -> dfn::CharacterOptions<'static> {
+    dfn::CharacterOptions {
+        start: dfn::Start::SeedState(seed_state),
+        rng_seed,
+        ..Default::default()
     }
 }

@@ -8,7 +8,7 @@ use dfn::{Character, Model};
 use std::sync::Arc;
 
 fn stream(model: &Arc<Model>, temperature: f32, ticks: usize) -> Vec<[f32; 3]> {
-    let mut c = Character::new(model.clone(), 0, 11).unwrap();
+    let mut c = Character::new(model.clone(), &seeded(0, 11)).unwrap();
     c.set_temperature(temperature).unwrap();
     c.reset(0, 11).unwrap();
     let mut out = Vec::new();
@@ -28,7 +28,7 @@ fn a_file_without_sampling_samples_the_plain_prior() {
     let m = fixture::tiny_model();
     assert!(m.manifest().sampling.is_none());
     assert_eq!(m.sampling(), Sampling::PRIOR);
-    let c = Character::new(Arc::new(m), 0, 1).unwrap();
+    let c = Character::new(Arc::new(m), &seeded(0, 1)).unwrap();
     assert_eq!(c.sampling(), Sampling::PRIOR);
 }
 
@@ -39,7 +39,7 @@ fn temperature_multiplies_the_model_scales() {
     let half = with(&base, 0.5, 0.5);
     let prior = Arc::new(base.clone());
     assert_eq!(stream(&half, 1.0, 50), stream(&prior, 0.5, 50));
-    let mut c = Character::new(half.clone(), 0, 1).unwrap();
+    let mut c = Character::new(half.clone(), &seeded(0, 1)).unwrap();
     c.set_temperature(0.4).unwrap();
     assert_eq!(
         c.sampling(),
@@ -83,8 +83,8 @@ fn with_sampling_is_a_different_model_with_the_same_networks() {
     assert_eq!(m.params(), base.params());
     assert_eq!(m.seed_state(0), base.seed_state(0));
     // A snapshot of one does not restore into the other.
-    let a = Character::new(Arc::new(base), 0, 1).unwrap();
-    let mut b = Character::new(Arc::new(m), 0, 1).unwrap();
+    let a = Character::new(Arc::new(base), &seeded(0, 1)).unwrap();
+    let mut b = Character::new(Arc::new(m), &seeded(0, 1)).unwrap();
     let mut buf = vec![0u8; a.snapshot_len()];
     a.snapshot(&mut buf).unwrap();
     assert!(b.restore(&buf).is_err());
@@ -127,4 +127,13 @@ fn bad_scales_are_refused() {
         current: Sampling::MAX,
     });
     assert!(edge.is_ok());
+}
+
+/// Default options starting from seed state `seed_state` with RNG seed `rng_seed`.
+fn seeded(seed_state: usize, rng_seed: u64) -> dfn::CharacterOptions<'static> {
+    dfn::CharacterOptions {
+        start: dfn::Start::SeedState(seed_state),
+        rng_seed,
+        ..Default::default()
+    }
 }

@@ -2,8 +2,8 @@
 //! retargeted onto it, and optionally a filmstrip PNG) and `dfn mannequin`.
 
 use crate::filmstrip::{self, Figure};
-use dfn::Character;
 use dfn::retarget::{BoneMapFile, GltfAsset, RigBinding, SkinSelect, Trs};
+use dfn::{Character, CharacterOptions, Start};
 use dfn_io::bvh::Bvh;
 use dfn_io::canonical::{self, Frame};
 use dfn_io::export::{self, Clip};
@@ -112,47 +112,38 @@ pub fn generate(a: GenerateArgs) -> Result<(), String> {
         m = m.with_sampling(s).map_err(|e| e.to_string())?;
     }
     let m = Arc::new(m);
-    let mut prefix = None;
-    let mut c = match (&a.seed_state, &a.prefix) {
-        (_, Some(p)) => {
+    let prefix = match &a.prefix {
+        Some(p) => {
             let b = Bvh::load(p).map_err(|e| format!("{}: {e}", p.display()))?;
-            let (rot, hips) = canonical::prefix_from_bvh(m.skeleton(), &b)
-                .map_err(|e| format!("{}: {e}", p.display()))?;
-            let c = Character::from_prefix(m.clone(), &rot, &hips, a.seed)
-                .map_err(|e| e.to_string())?;
-            prefix = Some((rot, hips));
-            c
+            Some(
+                canonical::prefix_from_bvh(m.skeleton(), &b)
+                    .map_err(|e| format!("{}: {e}", p.display()))?,
+            )
         }
-        (Some(name), None) => {
-            Character::with_seed_state(m.clone(), name, a.seed).map_err(|_| {
-                let names: Vec<&str> = m.seed_state_names().collect();
-                format!(
-                    "unknown seed state {name:?}; the model has: {}",
-                    names.join(", ")
-                )
-            })?
-        }
-        (None, None) => Character::new(m.clone(), 0, a.seed).map_err(|e| e.to_string())?,
+        None => None,
     };
-    c.set_temperature(a.temperature)
-        .map_err(|e| e.to_string())?;
-    if a.no_foot_lock {
-        c.set_foot_lock(false).map_err(|e| e.to_string())?;
-    }
-    if a.temperature != 1.0 || a.no_foot_lock {
-        // The constructor ran the first tick with the defaults: start again with these.
-        match &prefix {
-            Some((rot, hips)) => c.prime(rot, hips, a.seed),
-            None => {
-                let i = match &a.seed_state {
-                    Some(name) => m.seed_state_index(name).unwrap_or(0),
-                    None => 0,
-                };
-                c.reset(i, a.seed)
-            }
+    let start = match (&a.seed_state, &prefix) {
+        (_, Some((rotations, hips))) => Start::Prefix { rotations, hips },
+        (Some(name), None) => Start::SeedStateName(name),
+        (None, None) => Start::SeedState(0),
+    };
+    let options = CharacterOptions {
+        start,
+        rng_seed: a.seed,
+        temperature: a.temperature,
+        foot_lock: !a.no_foot_lock,
+        ..Default::default()
+    };
+    let mut c = Character::new(m.clone(), &options).map_err(|e| match (e, start) {
+        (dfn::Error::UnknownSeedState, Start::SeedStateName(name)) => {
+            let names: Vec<&str> = m.seed_state_names().collect();
+            format!(
+                "unknown seed state {name:?}; the model has: {}",
+                names.join(", ")
+            )
         }
-        .map_err(|e| e.to_string())?;
-    }
+        (e, _) => e.to_string(),
+    })?;
 
     // The rig, bound before streaming so a refused rig fails fast.
     let rig = match &a.rig {

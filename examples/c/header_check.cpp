@@ -15,12 +15,18 @@ static_assert(DFN_ABI_VERSION ==
 static_assert(std::is_same<decltype(&dfn_character_advance),
                            dfn_status (*)(dfn_character *, double, uint32_t *)>::value,
               "C linkage, C types");
+static_assert(std::is_standard_layout<dfn_character_options>::value, "a plain C struct");
+static_assert(DFN_MAX_PREFIX_FRAMES == 65536, "the priming limit");
 
 // A tiny RAII wrapper, as a C++ engine would write one.
 struct Character {
     dfn_character *c = nullptr;
     Character(const dfn_model *m, size_t seed_state, uint64_t seed) {
-        if (dfn_character_new(m, seed_state, seed, &c) != DFN_OK) c = nullptr;
+        dfn_character_options o;
+        if (dfn_character_options_default(&o) != DFN_OK) return;
+        o.seed_state_index = seed_state;
+        o.rng_seed = seed;
+        if (dfn_character_new(m, &o, &c) != DFN_OK) c = nullptr;
     }
     ~Character() { dfn_character_free(c); }
     Character(const Character &) = delete;

@@ -138,7 +138,10 @@ int main(int argc, char **argv) {
      * they need). One scratch per character (or per thread); the rig itself is shareable. */
     dfn_character *c = NULL;
     dfn_rig_scratch *scratch = NULL;
-    CHECK(dfn_character_new(model, 0, 1, &c));
+    dfn_character_options opts;
+    CHECK(dfn_character_options_default(&opts)); /* seed state 0 */
+    opts.rng_seed = 1;
+    CHECK(dfn_character_new(model, &opts, &c));
     CHECK(dfn_rig_scratch_new(rig, &scratch));
     dfn_model_free(model);
     model = NULL;

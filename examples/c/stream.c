@@ -311,10 +311,18 @@ int main(int argc, char **argv) {
            dfn_version(), model_path, skel.joints, rate_hz, params, seeds);
     printf("A: seed state %s, RNG seed 1; B: seed state %s, RNG seed 2\n", first_seed, last_seed);
 
-    /* Two characters: A from seed state 0, B from the last seed state (by name). */
+    /* Two characters, each set up once by its options (the defaults: seed state 0, RNG seed 0,
+     * temperature 1, foot lock on, 30 ticks per advance): A from seed state 0 with RNG seed 1,
+     * B from the last seed state, by name, with RNG seed 2. */
     dfn_character *a = NULL, *b = NULL;
-    CHECK(dfn_character_new(model, 0, 1, &a));
-    CHECK(dfn_character_new_named(model, last_seed, 2, &b));
+    dfn_character_options opts;
+    CHECK(dfn_character_options_default(&opts));
+    opts.rng_seed = 1;
+    CHECK(dfn_character_new(model, &opts, &a));
+    CHECK(dfn_character_options_default(&opts));
+    opts.seed_state_name = last_seed;
+    opts.rng_seed = 2;
+    CHECK(dfn_character_new(model, &opts, &b));
     /* The characters keep the model alive: its handle is no longer needed. */
     dfn_model_free(model);
     model = NULL;

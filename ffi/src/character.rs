@@ -4,14 +4,15 @@ use crate::error::{Failure, dfn_status, fail};
 use crate::model::{dfn_model, dfn_transform, too_small, unknown_seed_name};
 use crate::ptr::{self, arg, arg_mut, out};
 use crate::run;
-use dfn_rt::{Character, Error};
+use dfn_rt::{Character, CharacterOptions, Error, Start};
+use std::ffi::c_char;
 
 /// One character's stream of generated motion (opaque; owns a `dfn::Character`).
 ///
 /// Thread safety: use a character from one thread at a time (it may move between threads, e.g.
 /// a job system, with the usual happens-before of a hand-off). Different characters may run on
 /// different threads at once, sharing one model.
-/// Lifetime: created by `dfn_character_new*`, freed by `dfn_character_free`. The character keeps
+/// Lifetime: created by `dfn_character_new`, freed by `dfn_character_free`. The character keeps
 /// its model alive, so freeing the model first is safe.
 /// Memory: everything it needs is allocated at creation; from then on advancing, ticking,
 /// reading poses, priming, resetting, snapshot and restore allocate nothing, also when they
@@ -35,11 +36,18 @@ fn seed_index_error(e: Error, index: usize, count: usize) -> Failure {
     }
 }
 
+/// Most frames a priming prefix may hold (`dfn_character_prime`, the prefix of
+/// `dfn_character_options`): 65536, over 36 minutes at 30 Hz. Priming runs the model's encoders
+/// once per frame, so the cap bounds the time one call takes.
+pub const DFN_MAX_PREFIX_FRAMES: usize = 65_536;
+
+const _: () = assert!(DFN_MAX_PREFIX_FRAMES == dfn_rt::MAX_PREFIX_FRAMES);
+
 /// A prefix as the runtime takes it: rotations and hips positions.
 type Prefix<'a> = (&'a [[f32; 4]], &'a [[f32; 3]]);
 
 /// Prefix arrays as the runtime takes them: `frames * joints` quaternions and `frames` hips
-/// positions.
+/// positions. `names` are the argument names for messages: rotations, hips, frames.
 ///
 /// # Safety
 /// `rotations` must be valid for reads of `frames * joints * 4` floats and `hips` of
@@ -49,113 +57,194 @@ unsafe fn prefix<'a>(
     rotations: *const f32,
     hips: *const f32,
     frames: usize,
+    names: [&'static str; 3],
 ) -> Result<Prefix<'a>, Failure> {
-    let n = frames.checked_mul(joints).ok_or_else(|| {
-        fail(
+    if frames > DFN_MAX_PREFIX_FRAMES {
+        return Err(fail(
             dfn_status::DFN_ERR_INVALID_ARG,
-            format_args!("argument 'frames' ({frames}) is too large"),
-        )
-    })?;
+            format_args!(
+                "argument '{}' is {frames}, more than DFN_MAX_PREFIX_FRAMES ({DFN_MAX_PREFIX_FRAMES})",
+                names[2]
+            ),
+        ));
+    }
+    // At most DFN_MAX_PREFIX_FRAMES * MAX_JOINTS quaternions: no overflow.
+    let n = frames * joints;
     // SAFETY: the caller's contract above; `[f32; 4]` and `[f32; 3]` have the layout of 4 and
     // 3 consecutive floats, and the alignment of `f32`.
     unsafe {
         Ok((
-            ptr::slice(rotations.cast::<[f32; 4]>(), n, "rotations")?,
-            ptr::slice(hips.cast::<[f32; 3]>(), frames, "hips")?,
+            ptr::slice(rotations.cast::<[f32; 4]>(), n, names[0])?,
+            ptr::slice(hips.cast::<[f32; 3]>(), frames, names[1])?,
         ))
     }
 }
 
-/// Create a character starting from seed state `seed_state_index` (see
-/// `dfn_model_seed_state_count` / `_name`) with RNG seed `rng_seed` and temperature 1. Runs the
-/// first tick, so a pose is available at once. Allocates the character's memory (the only
-/// allocation of its life). On success stores the handle in `*out`.
+/// How a character starts and runs: given once to `dfn_character_new`. Fill it with
+/// `dfn_character_options_default`, then set the fields you need:
 ///
-/// Errors: `DFN_ERR_NULL`, `DFN_ERR_UNKNOWN_SEED_STATE`.
+/// ```c
+/// dfn_character_options o;
+/// dfn_character_options_default(&o);
+/// o.seed_state_name = "walk";
+/// o.rng_seed = 42;
+/// dfn_character *c;
+/// dfn_status s = dfn_character_new(model, &o, &c);
+/// ```
+///
+/// The start is the prefix when `prefix_rotations` or `prefix_hips` is non-NULL, otherwise the
+/// seed state `seed_state_name` when it is non-NULL, otherwise seed state `seed_state_index`.
+/// Giving both a name and a prefix is `DFN_ERR_INVALID_ARG`. The struct may gain fields in a
+/// later minor version (see `DFN_ABI_VERSION`): always start from the defaults.
+#[repr(C)]
+#[derive(Clone, Copy, Debug)]
+pub struct dfn_character_options {
+    /// Seed of the character's random number generator (default 0). The same model, options
+    /// and seed give the same stream, bit for bit.
+    pub rng_seed: u64,
+    /// The seed state to start from, by index (default 0; see `dfn_model_seed_state_count`).
+    /// Used when `seed_state_name` is NULL and no prefix is given.
+    pub seed_state_index: usize,
+    /// The seed state to start from, by name: a NUL-terminated UTF-8 string, or NULL (default)
+    /// to use `seed_state_index`. Read only during `dfn_character_new`.
+    pub seed_state_name: *const c_char,
+    /// A prefix of motion to prime from instead of a seed state (see `dfn_character_prime`
+    /// for the layout): `prefix_frames * joint_count * 4` floats, or NULL (default). Read only
+    /// during `dfn_character_new`.
+    pub prefix_rotations: *const f32,
+    /// The prefix's hips positions: `prefix_frames * 3` floats, or NULL (default).
+    pub prefix_hips: *const f32,
+    /// Frames of the prefix, `1..=DFN_MAX_PREFIX_FRAMES` when a prefix is given (default 0).
+    pub prefix_frames: usize,
+    /// Scale on the sampled noise, `0..=10` (default 1: the model's own scales, see
+    /// `dfn_model_sampling`; 0: its mean path). Can be changed later with
+    /// `dfn_character_set_temperature`.
+    pub temperature: f32,
+    /// Non-zero (default 1): lock the feet to the ground (docs/foot-lock.md) when the model has
+    /// foot-contact information; a model without it streams unlocked either way. 0: off. Can
+    /// be changed later with `dfn_character_set_foot_lock`.
+    pub foot_lock: i32,
+    /// Most ticks one `dfn_character_advance` call runs, `1..=100000` (default 30). Can be
+    /// changed later with `dfn_character_set_max_ticks_per_advance`.
+    pub max_ticks_per_advance: u32,
+}
+
+impl Default for dfn_character_options {
+    fn default() -> Self {
+        let d = dfn_rt::CharacterOptions::default();
+        dfn_character_options {
+            rng_seed: d.rng_seed,
+            seed_state_index: 0,
+            seed_state_name: std::ptr::null(),
+            prefix_rotations: std::ptr::null(),
+            prefix_hips: std::ptr::null(),
+            prefix_frames: 0,
+            temperature: d.temperature,
+            foot_lock: d.foot_lock as i32,
+            max_ticks_per_advance: d.max_ticks_per_advance,
+        }
+    }
+}
+
+/// Fill `*options` with the defaults: seed state 0, RNG seed 0, temperature 1, foot lock on,
+/// 30 ticks per advance, no name, no prefix. Overwrites every field.
+///
+/// Errors: `DFN_ERR_NULL`.
 ///
 /// # Safety
-/// `model` must be a live model handle; `out` valid for a write.
+/// `options` must be valid for a write.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn dfn_character_options_default(
+    options: *mut dfn_character_options,
+) -> dfn_status {
+    run("dfn_character_options_default", || {
+        // SAFETY: the caller's contract above.
+        let o = unsafe { out(options, "options")? };
+        o.write(dfn_character_options::default());
+        Ok(())
+    })
+}
+
+/// Create a character of `model` set up by `*options` (see `dfn_character_options`): it
+/// starts from a seed state (the first tick has run, so a pose is available at once) or is
+/// primed from a prefix (the pose is the prefix's last frame), with the options' RNG seed,
+/// temperature, foot lock and tick cap. Allocates the character's memory (the only allocation
+/// of its life). On success stores the handle in `*out` (free it with `dfn_character_free`).
+///
+/// Errors: `DFN_ERR_NULL` (also for one prefix pointer NULL and the other not),
+/// `DFN_ERR_UNKNOWN_SEED_STATE` (the message lists the model's seed states for a name),
+/// `DFN_ERR_INVALID_ARG` (temperature or tick cap out of range, a name not UTF-8, both a name
+/// and a prefix, `prefix_frames` 0 or more than `DFN_MAX_PREFIX_FRAMES`), `DFN_ERR_NON_FINITE`
+/// (the prefix holds NaN, infinity or a zero quaternion).
+///
+/// # Safety
+/// `model` must be a live model handle; `options` valid for a read of a
+/// `dfn_character_options` whose non-NULL pointers are valid as its fields document; `out`
+/// valid for a write.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn dfn_character_new(
     model: *const dfn_model,
-    seed_state_index: usize,
-    rng_seed: u64,
+    options: *const dfn_character_options,
     out: *mut *mut dfn_character,
 ) -> dfn_status {
     run("dfn_character_new", || {
         // SAFETY: the caller's contract above.
-        let (m, out) = unsafe { (arg(model, "model")?, ptr::out(out, "out")?) };
-        let c = Character::new(m.inner.clone(), seed_state_index, rng_seed)
-            .map_err(|e| seed_index_error(e, seed_state_index, m.inner.seed_state_count()))?;
-        out.write(boxed(c));
-        Ok(())
-    })
-}
-
-/// Like `dfn_character_new`, selecting the seed state by its name (NUL-terminated UTF-8).
-///
-/// Errors: `DFN_ERR_NULL`, `DFN_ERR_INVALID_ARG` (not UTF-8), `DFN_ERR_UNKNOWN_SEED_STATE`
-/// (the message lists the model's seed states).
-///
-/// # Safety
-/// `model` must be a live model handle; `name` a NUL-terminated string; `out` valid for a
-/// write.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn dfn_character_new_named(
-    model: *const dfn_model,
-    name: *const std::ffi::c_char,
-    rng_seed: u64,
-    out: *mut *mut dfn_character,
-) -> dfn_status {
-    run("dfn_character_new_named", || {
-        // SAFETY: the caller's contract above.
-        let (m, name, out) = unsafe {
+        let (m, o, out) = unsafe {
             (
                 arg(model, "model")?,
-                ptr::utf8(name, "name")?,
+                *arg(options, "options")?,
                 ptr::out(out, "out")?,
             )
         };
-        let c =
-            Character::with_seed_state(m.inner.clone(), name, rng_seed).map_err(|e| match e {
-                Error::UnknownSeedState => unknown_seed_name(&m.inner, name),
-                e => e.into(),
-            })?;
+        let has_prefix = !o.prefix_rotations.is_null() || !o.prefix_hips.is_null();
+        if has_prefix && !o.seed_state_name.is_null() {
+            return Err(fail(
+                dfn_status::DFN_ERR_INVALID_ARG,
+                format_args!(
+                    "invalid argument: options give both a seed state name and a prefix; \
+                     give at most one"
+                ),
+            ));
+        }
+        let start = if has_prefix {
+            let names = [
+                "options.prefix_rotations",
+                "options.prefix_hips",
+                "options.prefix_frames",
+            ];
+            // SAFETY: the caller's contract above.
+            let (rotations, hips) = unsafe {
+                prefix(
+                    m.inner.joint_count(),
+                    o.prefix_rotations,
+                    o.prefix_hips,
+                    o.prefix_frames,
+                    names,
+                )?
+            };
+            Start::Prefix { rotations, hips }
+        } else if !o.seed_state_name.is_null() {
+            // SAFETY: the caller's contract above.
+            Start::SeedStateName(unsafe {
+                ptr::utf8(o.seed_state_name, "options.seed_state_name")?
+            })
+        } else {
+            Start::SeedState(o.seed_state_index)
+        };
+        let options = CharacterOptions {
+            start,
+            rng_seed: o.rng_seed,
+            temperature: o.temperature,
+            foot_lock: o.foot_lock != 0,
+            max_ticks_per_advance: o.max_ticks_per_advance,
+        };
+        let c = Character::new(m.inner.clone(), &options).map_err(|e| match (e, start) {
+            (Error::UnknownSeedState, Start::SeedStateName(name)) => {
+                unknown_seed_name(&m.inner, name)
+            }
+            (e, _) => seed_index_error(e, o.seed_state_index, m.inner.seed_state_count()),
+        })?;
         out.write(boxed(c));
-        Ok(())
-    })
-}
-
-/// Create a character primed from a prefix of `frames` frames of motion (see
-/// `dfn_character_prime` for the layout), with RNG seed `rng_seed`. On success stores the
-/// handle in `*out`.
-///
-/// Errors: `DFN_ERR_NULL`, `DFN_ERR_INVALID_ARG` (`frames` 0 or too large),
-/// `DFN_ERR_NON_FINITE`.
-///
-/// # Safety
-/// `model` must be a live model handle; `rotations` valid for reads of
-/// `frames * joint_count * 4` floats, `hips` of `frames * 3` floats; `out` valid for a write.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn dfn_character_new_from_prefix(
-    model: *const dfn_model,
-    rotations: *const f32,
-    hips: *const f32,
-    frames: usize,
-    rng_seed: u64,
-    out: *mut *mut dfn_character,
-) -> dfn_status {
-    run("dfn_character_new_from_prefix", || {
-        // SAFETY: the caller's contract above.
-        let (m, out) = unsafe { (arg(model, "model")?, ptr::out(out, "out")?) };
-        // SAFETY: the caller's contract above.
-        let (rot, hips) = unsafe { prefix(m.inner.joint_count(), rotations, hips, frames)? };
-        out.write(boxed(Character::from_prefix(
-            m.inner.clone(),
-            rot,
-            hips,
-            rng_seed,
-        )?));
         Ok(())
     })
 }
@@ -163,7 +252,7 @@ pub unsafe extern "C" fn dfn_character_new_from_prefix(
 /// Release a character handle (and its reference to the model). NULL is ignored.
 ///
 /// # Safety
-/// `character` must be NULL or a handle from `dfn_character_new*` not freed before; it must not
+/// `character` must be NULL or a handle from `dfn_character_new` not freed before; it must not
 /// be used afterwards.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn dfn_character_free(character: *mut dfn_character) {
@@ -208,8 +297,8 @@ pub unsafe extern "C" fn dfn_character_reset(
 /// frame and the root continues from it. Allocation-free.
 ///
 /// Errors (the character is then unchanged): `DFN_ERR_NULL`, `DFN_ERR_INVALID_ARG` (`frames`
-/// 0 or too large), `DFN_ERR_NON_FINITE` (NaN, infinity or a zero quaternion; the message
-/// names the first bad frame).
+/// 0 or more than `DFN_MAX_PREFIX_FRAMES`), `DFN_ERR_NON_FINITE` (NaN, infinity or a zero
+/// quaternion; the message names the first bad frame).
 ///
 /// # Safety
 /// `character` must be a live character handle not in use by another thread; `rotations`
@@ -226,7 +315,15 @@ pub unsafe extern "C" fn dfn_character_prime(
         // SAFETY: the caller's contract above.
         let c = unsafe { &mut arg_mut(character, "character")?.inner };
         // SAFETY: the caller's contract above.
-        let (rot, hips) = unsafe { prefix(c.model().joint_count(), rotations, hips, frames)? };
+        let (rot, hips) = unsafe {
+            prefix(
+                c.model().joint_count(),
+                rotations,
+                hips,
+                frames,
+                ["rotations", "hips", "frames"],
+            )?
+        };
         Ok(c.prime(rot, hips, rng_seed)?)
     })
 }
@@ -278,7 +375,8 @@ pub unsafe extern "C" fn dfn_character_tick(character: *mut dfn_character) -> df
 }
 
 /// Store the render-time interpolation factor in `*alpha`: the time accumulated since the last
-/// tick as a fraction of a tick, in `[0, 1)`. Pass it to `dfn_character_interpolated_pose`.
+/// tick as a fraction of a tick, in `[0, 1)` (never 1: at most the largest float below 1, also
+/// when the fraction rounds to 1). Pass it to `dfn_character_interpolated_pose`.
 ///
 /// # Safety
 /// `character` must be a live character handle; `alpha` valid for a write.
@@ -410,13 +508,15 @@ pub unsafe extern "C" fn dfn_character_pose(
     })
 }
 
-/// Write the pose interpolated between the previous tick (`alpha` 0) and the current tick
-/// (`alpha` 1; clamped to `[0, 1]`) into `joints` (`capacity` transforms, at least the joint
-/// count) and the interpolated root transform into `*root`. Rendering with
-/// `alpha = dfn_character_alpha()` gives smooth motion one tick behind the simulation.
-/// Rotations are blended by normalised lerp along the short arc. Allocation-free.
+/// Write the pose interpolated between the previous tick and the current tick into `joints`
+/// (`capacity` transforms, at least the joint count) and the interpolated root transform into
+/// `*root`. `alpha` is clamped to `[0, 1]`: 0 and below give the previous tick's pose and root,
+/// 1 and above the current tick's (bit for bit what `dfn_character_pose` gives); NaN and
+/// infinities are `DFN_ERR_INVALID_ARG`. Rendering with `alpha = dfn_character_alpha()` gives
+/// smooth motion one tick behind the simulation. Rotations are blended by normalised lerp
+/// along the short arc. Allocation-free.
 ///
-/// Errors: `DFN_ERR_NULL`, `DFN_ERR_INVALID_ARG` (`alpha` not finite),
+/// Errors: `DFN_ERR_NULL`, `DFN_ERR_INVALID_ARG` (`alpha` NaN or infinite),
 /// `DFN_ERR_BUFFER_TOO_SMALL`.
 ///
 /// # Safety
@@ -539,7 +639,7 @@ pub unsafe extern "C" fn dfn_character_foot_lock(
                 out(enabled, "enabled")?,
             )
         };
-        e.write(c.foot_lock() as i32);
+        e.write(c.is_foot_lock_on() as i32);
         Ok(())
     })
 }
@@ -579,7 +679,7 @@ pub unsafe extern "C" fn dfn_character_foot_pinned(
     run("dfn_character_foot_pinned", || {
         // SAFETY: the caller's contract above.
         let (c, p) = unsafe { (&arg(character, "character")?.inner, out(pinned, "pinned")?) };
-        p.write(c.foot_pinned(foot as usize) as i32);
+        p.write(c.is_foot_pinned(foot as usize) as i32);
         Ok(())
     })
 }
@@ -677,7 +777,8 @@ pub unsafe extern "C" fn dfn_character_snapshot(
 /// original stream bit for bit. Allocation-free.
 ///
 /// Errors: `DFN_ERR_NULL`, `DFN_ERR_SNAPSHOT` (wrong length, magic, model, checksum or values;
-/// the character is unchanged).
+/// the message gives the expected and the given length for a wrong length; the character is
+/// unchanged).
 ///
 /// # Safety
 /// `character` must be a live character handle not in use by another thread; `bytes` valid for

@@ -28,7 +28,8 @@ pub enum dfn_status {
     DFN_ERR_BUFFER_TOO_SMALL = 3,
     /// A model, rig or bone map file could not be read.
     DFN_ERR_IO = 4,
-    /// Model bytes are invalid: truncated, corrupted (checksum), wrong magic, inconsistent
+    /// Model bytes are invalid: truncated, corrupted (checksum, verified before the header is
+    /// interpreted: a damaged header is reported as corruption), wrong magic, inconsistent
     /// layout, shapes or values; or a glTF rig or bone map is invalid or unusable.
     DFN_ERR_FORMAT = 5,
     /// No seed state with that index or name.
@@ -40,7 +41,8 @@ pub enum dfn_status {
     DFN_ERR_SNAPSHOT = 8,
     /// A bug in dfn: a Rust panic was caught at the C boundary. Only free the handles involved.
     DFN_ERR_PANIC = 9,
-    /// The model file was written for a format version this library does not read.
+    /// The model file is intact (its checksum matches) but was written for a format version
+    /// this library does not read.
     DFN_ERR_UNSUPPORTED_VERSION = 10,
     /// A glTF rig cannot be driven: it lacks required humanoid bones (a quadruped, a prop, or
     /// unknown names: pass a bone map). The message lists the missing bones and the joints.
@@ -171,7 +173,8 @@ pub(crate) fn status_of(e: &dfn_rt::Error) -> dfn_status {
         E::BufferTooSmall { .. } => dfn_status::DFN_ERR_BUFFER_TOO_SMALL,
         E::UnknownSeedState => dfn_status::DFN_ERR_UNKNOWN_SEED_STATE,
         E::NonFinite { .. } => dfn_status::DFN_ERR_NON_FINITE,
-        E::Snapshot(_) => dfn_status::DFN_ERR_SNAPSHOT,
+        E::PrefixTooLong { .. } => dfn_status::DFN_ERR_INVALID_ARG,
+        E::Snapshot(_) | E::SnapshotLength { .. } => dfn_status::DFN_ERR_SNAPSHOT,
     }
 }
 

@@ -274,11 +274,8 @@ fn a_stream_matches_the_rust_api_bit_for_bit() {
     let bytes = tiny_bytes();
     let rust_model = Arc::new(Model::from_bytes(&bytes).unwrap());
     let m = load(&bytes);
-    let mut r = Character::new(rust_model.clone(), 1, 42).unwrap();
-    let mut c = ptr::null_mut();
-    // SAFETY: live model, valid out pointer.
-    let s = unsafe { dfn_character_new(m, 1, 42, &mut c) };
-    assert_eq!(s, dfn_status::DFN_OK);
+    let mut r = Character::new(rust_model.clone(), &seeded(1, 42)).unwrap();
+    let c = character_with(m, &options(1, 42));
     assert_eq!(c_state(c), rust_state(&r));
     let mut dt = 0.004;
     let mut pose = vec![SENTINEL; 24];
@@ -339,11 +336,13 @@ fn named_characters_resets_and_settings() {
     let (mut a, mut b) = (ptr::null_mut(), ptr::null_mut());
     // SAFETY: live model and characters, valid pointers; each handle freed once.
     unsafe {
+        let mut named = options(0, 5);
+        named.seed_state_name = walk.as_ptr();
+        assert_eq!(dfn_character_new(m, &named, &mut a), dfn_status::DFN_OK);
         assert_eq!(
-            dfn_character_new_named(m, walk.as_ptr(), 5, &mut a),
+            dfn_character_new(m, &options(1, 5), &mut b),
             dfn_status::DFN_OK
         );
-        assert_eq!(dfn_character_new(m, 1, 5, &mut b), dfn_status::DFN_OK);
         assert_eq!(
             c_state(a),
             c_state(b),
@@ -397,6 +396,191 @@ fn named_characters_resets_and_settings() {
         assert_eq!(n, 2, "the cap limits one advance");
         dfn_character_free(a);
         dfn_character_free(b);
+        dfn_model_free(m);
+    }
+}
+
+/// A C character's complete state: its snapshot bytes.
+fn c_snapshot(c: *const dfn_character) -> Vec<u8> {
+    let mut size = 0;
+    let mut w = 0;
+    // SAFETY: live character; a buffer of the size it reports.
+    unsafe {
+        assert_eq!(
+            dfn_character_snapshot_size(c, &mut size),
+            dfn_status::DFN_OK
+        );
+        let mut b = vec![0u8; size];
+        assert_eq!(
+            dfn_character_snapshot(c, b.as_mut_ptr(), size, &mut w),
+            dfn_status::DFN_OK
+        );
+        b
+    }
+}
+
+fn rust_snapshot(r: &Character) -> Vec<u8> {
+    let mut b = vec![0u8; r.snapshot_len()];
+    r.snapshot(&mut b).unwrap();
+    b
+}
+
+#[test]
+fn options_default_matches_the_rust_defaults() {
+    // SAFETY: any bit pattern of these fields is a valid value; the call overwrites all.
+    let mut o: dfn_character_options = unsafe { std::mem::zeroed() };
+    o.temperature = -3.0;
+    o.seed_state_index = 7;
+    // SAFETY: a valid out pointer.
+    assert_eq!(
+        unsafe { dfn_character_options_default(&mut o) },
+        dfn_status::DFN_OK
+    );
+    let d = dfn_rt::CharacterOptions::default();
+    assert_eq!(d.start, dfn_rt::Start::SeedState(0));
+    assert_eq!(o.seed_state_index, 0);
+    assert!(o.seed_state_name.is_null());
+    assert!(o.prefix_rotations.is_null() && o.prefix_hips.is_null());
+    assert_eq!(o.prefix_frames, 0);
+    assert_eq!(o.rng_seed, d.rng_seed);
+    assert_eq!(o.temperature, d.temperature);
+    assert_eq!(o.foot_lock != 0, d.foot_lock);
+    assert_eq!(o.max_ticks_per_advance, d.max_ticks_per_advance);
+    assert_eq!(
+        (
+            o.rng_seed,
+            o.temperature,
+            o.foot_lock,
+            o.max_ticks_per_advance
+        ),
+        (0, 1.0, 1, 30)
+    );
+}
+
+#[test]
+fn options_set_up_the_stream_like_the_rust_api() {
+    let bytes = dfn_sized_bytes();
+    let model = Arc::new(Model::from_bytes(&bytes).unwrap());
+    let m = load(&bytes);
+    let walk = CString::new("walk").unwrap();
+    let (rot, hips) = prefix(9);
+    let rot4: Vec<[f32; 4]> = rot.chunks(4).map(|q| [q[0], q[1], q[2], q[3]]).collect();
+    let hips3: Vec<[f32; 3]> = hips.chunks(3).map(|p| [p[0], p[1], p[2]]).collect();
+    for (start, temperature, foot_lock, cap) in [
+        (0, 0.5, 0, 3),
+        (1, 1.0, 1, 30),
+        (2, 2.5, 1, 7),
+        (0, 0.0, 1, 1),
+    ] {
+        let mut o = options(1, 11);
+        let rust_start = match start {
+            0 => dfn_rt::Start::SeedState(1),
+            1 => {
+                o.seed_state_name = walk.as_ptr();
+                dfn_rt::Start::SeedStateName("walk")
+            }
+            _ => {
+                o.prefix_rotations = rot.as_ptr();
+                o.prefix_hips = hips.as_ptr();
+                o.prefix_frames = 9;
+                dfn_rt::Start::Prefix {
+                    rotations: &rot4,
+                    hips: &hips3,
+                }
+            }
+        };
+        o.temperature = temperature;
+        o.foot_lock = foot_lock;
+        o.max_ticks_per_advance = cap;
+        let c = character_with(m, &o);
+        let ro = dfn_rt::CharacterOptions {
+            start: rust_start,
+            rng_seed: 11,
+            temperature,
+            foot_lock: foot_lock != 0,
+            max_ticks_per_advance: cap,
+        };
+        let mut r = Character::new(model.clone(), &ro).unwrap();
+        // SAFETY: a live character, valid out pointers; freed once.
+        unsafe {
+            let (mut t, mut on, mut n) = (-1.0f32, -1i32, 0u32);
+            assert_eq!(dfn_character_temperature(c, &mut t), dfn_status::DFN_OK);
+            assert_eq!(dfn_character_foot_lock(c, &mut on), dfn_status::DFN_OK);
+            assert_eq!(
+                dfn_character_max_ticks_per_advance(c, &mut n),
+                dfn_status::DFN_OK
+            );
+            assert_eq!((t, on, n), (temperature, foot_lock, cap));
+            assert_eq!(c_snapshot(c), rust_snapshot(&r), "{ro:?}");
+            for _ in 0..40 {
+                assert_eq!(dfn_character_advance(c, 0.07, &mut n), dfn_status::DFN_OK);
+                assert_eq!(n, r.advance(0.07).unwrap());
+                assert_eq!(c_snapshot(c), rust_snapshot(&r), "{ro:?}");
+            }
+            assert_eq!(dfn_character_advance(c, 100.0, &mut n), dfn_status::DFN_OK);
+            assert_eq!(n, cap);
+            dfn_character_free(c);
+        }
+    }
+    // SAFETY: the last use of the handle.
+    unsafe { dfn_model_free(m) };
+}
+
+fn transform_bits(t: &dfn_transform) -> [u32; 7] {
+    let [a, b, c, d] = t.rotation.map(f32::to_bits);
+    let [x, y, z] = t.translation.map(f32::to_bits);
+    [a, b, c, d, x, y, z]
+}
+
+#[test]
+fn alpha_stays_below_one_and_the_ends_are_the_poses() {
+    let bytes = tiny_bytes();
+    let model = Arc::new(Model::from_bytes(&bytes).unwrap());
+    let m = load(&bytes);
+    let c = character(m, 4);
+    let mut r = Character::new(model, &seeded(0, 4)).unwrap();
+    let (mut a, mut n) = (-1.0f32, 0u32);
+    let mut tick = 0.0f64;
+    // SAFETY: live handles, valid out pointers and buffers of 24 transforms; freed once.
+    unsafe {
+        assert_eq!(dfn_character_tick_seconds(c, &mut tick), dfn_status::DFN_OK);
+        for dt in [tick - 1e-10, 1e-300, f64::MAX, tick * (1.0 - 1e-12)] {
+            assert_eq!(dfn_character_advance(c, dt, &mut n), dfn_status::DFN_OK);
+            r.advance(dt).unwrap();
+            assert_eq!(dfn_character_alpha(c, &mut a), dfn_status::DFN_OK);
+            assert!((0.0..1.0).contains(&a), "alpha {a} after advance({dt})");
+            assert_eq!(a, r.alpha());
+        }
+        // Interpolation: 0 and below are the previous tick's pose, 1 and above the current.
+        let mut cur = vec![SENTINEL; 24];
+        let mut cur_root = SENTINEL;
+        assert_eq!(
+            dfn_character_pose(c, cur.as_mut_ptr(), 24, &mut cur_root),
+            dfn_status::DFN_OK
+        );
+        let prev: Vec<dfn_transform> = r.previous_pose().iter().map(|t| (*t).into()).collect();
+        let mut pose = vec![SENTINEL; 24];
+        let mut root = SENTINEL;
+        for (alpha, want, want_root) in [
+            (0.0, &prev, None),
+            (-0.5, &prev, None),
+            (f32::MIN, &prev, None),
+            (1.0, &cur, Some(cur_root)),
+            (1.5, &cur, Some(cur_root)),
+            (f32::MAX, &cur, Some(cur_root)),
+        ] {
+            assert_eq!(
+                dfn_character_interpolated_pose(c, alpha, pose.as_mut_ptr(), 24, &mut root),
+                dfn_status::DFN_OK
+            );
+            let got: Vec<[u32; 7]> = pose.iter().map(transform_bits).collect();
+            let want: Vec<[u32; 7]> = want.iter().map(transform_bits).collect();
+            assert_eq!(got, want, "alpha {alpha}");
+            if let Some(w) = want_root {
+                assert_eq!(transform_bits(&root), transform_bits(&w), "alpha {alpha}");
+            }
+        }
+        dfn_character_free(c);
         dfn_model_free(m);
     }
 }
@@ -471,7 +655,15 @@ fn priming_matches_the_rust_api() {
     let (rot, hips) = prefix(12);
     let rot4: Vec<[f32; 4]> = rot.chunks(4).map(|q| [q[0], q[1], q[2], q[3]]).collect();
     let hips3: Vec<[f32; 3]> = hips.chunks(3).map(|p| [p[0], p[1], p[2]]).collect();
-    let mut r = Character::from_prefix(model.clone(), &rot4, &hips3, 8).unwrap();
+    let ro = dfn_rt::CharacterOptions {
+        start: dfn_rt::Start::Prefix {
+            rotations: &rot4,
+            hips: &hips3,
+        },
+        rng_seed: 8,
+        ..Default::default()
+    };
+    let mut r = Character::new(model.clone(), &ro).unwrap();
     let c = character(m, 1);
     let mut p = ptr::null_mut();
     // SAFETY: live handles; prefix arrays of 12 frames; freed once.
@@ -482,10 +674,11 @@ fn priming_matches_the_rust_api() {
             "{}",
             last_error()
         );
-        assert_eq!(
-            dfn_character_new_from_prefix(m, rot.as_ptr(), hips.as_ptr(), 12, 8, &mut p),
-            dfn_status::DFN_OK
-        );
+        let mut po = options(0, 8);
+        po.prefix_rotations = rot.as_ptr();
+        po.prefix_hips = hips.as_ptr();
+        po.prefix_frames = 12;
+        assert_eq!(dfn_character_new(m, &po, &mut p), dfn_status::DFN_OK);
         assert_eq!(c_state(c), rust_state(&r));
         assert_eq!(c_state(p), rust_state(&r));
         let mut n = 0;
@@ -622,5 +815,14 @@ fn last_error_message_copy_rules() {
         assert_eq!(&small, b"Lo\0");
         dfn_character_free(c);
         dfn_model_free(m);
+    }
+}
+
+/// Default options starting from seed state `seed_state` with RNG seed `rng_seed`.
+fn seeded(seed_state: usize, rng_seed: u64) -> dfn_rt::CharacterOptions<'static> {
+    dfn_rt::CharacterOptions {
+        start: dfn_rt::Start::SeedState(seed_state),
+        rng_seed,
+        ..Default::default()
     }
 }

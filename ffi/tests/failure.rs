@@ -229,46 +229,29 @@ fn null_for_every_pointer_argument_of_every_function() {
             "current",
         );
         // Character creation.
+        let fname = "dfn_character_options_default";
+        null_arg(dfn_character_options_default(null_mut()), fname, "options");
         let fname = "dfn_character_new";
-        null_arg(dfn_character_new(null(), 0, 1, &mut out_c), fname, "model");
-        null_arg(dfn_character_new(m, 0, 1, null_mut()), fname, "out");
-        let fname = "dfn_character_new_named";
-        null_arg(
-            dfn_character_new_named(null(), name.as_ptr(), 1, &mut out_c),
-            fname,
-            "model",
-        );
-        null_arg(
-            dfn_character_new_named(m, null(), 1, &mut out_c),
-            fname,
-            "name",
-        );
-        null_arg(
-            dfn_character_new_named(m, name.as_ptr(), 1, null_mut()),
-            fname,
-            "out",
-        );
-        let fname = "dfn_character_new_from_prefix";
+        let o = options(0, 1);
+        null_arg(dfn_character_new(null(), &o, &mut out_c), fname, "model");
+        null_arg(dfn_character_new(m, null(), &mut out_c), fname, "options");
+        null_arg(dfn_character_new(m, &o, null_mut()), fname, "out");
+        // A prefix needs both arrays.
         let (r, h) = (rot.as_ptr(), hips.as_ptr());
+        let mut po = options(0, 1);
+        po.prefix_frames = 1;
+        po.prefix_rotations = r;
         null_arg(
-            dfn_character_new_from_prefix(null(), r, h, 1, 1, &mut out_c),
+            dfn_character_new(m, &po, &mut out_c),
             fname,
-            "model",
+            "options.prefix_hips",
         );
+        po.prefix_rotations = null();
+        po.prefix_hips = h;
         null_arg(
-            dfn_character_new_from_prefix(m, null(), h, 1, 1, &mut out_c),
+            dfn_character_new(m, &po, &mut out_c),
             fname,
-            "rotations",
-        );
-        null_arg(
-            dfn_character_new_from_prefix(m, r, null(), 1, 1, &mut out_c),
-            fname,
-            "hips",
-        );
-        null_arg(
-            dfn_character_new_from_prefix(m, r, h, 1, 1, null_mut()),
-            fname,
-            "out",
+            "options.prefix_rotations",
         );
         assert!(out_c.is_null(), "no handle on failure");
         // The character's functions.
@@ -539,11 +522,21 @@ fn buffers_that_are_too_small() {
         // Restore wants exactly a snapshot's length.
         for len in [0, 7, 8, n - 1] {
             let s = dfn_character_restore(c, f.snap.as_ptr(), len);
-            expect_err(s, DFN_ERR_SNAPSHOT, &["length does not match"]);
+            expect_err(
+                s,
+                DFN_ERR_SNAPSHOT,
+                &[&format!(
+                    "{len} bytes, this character's snapshots are {n} bytes"
+                )],
+            );
         }
         let longer = [f.snap.clone(), vec![0]].concat();
         let s = dfn_character_restore(c, longer.as_ptr(), n + 1);
-        expect_err(s, DFN_ERR_SNAPSHOT, &["dfn_character_restore", "length"]);
+        expect_err(
+            s,
+            DFN_ERR_SNAPSHOT,
+            &["dfn_character_restore", &format!("{} bytes", n + 1)],
+        );
         // Names: the size needed comes back in `written`, with a truncated prefix.
         let mut small = [7u8; 4];
         let s = dfn_model_seed_state_name(m, 0, small.as_mut_ptr().cast(), 4, &mut w);
@@ -612,21 +605,29 @@ fn bad_model_bytes_are_rejected_with_their_reason() {
         assert_eq!(s, DFN_ERR_FORMAT, "len {len}: {msg}");
         assert!(msg.starts_with("dfn_model_load_bytes: "), "{msg}");
         assert!(
-            msg.contains("model file truncated: needs "),
+            msg.contains("model file truncated or corrupted: needs "),
             "len {len}: {msg}"
         );
         assert!(msg.ends_with(&format!("has {len}")), "len {len}: {msg}");
     }
-    // A flipped byte in the magic, the manifest, the blob and the checksum.
+    // A flipped bit in the magic, the version, the reserved field, the manifest length, the
+    // manifest, the blob and the checksum: corruption (the checksum is verified before the
+    // header is interpreted).
     let flipped = |at: usize| {
         let mut b = good.clone();
         b[at] ^= 0x40;
         load_err(&b)
     };
-    let (s, msg) = flipped(0);
-    assert_eq!(s, DFN_ERR_FORMAT);
-    assert!(msg.contains("bad magic"), "{msg}");
-    for at in [45, good.len() / 2, good.len() - 20, good.len() - 1] {
+    for at in [
+        0,
+        8,
+        12,
+        16,
+        45,
+        good.len() / 2,
+        good.len() - 20,
+        good.len() - 1,
+    ] {
         let (s, msg) = flipped(at);
         assert_eq!(s, DFN_ERR_FORMAT, "{msg}");
         assert!(
@@ -634,9 +635,18 @@ fn bad_model_bytes_are_rejected_with_their_reason() {
             "byte {at}: {msg}"
         );
     }
-    // Another format version.
+    // A flipped bit in a size field: truncated or corrupted.
+    for at in [24 + 1, 32 + 3] {
+        let (s, msg) = flipped(at);
+        assert_eq!(s, DFN_ERR_FORMAT, "{msg}");
+        assert!(msg.contains("corrupted"), "byte {at}: {msg}");
+    }
+    // Another format version (an intact file: its checksum matches).
     let mut v2 = good.clone();
     v2[8] = 2;
+    let n = v2.len();
+    let sum = dfn_rt::model::checksum(&v2[..n - 8]);
+    v2[n - 8..].copy_from_slice(&sum.to_le_bytes());
     let (s, msg) = load_err(&v2);
     assert_eq!(s, DFN_ERR_UNSUPPORTED_VERSION);
     assert!(msg.contains("version 2 is not supported"), "{msg}");
@@ -668,13 +678,13 @@ fn unknown_seed_states() {
     let mut i = 99usize;
     // SAFETY: for the whole block: live handles, valid pointers.
     unsafe {
-        let s = dfn_character_new_named(f.m, jump.as_ptr(), 1, &mut out);
+        let mut named = options(0, 1);
+        named.seed_state_name = jump.as_ptr();
+        let s = dfn_character_new(f.m, &named, &mut out);
         expect_err(
             s,
             DFN_ERR_UNKNOWN_SEED_STATE,
-            &[
-                "dfn_character_new_named: unknown seed state \"jump\"; the model has: \"idle\", \"walk\"",
-            ],
+            &["dfn_character_new: unknown seed state \"jump\"; the model has: \"idle\", \"walk\""],
         );
         let s = dfn_model_seed_state_index(f.m, jump.as_ptr(), &mut i);
         expect_err(
@@ -683,7 +693,7 @@ fn unknown_seed_states() {
             &["unknown seed state \"jump\""],
         );
         assert_eq!(i, 99);
-        let s = dfn_character_new(f.m, 2, 1, &mut out);
+        let s = dfn_character_new(f.m, &options(2, 1), &mut out);
         expect_err(
             s,
             DFN_ERR_UNKNOWN_SEED_STATE,
@@ -707,11 +717,12 @@ fn unknown_seed_states() {
         );
         // Not UTF-8.
         let bad = [0xffu8, 0xfe, 0];
-        let s = dfn_character_new_named(f.m, bad.as_ptr().cast(), 1, &mut out);
+        named.seed_state_name = bad.as_ptr().cast();
+        let s = dfn_character_new(f.m, &named, &mut out);
         expect_err(
             s,
             DFN_ERR_INVALID_ARG,
-            &["argument 'name' is not valid UTF-8"],
+            &["argument 'options.seed_state_name' is not valid UTF-8"],
         );
         assert!(out.is_null());
     }
@@ -737,7 +748,7 @@ fn bad_numbers() {
             );
         }
         assert_eq!(n, 77, "ticks_run is only written on success");
-        for a in [f32::NAN, f32::INFINITY] {
+        for a in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
             let s = dfn_character_interpolated_pose(c, a, pose.as_mut_ptr(), 24, &mut root);
             expect_err(s, DFN_ERR_INVALID_ARG, &["alpha must be finite"]);
         }
@@ -760,6 +771,57 @@ fn bad_numbers() {
     }
     assert!(pose.iter().all(|t| *t == SENTINEL));
     assert_eq!(f.state(), before);
+    f.still_works();
+}
+
+#[test]
+fn bad_character_options() {
+    let f = Fixture::new();
+    let mut out = null_mut();
+    // SAFETY: for the whole block: a live model, valid options and out pointers.
+    unsafe {
+        for t in [f32::NAN, -0.1, 10.5, f32::INFINITY] {
+            let mut o = options(0, 1);
+            o.temperature = t;
+            let s = dfn_character_new(f.m, &o, &mut out);
+            expect_err(
+                s,
+                DFN_ERR_INVALID_ARG,
+                &[
+                    "dfn_character_new: invalid argument: temperature must be finite and within 0..=10",
+                ],
+            );
+        }
+        for cap in [0, 100_001, u32::MAX] {
+            let mut o = options(0, 1);
+            o.max_ticks_per_advance = cap;
+            let s = dfn_character_new(f.m, &o, &mut out);
+            expect_err(
+                s,
+                DFN_ERR_INVALID_ARG,
+                &[
+                    "dfn_character_new: invalid argument: max ticks per advance must be within 1..=100000",
+                ],
+            );
+        }
+        // A misaligned options pointer.
+        let o = [options(0, 1); 2];
+        let bad = o
+            .as_ptr()
+            .cast::<u8>()
+            .add(1)
+            .cast::<dfn_character_options>();
+        let s = dfn_character_new(f.m, bad, &mut out);
+        expect_err(s, DFN_ERR_INVALID_ARG, &["'options' is not aligned"]);
+        let mut o = options(0, 1);
+        let bad = (&mut o as *mut dfn_character_options)
+            .cast::<u8>()
+            .add(1)
+            .cast::<dfn_character_options>();
+        let s = dfn_character_options_default(bad);
+        expect_err(s, DFN_ERR_INVALID_ARG, &["'options' is not aligned"]);
+    }
+    assert!(out.is_null(), "no handle on failure");
     f.still_works();
 }
 
@@ -794,16 +856,61 @@ fn bad_prefixes() {
         let s = dfn_character_prime(f.c, r.as_ptr(), hips.as_ptr(), frames, 1);
         expect_err(s, DFN_ERR_NON_FINITE, &["prefix rotations", "index 2"]);
         r[7] = f32::INFINITY;
-        let s = dfn_character_new_from_prefix(f.m, r.as_ptr(), hips.as_ptr(), frames, 1, &mut out);
+        let mut po = options(0, 1);
+        po.prefix_rotations = r.as_ptr();
+        po.prefix_hips = hips.as_ptr();
+        po.prefix_frames = frames;
+        let s = dfn_character_new(f.m, &po, &mut out);
+        expect_err(s, DFN_ERR_NON_FINITE, &["dfn_character_new", "index 0"]);
+        assert!(out.is_null());
+        po.prefix_rotations = rot.as_ptr();
+        po.prefix_frames = 0;
+        let s = dfn_character_new(f.m, &po, &mut out);
         expect_err(
             s,
-            DFN_ERR_NON_FINITE,
-            &["dfn_character_new_from_prefix", "index 0"],
+            DFN_ERR_INVALID_ARG,
+            &["dfn_character_new", "at least one frame"],
+        );
+        // A name and a prefix at once.
+        let walk = CString::new("walk").unwrap();
+        po.prefix_frames = frames;
+        po.seed_state_name = walk.as_ptr();
+        let s = dfn_character_new(f.m, &po, &mut out);
+        expect_err(
+            s,
+            DFN_ERR_INVALID_ARG,
+            &[
+                "dfn_character_new: invalid",
+                "both a seed state name and a prefix",
+            ],
         );
         assert!(out.is_null());
-        // A frame count whose arrays cannot exist is rejected before any read.
-        let s = dfn_character_prime(f.c, rot.as_ptr(), hips.as_ptr(), usize::MAX / 8, 1);
-        expect_err(s, DFN_ERR_INVALID_ARG, &["too large"]);
+        // More frames than DFN_MAX_PREFIX_FRAMES are rejected with the numbers, before any
+        // read (the arrays need not exist).
+        assert_eq!(DFN_MAX_PREFIX_FRAMES, 65_536);
+        for n in [DFN_MAX_PREFIX_FRAMES + 1, usize::MAX / 8, usize::MAX] {
+            let s = dfn_character_prime(f.c, rot.as_ptr(), hips.as_ptr(), n, 1);
+            expect_err(
+                s,
+                DFN_ERR_INVALID_ARG,
+                &[
+                    "dfn_character_prime: argument 'frames' is ",
+                    &format!("{n}, more than DFN_MAX_PREFIX_FRAMES (65536)"),
+                ],
+            );
+            po.seed_state_name = null();
+            po.prefix_frames = n;
+            let s = dfn_character_new(f.m, &po, &mut out);
+            expect_err(
+                s,
+                DFN_ERR_INVALID_ARG,
+                &[&format!(
+                    "dfn_character_new: argument 'options.prefix_frames' is {n}, more than \
+                     DFN_MAX_PREFIX_FRAMES (65536)"
+                )],
+            );
+            assert!(out.is_null());
+        }
     }
     assert_eq!(
         f.state(),
@@ -825,6 +932,27 @@ fn bad_snapshots() {
     let mut b = f.snap.clone();
     b[0] ^= 1;
     expect_err(restore(&b), DFN_ERR_SNAPSHOT, &["bad magic"]);
+    // A wrong length says what was expected and what was given.
+    for len in [0, 10, n - 1] {
+        expect_err(
+            restore(&f.snap[..len]),
+            DFN_ERR_SNAPSHOT,
+            &[&format!(
+                "dfn_character_restore: invalid snapshot: {len} bytes, this character's \
+                 snapshots are {n} bytes"
+            )],
+        );
+    }
+    let mut long = f.snap.clone();
+    long.push(0);
+    expect_err(
+        restore(&long),
+        DFN_ERR_SNAPSHOT,
+        &[&format!(
+            "{} bytes, this character's snapshots are {n} bytes",
+            n + 1
+        )],
+    );
     let mut b = f.snap.clone();
     b[n / 2] ^= 1;
     expect_err(

@@ -305,6 +305,14 @@ fn per_tick_surface_allocates_nothing() {
                 1,
             ));
             e(dfn_character_prime(c, rot.as_ptr(), hips.as_ptr(), 0, 1));
+            e(dfn_character_prime(
+                c,
+                rot.as_ptr(),
+                hips.as_ptr(),
+                DFN_MAX_PREFIX_FRAMES + 1,
+                1,
+            ));
+            e(dfn_character_restore(c, snap.as_ptr(), size - 1));
             e(dfn_character_reset(c, 99, 1));
             e(dfn_character_set_temperature(c, f32::NAN));
             e(dfn_character_set_max_ticks_per_advance(c, 0));

@@ -186,7 +186,7 @@ fn compare_with_rust(path: &Path) {
     .unwrap();
     let mut sc = bind.scratch();
     let n = bind.joint_count();
-    let mut rc = Character::new(model.clone(), 0, 5).unwrap();
+    let mut rc = Character::new(model.clone(), &seeded(0, 5)).unwrap();
 
     let m = load(&bytes);
     let c = character(m, 5);
@@ -866,5 +866,14 @@ fn bad_apply_arguments_write_nothing() {
         dfn_rig_free(other);
         dfn_character_free(c);
         dfn_model_free(m);
+    }
+}
+
+/// Default options starting from seed state `seed_state` with RNG seed `rng_seed`.
+fn seeded(seed_state: usize, rng_seed: u64) -> dfn_rt::CharacterOptions<'static> {
+    dfn_rt::CharacterOptions {
+        start: dfn_rt::Start::SeedState(seed_state),
+        rng_seed,
+        ..Default::default()
     }
 }

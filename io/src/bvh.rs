@@ -1206,7 +1206,7 @@ fn rotation_axes(order: [Channel; 3]) -> Option<[usize; 3]> {
 }
 
 /// Euler angles in degrees, one per channel of `order`, that reproduce the quaternion `q`
-/// (`[x, y, z, w]`, normalized internally) under [`Bvh::local_rotation`]'s convention:
+/// (`[x, y, z, w]`, normalised internally) under [`Bvh::local_rotation`]'s convention:
 /// `R = R(order[0], a[0]) * R(order[1], a[1]) * R(order[2], a[2])`. This is what to write to a
 /// joint whose `CHANNELS` list these three rotations in this order.
 ///
@@ -2186,7 +2186,7 @@ Frame Time: 0.0333333
     #[test]
     fn euler_degenerate_inputs() {
         use Channel::*;
-        // Not normalized: scaled quaternions give the same angles.
+        // Not normalised: scaled quaternions give the same angles.
         let q = [0.1f32, 0.2, 0.3, 0.9];
         let n = Quat::from_array(q).normalize().to_array();
         let scaled = q.map(|x| x * 7.0);

@@ -47,7 +47,7 @@ fn temp_dir(name: &str) -> PathBuf {
 /// Stream `frames` ticks through a binding; returns the frame-major TRS.
 fn stream(b: &RigBinding, frames: usize) -> Vec<Trs> {
     let model = Arc::new(fixture::tiny_model());
-    let mut c = Character::new(model, 1, 4).unwrap();
+    let mut c = Character::new(model, &seeded(1, 4)).unwrap();
     let mut sc = b.scratch();
     let mut out = vec![Trs::IDENTITY; b.joint_count()];
     let mut all = Vec::new();
@@ -315,5 +315,14 @@ fn extra_root_joints_keep_their_rest_pose() {
     for f in 0..6 {
         assert_eq!(trs[f * 25].translation, [0.5, 1.0, 0.0]);
         assert_eq!(trs[f * 25].rotation, [0.0, 0.0, 0.0, 1.0]);
+    }
+}
+
+/// Default options starting from seed state `seed_state` with RNG seed `rng_seed`.
+fn seeded(seed_state: usize, rng_seed: u64) -> dfn::CharacterOptions<'static> {
+    dfn::CharacterOptions {
+        start: dfn::Start::SeedState(seed_state),
+        rng_seed,
+        ..Default::default()
     }
 }

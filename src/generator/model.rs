@@ -8,8 +8,8 @@ use crate::skeleton::Skeleton;
 /// (wrap it in an `Arc`).
 #[derive(Clone, Debug)]
 pub struct Model {
-    file: ModelFile,
-    net: Networks,
+    pub(super) file: ModelFile,
+    pub(super) net: Networks,
     fingerprint: u64,
     seeds: Vec<usize>,
 }
@@ -201,17 +201,20 @@ impl Model {
         self.fingerprint
     }
 
-    /// The resolved networks.
+    /// The resolved networks (feature `internals`).
+    #[cfg(feature = "internals")]
     pub fn networks(&self) -> &Networks {
         &self.net
     }
 
-    /// All parameters (the tensor blob).
+    /// All parameters, the tensor blob (feature `internals`).
+    #[cfg(feature = "internals")]
     pub fn params(&self) -> &[f32] {
         &self.file.data
     }
 
-    /// The underlying container.
+    /// The underlying container (feature `internals`).
+    #[cfg(feature = "internals")]
     pub fn file(&self) -> &ModelFile {
         &self.file
     }

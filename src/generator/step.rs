@@ -54,7 +54,7 @@ impl StepScratch {
     /// Buffers for `model`.
     pub fn new(model: &Model) -> StepScratch {
         let d = *model.dims();
-        let net = model.networks();
+        let net = &model.net;
         let z = d.z();
         let mlp = net
             .all_mlps()
@@ -123,8 +123,8 @@ fn sample(stats: &[f32], eps: &[f32], temperature: f32, clamp: [f32; 2], out: &m
 
 /// Run the dynamics GRU stack on input `sc.gru_in`, updating `h` (layer-major) in place.
 fn gru_update(model: &Model, h: &mut [f32], sc: &mut StepScratch) {
-    let p = model.params();
-    let net = model.networks();
+    let p = &model.file.data[..];
+    let net = &model.net;
     let hs = model.dims().h;
     for (l, cell) in net.dyn_gru.iter().enumerate() {
         let (done, rest) = sc.h_new.split_at_mut(l * hs);
@@ -142,8 +142,8 @@ fn gru_update(model: &Model, h: &mut [f32], sc: &mut StepScratch) {
 /// A quaternion whose raw norm is not finite or below 1e-12 is written as NaN so the caller
 /// can substitute a fallback.
 pub fn decode(model: &Model, sc: &mut StepScratch) {
-    let p = model.params();
-    let net = model.networks();
+    let p = &model.file.data[..];
+    let net = &model.net;
     let d = model.dims();
     net.dec_quat
         .forward(p, &sc.z[..d.z_pose], &mut sc.quat, &mut sc.mlp);
@@ -183,8 +183,8 @@ pub fn generate(
     rng: &mut Pcg32,
     scale: Sampling,
 ) {
-    let p = model.params();
-    let net = model.networks();
+    let p = &model.file.data[..];
+    let net = &model.net;
     let d = *model.dims();
     let clamp = model.manifest().log_sigma_clamp;
     let top = (d.h_layers - 1) * d.h;
@@ -210,15 +210,15 @@ pub fn generate(
 /// Encode one normalised frame feature vector into `z_out` with PoseEnc.
 pub fn encode_pose(model: &Model, feature_norm: &[f32], z_out: &mut [f32], sc: &mut StepScratch) {
     model
-        .networks()
+        .net
         .pose_enc
-        .forward(model.params(), feature_norm, z_out, &mut sc.mlp);
+        .forward(&model.file.data, feature_norm, z_out, &mut sc.mlp);
 }
 
 /// Normalise a raw feature vector in place with the model's statistics.
 pub fn normalise(model: &Model, feature: &mut [f32]) {
-    let p = model.params();
-    let net = model.networks();
+    let p = &model.file.data[..];
+    let net = &model.net;
     let mean = &p[net.norm_mean.clone()];
     let std = &p[net.norm_std.clone()];
     for ((x, m), s) in feature.iter_mut().zip(mean).zip(std) {
@@ -234,8 +234,8 @@ pub fn encode_future<'a>(
     m_out: &mut [f32],
     sc: &mut StepScratch,
 ) {
-    let p = model.params();
-    let cell = &model.networks().traj_enc;
+    let p = &model.file.data[..];
+    let cell = &model.net.traj_enc;
     sc.traj_a.fill(0.0);
     for z in zs {
         cell.forward(p, z, &sc.traj_a, &mut sc.traj_b, &mut sc.gru);
@@ -247,8 +247,8 @@ pub fn encode_future<'a>(
 /// One inference (posterior-mean) step during priming: given the frame's latent `z` and future
 /// summary `m`, set f and s to their posterior means and advance `h`. Allocation-free.
 pub fn posterior_step(model: &Model, h: &mut [f32], z: &[f32], m: &[f32], sc: &mut StepScratch) {
-    let p = model.params();
-    let net = model.networks();
+    let p = &model.file.data[..];
+    let net = &model.net;
     let d = *model.dims();
     let top = (d.h_layers - 1) * d.h;
     {

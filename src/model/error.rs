@@ -9,7 +9,8 @@ use std::fmt;
 pub enum ModelError {
     /// The file could not be read.
     Io(String),
-    /// The file is shorter than its header says it must be.
+    /// The file is shorter than the fixed header, or than its header says it must be (with a
+    /// checksum that does not match: a cut file, or damaged size fields).
     Truncated {
         /// Bytes the header requires.
         needed: u64,
@@ -18,7 +19,7 @@ pub enum ModelError {
     },
     /// The first 8 bytes are not `DFNMODEL`.
     BadMagic,
-    /// The format version is not one this runtime reads.
+    /// The format version is not one this runtime reads (in a file whose checksum matches).
     UnsupportedVersion {
         /// Version found in the file.
         found: u32,
@@ -67,7 +68,10 @@ impl fmt::Display for ModelError {
         match self {
             ModelError::Io(e) => write!(f, "cannot read model file: {e}"),
             ModelError::Truncated { needed, got } => {
-                write!(f, "model file truncated: needs {needed} bytes, has {got}")
+                write!(
+                    f,
+                    "model file truncated or corrupted: needs {needed} bytes, has {got}"
+                )
             }
             ModelError::BadMagic => write!(f, "not a dfn model file (bad magic)"),
             ModelError::UnsupportedVersion { found, supported } => write!(

@@ -74,7 +74,7 @@ pub struct FacingJoints {
 }
 
 /// One leg's joints and the foot's ground heights, for foot locking (see
-/// [`Character::set_foot_lock`](crate::stream::Character::set_foot_lock)).
+/// [`Character::set_foot_lock`](crate::Character::set_foot_lock)).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct FootContact {
     /// Upper leg (hip joint) index.
@@ -125,7 +125,7 @@ impl FootContacts {
 }
 
 /// The model's sampling: the scale of the standard-normal noise of each latent at temperature
-/// 1 ([`Character::set_temperature`](crate::stream::Character::set_temperature) multiplies
+/// 1 ([`Character::set_temperature`](crate::Character::set_temperature) multiplies
 /// both). The DFN samples a future latent f and a current latent s per tick; 1 and 1 is the
 /// plain prior (the paper's sampling). A trained model states the scales it was evaluated
 /// with (the bundled model: f at 0.8, s at its prior mean, see `docs/models.md`).

@@ -17,7 +17,8 @@
 //!
 //! This module is a container: it checks the header, checksum, manifest syntax, tensor table
 //! and finiteness. The DFN architecture check (which tensors, which shapes) lives in
-//! [`crate::generator`], which builds the user-facing [`crate::Model`] on top of a [`ModelFile`].
+//! the runtime's `generator` module, which builds the user-facing [`crate::Model`] on top of a
+//! [`ModelFile`].
 
 mod error;
 mod manifest;
@@ -45,6 +46,11 @@ pub const BLOB_ALIGN: usize = 64;
 pub const MAX_MANIFEST_LEN: u64 = 64 << 20;
 /// Largest tensor blob accepted (bytes).
 pub const MAX_BLOB_LEN: u64 = 1 << 31;
+/// Most bits in which the magic of a file whose checksum does not match may differ from
+/// [`MAGIC`] for the file to be reported as a damaged model file
+/// ([`ModelError::ChecksumMismatch`]) rather than as another kind of file
+/// ([`ModelError::BadMagic`]).
+pub const MAGIC_DAMAGE_BITS: u32 = 4;
 
 /// FNV-1a 64-bit hash: the file checksum. Any single changed byte changes it.
 pub fn checksum(bytes: &[u8]) -> u64 {
@@ -86,19 +92,63 @@ impl ModelFile {
     }
 
     /// Parse and validate a model file held in memory. Never panics.
+    ///
+    /// The checksum is verified before any header field after the magic is interpreted, so a
+    /// damaged file reads as damaged (never as, say, a file of another format version):
+    ///
+    /// - shorter than the fixed header and checksum: [`ModelError::Truncated`];
+    /// - a magic other than `DFNMODEL`: [`ModelError::BadMagic`], unless the checksum does
+    ///   not match and the magic is at most [`MAGIC_DAMAGE_BITS`] bits off `DFNMODEL` (a
+    ///   damaged model file rather than another kind of file);
+    /// - checksum mismatch: [`ModelError::Truncated`] when the file is shorter than its header
+    ///   says (a cut download, or damaged size fields), [`ModelError::Layout`] when it is an
+    ///   intact file followed by extra bytes, otherwise [`ModelError::ChecksumMismatch`];
+    /// - intact (checksum matches): [`ModelError::UnsupportedVersion`] for another format
+    ///   version, then the layout, manifest and tensor table checks.
+    ///
+    /// Every format version keeps the magic, the version field and the trailing checksum where
+    /// version 1 has them (`docs/model-format.md`), so a newer file is told apart from a damaged
+    /// one.
     pub fn from_bytes(bytes: &[u8]) -> Result<ModelFile, ModelError> {
         let got = bytes.len() as u64;
-        if bytes.len() < 12 {
-            if bytes.len() >= 8 && bytes[..8] != MAGIC {
-                return Err(ModelError::BadMagic);
-            }
-            return Err(ModelError::Truncated {
-                needed: (HEADER_LEN + 8) as u64,
-                got,
-            });
-        }
-        if bytes[..8] != MAGIC {
+        let min = (HEADER_LEN + 8) as u64;
+        let magic_bits =
+            |b: &[u8]| -> u32 { b.iter().zip(MAGIC).map(|(x, m)| (x ^ m).count_ones()).sum() };
+        if bytes.len() >= 8 && bytes[..8] != MAGIC && bytes.len() < HEADER_LEN + 8 {
             return Err(ModelError::BadMagic);
+        }
+        if bytes.len() < HEADER_LEN + 8 {
+            return Err(ModelError::Truncated { needed: min, got });
+        }
+        let stored = read_u64(bytes, bytes.len() - 8);
+        let computed = checksum(&bytes[..bytes.len() - 8]);
+        let intact = stored == computed;
+        if bytes[..8] != MAGIC && (intact || magic_bits(&bytes[..8]) > MAGIC_DAMAGE_BITS) {
+            return Err(ModelError::BadMagic);
+        }
+        let manifest_len = read_u64(bytes, 16);
+        let blob_offset = read_u64(bytes, 24);
+        let blob_len = read_u64(bytes, 32);
+        if !intact {
+            let needed = blob_offset
+                .checked_add(blob_len)
+                .and_then(|n| n.checked_add(8));
+            return Err(match needed {
+                Some(needed) if needed > got => ModelError::Truncated { needed, got },
+                // An intact file with bytes appended after its checksum.
+                Some(needed)
+                    if needed < got
+                        && needed >= min
+                        && read_u64(bytes, needed as usize - 8)
+                            == checksum(&bytes[..needed as usize - 8]) =>
+                {
+                    ModelError::Layout(format!(
+                        "{} trailing bytes after the checksum",
+                        got - needed
+                    ))
+                }
+                _ => ModelError::ChecksumMismatch { stored, computed },
+            });
         }
         let version = read_u32(bytes, 8);
         if version != FORMAT_VERSION {
@@ -107,15 +157,6 @@ impl ModelFile {
                 supported: FORMAT_VERSION,
             });
         }
-        if bytes.len() < HEADER_LEN + 8 {
-            return Err(ModelError::Truncated {
-                needed: (HEADER_LEN + 8) as u64,
-                got,
-            });
-        }
-        let manifest_len = read_u64(bytes, 16);
-        let blob_offset = read_u64(bytes, 24);
-        let blob_len = read_u64(bytes, 32);
         if read_u32(bytes, 12) != 0 {
             return Err(ModelError::Layout(
                 "reserved header field is not zero".into(),
@@ -138,20 +179,10 @@ impl ModelFile {
             )));
         }
         let needed = blob_offset + blob_len + 8;
-        if got < needed {
-            return Err(ModelError::Truncated { needed, got });
-        }
-        if got > needed {
+        if got != needed {
             return Err(ModelError::Layout(format!(
-                "{} trailing bytes after the checksum",
-                got - needed
+                "the header gives a file of {needed} bytes, the file has {got}"
             )));
-        }
-        let body = &bytes[..bytes.len() - 8];
-        let stored = read_u64(bytes, bytes.len() - 8);
-        let computed = checksum(body);
-        if stored != computed {
-            return Err(ModelError::ChecksumMismatch { stored, computed });
         }
         let m_end = HEADER_LEN + manifest_len as usize;
         let text = std::str::from_utf8(&bytes[HEADER_LEN..m_end])

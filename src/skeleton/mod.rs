@@ -14,7 +14,11 @@ pub mod canonical;
 mod fk;
 mod root;
 
+// Forward kinematics takes glam types: public only for the trainer and the tests.
+#[cfg(feature = "internals")]
 pub use fk::forward_kinematics;
+#[cfg(not(feature = "internals"))]
+pub(crate) use fk::forward_kinematics;
 pub use root::{RootMotion, wrap_angle};
 
 use serde::{Deserialize, Serialize};

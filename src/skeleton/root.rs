@@ -54,8 +54,16 @@ impl RootMotion {
     }
 
     /// Interpolate between two root transforms (position linearly, yaw along the short way).
+    /// `alpha` is clamped to `[0, 1]`: 0 and below (and NaN) give `self`, 1 and above `next`,
+    /// bit for bit.
     pub fn lerp(&self, next: &RootMotion, alpha: f32) -> RootMotion {
-        let a = alpha.clamp(0.0, 1.0);
+        if alpha >= 1.0 {
+            return *next;
+        }
+        if alpha <= 0.0 || alpha.is_nan() {
+            return *self;
+        }
+        let a = alpha;
         let p = |i: usize| self.position[i] + (next.position[i] - self.position[i]) * a;
         RootMotion {
             position: [p(0), p(1), p(2)],
@@ -102,5 +110,23 @@ mod tests {
         };
         let m = a.lerp(&b, 0.5);
         assert!(m.yaw.abs() > PI - 1e-4);
+    }
+
+    #[test]
+    fn lerp_is_exact_at_and_beyond_the_ends() {
+        let a = RootMotion {
+            position: [0.1, 0.0, -0.7],
+            yaw: PI - 0.1,
+        };
+        let b = RootMotion {
+            position: [1.0 / 3.0, 0.0, 2.9],
+            yaw: -PI + 0.3,
+        };
+        for t in [0.0, -2.0, f32::NAN] {
+            assert_eq!(a.lerp(&b, t), a, "{t}");
+        }
+        for t in [1.0, 7.0, f32::INFINITY] {
+            assert_eq!(a.lerp(&b, t), b, "{t}");
+        }
     }
 }

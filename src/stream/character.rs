@@ -1,6 +1,7 @@
 //! [`Character`]: one stream of generated motion.
 
 use super::foot_lock::{self, FootLock, POINTS};
+use super::options::{CharacterOptions, MAX_PREFIX_FRAMES, Start};
 use super::pose::Transform;
 use crate::Error;
 use crate::generator::Model;
@@ -20,11 +21,37 @@ pub const DEFAULT_MAX_TICKS_PER_ADVANCE: u32 = 30;
 /// Contact points of the most feet a model may name.
 const MAX_POINTS: usize = crate::model::MAX_FEET * POINTS;
 
+/// The largest `f32` below 1: [`Character::alpha`] never reaches 1.
+const ALPHA_MAX: f32 = 1.0 - f32::EPSILON / 2.0;
+
+/// A temperature must be finite and within `0..=10`.
+fn check_temperature(t: f32) -> Result<(), Error> {
+    if t.is_finite() && (0.0..=10.0).contains(&t) {
+        Ok(())
+    } else {
+        Err(Error::InvalidArgument(
+            "temperature must be finite and within 0..=10",
+        ))
+    }
+}
+
+/// A tick cap must be within `1..=100000`.
+fn check_max_ticks(n: u32) -> Result<(), Error> {
+    if (1..=100_000).contains(&n) {
+        Ok(())
+    } else {
+        Err(Error::InvalidArgument(
+            "max ticks per advance must be within 1..=100000",
+        ))
+    }
+}
+
 /// One character's stream of generated motion.
 ///
 /// Owns all of its state and scratch memory, sized at creation; shares the immutable [`Model`].
-/// After [`Character::new`], every method except [`Character::clone`]-like construction runs
-/// without allocating. A character is `Send` but used by one thread at a time (`&mut self`).
+/// Created once with its [`CharacterOptions`] by [`Character::new`]; after that every method
+/// except [`clone`](Clone::clone) runs without allocating. A character is `Send` but used by
+/// one thread at a time (`&mut self`).
 ///
 /// Time model: the stream runs whole ticks at the model rate ([`Model::rate_hz`]).
 /// [`advance`](Self::advance) accumulates wall time and runs the ticks that became due. The
@@ -61,40 +88,35 @@ pub struct Character {
 }
 
 impl Character {
-    /// A character starting from seed state `seed_state` (an index into
-    /// [`Model::seed_state_names`]) with RNG seed `rng_seed`, temperature 1 (the model's
-    /// [`sampling`](Model::sampling)). Runs the first tick,
-    /// so [`pose`](Self::pose) is a generated pose from the start.
-    pub fn new(model: Arc<Model>, seed_state: usize, rng_seed: u64) -> Result<Character, Error> {
-        if seed_state >= model.seed_state_count() {
-            return Err(Error::UnknownSeedState);
+    /// A character of `model` set up by `options`: it starts where
+    /// [`options.start`](CharacterOptions::start) says (a seed state: the first tick has run,
+    /// so [`pose`](Self::pose) is a generated pose from the start; a prefix: the pose is the
+    /// prefix's last frame, see [`prime`](Self::prime)), with the options' RNG seed,
+    /// temperature, foot lock and tick cap. Allocates all of the character's memory (the only
+    /// allocation of its life).
+    ///
+    /// Errors: [`Error::UnknownSeedState`], [`Error::InvalidArgument`] (temperature or tick cap
+    /// out of range, a bad prefix), [`Error::NonFinite`] and [`Error::PrefixTooLong`] (a bad
+    /// prefix).
+    pub fn new(model: Arc<Model>, options: &CharacterOptions<'_>) -> Result<Character, Error> {
+        check_temperature(options.temperature)?;
+        check_max_ticks(options.max_ticks_per_advance)?;
+        let mut c = Self::blank(model);
+        c.temperature = options.temperature;
+        c.max_ticks = options.max_ticks_per_advance;
+        c.lock.enabled = options.foot_lock && c.model.manifest().contacts.is_some();
+        let seed = options.rng_seed;
+        match options.start {
+            Start::SeedState(i) => c.reset(i, seed)?,
+            Start::SeedStateName(name) => {
+                let i = c
+                    .model
+                    .seed_state_index(name)
+                    .ok_or(Error::UnknownSeedState)?;
+                c.reset(i, seed)?;
+            }
+            Start::Prefix { rotations, hips } => c.prime(rotations, hips, seed)?,
         }
-        let mut c = Self::blank(model);
-        c.reset(seed_state, rng_seed)?;
-        Ok(c)
-    }
-
-    /// Like [`new`](Self::new), selecting the seed state by name.
-    pub fn with_seed_state(
-        model: Arc<Model>,
-        seed_state: &str,
-        rng_seed: u64,
-    ) -> Result<Character, Error> {
-        let i = model
-            .seed_state_index(seed_state)
-            .ok_or(Error::UnknownSeedState)?;
-        Self::new(model, i, rng_seed)
-    }
-
-    /// A character primed from a prefix of frames (see [`prime`](Self::prime)).
-    pub fn from_prefix(
-        model: Arc<Model>,
-        rotations: &[[f32; 4]],
-        hips: &[[f32; 3]],
-        rng_seed: u64,
-    ) -> Result<Character, Error> {
-        let mut c = Self::blank(model);
-        c.prime(rotations, hips, rng_seed)?;
         Ok(c)
     }
 
@@ -136,8 +158,8 @@ impl Character {
     }
 
     /// Restart from seed state `seed_state` with RNG seed `rng_seed`: GRU state from the model,
-    /// root at the origin facing +Z, tick counter 0, then run the first tick. Keeps temperature
-    /// and the tick cap. Allocation-free.
+    /// root at the origin facing +Z, tick counter 0, then run the first tick. Keeps the
+    /// settings (temperature, foot lock, tick cap). Allocation-free.
     pub fn reset(&mut self, seed_state: usize, rng_seed: u64) -> Result<(), Error> {
         let seed = self
             .model
@@ -183,24 +205,23 @@ impl Character {
         }
     }
 
-    /// Set the temperature; must be finite and within `0..=10`.
+    /// Change the temperature mid-stream, from the next tick (it is set at creation by
+    /// [`CharacterOptions::temperature`]); must be finite and within `0..=10`.
     pub fn set_temperature(&mut self, t: f32) -> Result<(), Error> {
-        if !(t.is_finite() && (0.0..=10.0).contains(&t)) {
-            return Err(Error::InvalidArgument(
-                "temperature must be finite and within 0..=10",
-            ));
-        }
+        check_temperature(t)?;
         self.temperature = t;
         Ok(())
     }
 
-    /// Whether foot locking runs (see [`foot_lock`](super::foot_lock)): on by default for a
-    /// model with foot-contact information ([`Manifest::contacts`](crate::model::Manifest)).
-    pub fn foot_lock(&self) -> bool {
+    /// Whether foot locking runs (`docs/foot-lock.md`): as [`CharacterOptions::foot_lock`] set
+    /// it (on by default for a model with foot-contact information,
+    /// [`Manifest::contacts`](crate::model::Manifest)) or [`set_foot_lock`](Self::set_foot_lock)
+    /// changed it.
+    pub fn is_foot_lock_on(&self) -> bool {
         self.lock.enabled
     }
 
-    /// Turn foot locking on or off, from the next tick. Turning it on fails with
+    /// Turn foot locking on or off mid-stream, from the next tick. Turning it on fails with
     /// [`Error::InvalidArgument`] for a model without foot-contact information. Changing the
     /// setting releases every pinned foot at once (a pinned foot snaps to the animation).
     pub fn set_foot_lock(&mut self, on: bool) -> Result<(), Error> {
@@ -220,7 +241,7 @@ impl Character {
     /// [`FootContacts::feet`](crate::model::FootContacts), left then right for the bundled
     /// model) is pinned to the ground by the foot lock this tick; `false` when the lock is off
     /// or the index is out of range. Useful for footstep events.
-    pub fn foot_pinned(&self, foot: usize) -> bool {
+    pub fn is_foot_pinned(&self, foot: usize) -> bool {
         self.lock.enabled && self.lock.pins.get(foot).is_some_and(|p| p.ankle.locked)
     }
 
@@ -229,13 +250,10 @@ impl Character {
         self.max_ticks
     }
 
-    /// Set the tick cap of [`advance`](Self::advance) (`1..=100000`).
+    /// Change the tick cap of [`advance`](Self::advance) (`1..=100000`; it is set at creation
+    /// by [`CharacterOptions::max_ticks_per_advance`]).
     pub fn set_max_ticks_per_advance(&mut self, n: u32) -> Result<(), Error> {
-        if !(1..=100_000).contains(&n) {
-            return Err(Error::InvalidArgument(
-                "max ticks per advance must be within 1..=100000",
-            ));
-        }
+        check_max_ticks(n)?;
         self.max_ticks = n;
         Ok(())
     }
@@ -446,9 +464,10 @@ impl Character {
     }
 
     /// Render-time interpolation factor: the accumulated time since the last tick as a fraction
-    /// of a tick, in `[0, 1)`.
+    /// of a tick, in `[0, 1)`: never 1, also when the fraction rounds to 1 in `f32` (at most the
+    /// largest `f32` below 1).
     pub fn alpha(&self) -> f32 {
-        ((self.accumulator / self.tick_dt) as f32).clamp(0.0, 1.0)
+        ((self.accumulator / self.tick_dt) as f32).clamp(0.0, ALPHA_MAX)
     }
 
     /// The current tick's local joint transforms (canonical joint order). Joint 0 (hips) is
@@ -481,9 +500,13 @@ impl Character {
         &self.world
     }
 
-    /// Write the pose interpolated between the previous and current tick (`alpha` 0 = previous,
-    /// 1 = current; clamped) into `out` (at least [`Model::joint_count`] entries) and return the
-    /// interpolated root transform. Allocation-free.
+    /// Write the pose interpolated between the previous and current tick into `out` (at least
+    /// [`Model::joint_count`] entries) and return the interpolated root transform.
+    /// `alpha` is clamped to `[0, 1]`: 0 and below give the previous tick's pose and root, 1
+    /// and above the current tick's, bit for bit ([`previous_pose`](Self::previous_pose),
+    /// [`pose`](Self::pose), [`root_transform`](Self::root_transform)); NaN and infinities are
+    /// [`Error::InvalidArgument`]. Rotations are blended by normalised lerp along the short
+    /// arc. Allocation-free.
     pub fn interpolated_pose(&self, alpha: f32, out: &mut [Transform]) -> Result<Transform, Error> {
         if !alpha.is_finite() {
             return Err(Error::InvalidArgument("alpha must be finite"));
@@ -514,7 +537,8 @@ impl Character {
     /// inference path over the prefix (PoseEnc, trajectory encoder, posterior means); the
     /// current pose becomes the prefix's last frame and the root continues from it.
     ///
-    /// Rejected without changing the character: an empty prefix, mismatched lengths, and NaN,
+    /// Rejected without changing the character: an empty prefix, one of more than
+    /// [`MAX_PREFIX_FRAMES`] frames ([`Error::PrefixTooLong`]), mismatched lengths, and NaN,
     /// infinite or zero-length quaternions or positions. Allocation-free.
     pub fn prime(
         &mut self,
@@ -530,6 +554,12 @@ impl Character {
             return Err(Error::InvalidArgument(
                 "prefix must hold at least one frame",
             ));
+        }
+        if t_len > MAX_PREFIX_FRAMES {
+            return Err(Error::PrefixTooLong {
+                frames: t_len,
+                max: MAX_PREFIX_FRAMES,
+            });
         }
         if rotations.len() != t_len * j {
             return Err(Error::InvalidArgument(
@@ -664,17 +694,20 @@ impl Character {
         );
     }
 
-    /// The dynamics GRU state (`h_layers * h`, layer-major).
+    /// The dynamics GRU state (`h_layers * h`, layer-major; feature `internals`).
+    #[cfg(feature = "internals")]
     pub fn gru_state(&self) -> &[f32] {
         &self.h
     }
 
-    /// The latent pose feature z of the last step.
+    /// The latent pose feature z of the last step (feature `internals`).
+    #[cfg(feature = "internals")]
     pub fn latent_z(&self) -> &[f32] {
         self.sc.z()
     }
 
-    /// The current latent s of the last step.
+    /// The current latent s of the last step (feature `internals`).
+    #[cfg(feature = "internals")]
     pub fn latent_s(&self) -> &[f32] {
         self.sc.s()
     }

@@ -1,9 +1,13 @@
 //! Streams: a [`Character`] owns one DFN stream's state and runs it at the model rate.
 
 mod character;
+// The foot-lock maths works on glam types: the crate root re-exports it only with the feature
+// `internals` (this module is private).
 pub mod foot_lock;
+mod options;
 mod pose;
 mod snapshot;
 
 pub use character::{Character, DEFAULT_MAX_TICKS_PER_ADVANCE};
-pub use pose::{Transform, nlerp};
+pub use options::{CharacterOptions, MAX_PREFIX_FRAMES, Start};
+pub use pose::Transform;

@@ -22,9 +22,16 @@ impl Transform {
     };
 
     /// Interpolate: rotations by normalised lerp along the short arc, translations linearly.
-    /// `alpha` is clamped to `[0, 1]`.
+    /// `alpha` is clamped to `[0, 1]`: 0 and below (and NaN) give `self`, 1 and above `next`,
+    /// bit for bit.
     pub fn lerp(&self, next: &Transform, alpha: f32) -> Transform {
-        let a = alpha.clamp(0.0, 1.0);
+        if alpha >= 1.0 {
+            return *next;
+        }
+        if alpha <= 0.0 || alpha.is_nan() {
+            return *self;
+        }
+        let a = alpha;
         Transform {
             rotation: nlerp(self.rotation, next.rotation, a),
             translation: Vec3::from_array(self.translation)
@@ -35,7 +42,7 @@ impl Transform {
 }
 
 /// Normalised lerp of unit quaternions along the short arc.
-pub fn nlerp(a: [f32; 4], b: [f32; 4], t: f32) -> [f32; 4] {
+fn nlerp(a: [f32; 4], b: [f32; 4], t: f32) -> [f32; 4] {
     let qa = Quat::from_array(a);
     let mut qb = Quat::from_array(b);
     if qa.dot(qb) < 0.0 {
@@ -74,5 +81,30 @@ mod tests {
         let h = a.lerp(&b, 0.5);
         let ang = Quat::from_array(h.rotation).angle_between(Quat::IDENTITY);
         assert!((ang - 0.5).abs() < 1e-3, "{ang}");
+    }
+
+    #[test]
+    fn lerp_is_exact_at_and_beyond_the_ends() {
+        // Not quite unit length and across the short arc: a blend would renormalise and flip.
+        let a = Transform {
+            rotation: [0.1, 0.2, 0.3, 0.9],
+            translation: [0.1, 0.7, -0.3],
+        };
+        let b = Transform {
+            rotation: [0.3, -0.1, 0.2, -0.9],
+            translation: [1.0 / 3.0, 2.0, 3.0],
+        };
+        for t in [0.0, -0.0, -1.0, f32::NEG_INFINITY, f32::NAN] {
+            assert_eq!(bits(a.lerp(&b, t)), bits(a), "{t}");
+        }
+        for t in [1.0, 1.5, f32::INFINITY] {
+            assert_eq!(bits(a.lerp(&b, t)), bits(b), "{t}");
+        }
+    }
+
+    fn bits(t: Transform) -> [u32; 7] {
+        let r = t.rotation.map(f32::to_bits);
+        let p = t.translation.map(f32::to_bits);
+        [r[0], r[1], r[2], r[3], p[0], p[1], p[2]]
     }
 }

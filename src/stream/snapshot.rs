@@ -172,14 +172,16 @@ impl Character {
     }
 
     /// Restore a state written by [`snapshot`](Self::snapshot) of a character of the same model.
-    /// The character is unchanged when the bytes are rejected (wrong length, magic, model,
-    /// checksum, or out-of-range values). Allocation-free.
+    /// The character is unchanged when the bytes are rejected: [`Error::SnapshotLength`] for a
+    /// length other than [`snapshot_len`](Self::snapshot_len), [`Error::Snapshot`] for a wrong
+    /// magic, model, checksum, or out-of-range values. Allocation-free.
     pub fn restore(&mut self, bytes: &[u8]) -> Result<(), Error> {
         let n = self.snapshot_len();
         if bytes.len() != n {
-            return Err(Error::Snapshot(
-                "length does not match this character's snapshot_len",
-            ));
+            return Err(Error::SnapshotLength {
+                expected: n,
+                got: bytes.len(),
+            });
         }
         if bytes[..8] != MAGIC {
             return Err(Error::Snapshot("not a dfn character snapshot (bad magic)"));

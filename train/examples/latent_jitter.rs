@@ -64,8 +64,13 @@ fn main() -> Result<(), String> {
     );
     for t in [1.0f32, 0.5, 0.0] {
         for (i, name) in model.seed_state_names().enumerate() {
-            let mut c = Character::new(model.clone(), i, 7).map_err(|e| e.to_string())?;
-            c.set_temperature(t).map_err(|e| e.to_string())?;
+            let options = dfn::CharacterOptions {
+                start: dfn::Start::SeedState(i),
+                rng_seed: 7,
+                temperature: t,
+                ..Default::default()
+            };
+            let mut c = Character::new(model.clone(), &options).map_err(|e| e.to_string())?;
             let mut zs = Vec::new();
             for _ in 0..600 {
                 c.tick();

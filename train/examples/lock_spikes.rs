@@ -5,8 +5,8 @@
 //!
 //! `cargo run --release -p dfn-train --example lock_spikes -- [MODEL.dfn] [TICKS]`
 
+use dfn::Character;
 use dfn::Model;
-use dfn::stream::Character;
 use dfn_train::data::{DataOptions, data_dir, load};
 use dfn_train::eval::datastats::compute;
 use dfn_train::eval::metrics::max_joint_speed;
@@ -35,20 +35,25 @@ fn main() -> Result<(), String> {
     let names = &model.skeleton().names;
     for si in 0..model.seed_state_count() {
         for seed in 0..4u64 {
-            let mut on =
-                Character::new(model.clone(), si, 1000 + seed).map_err(|e| e.to_string())?;
+            let options = dfn::CharacterOptions {
+                start: dfn::Start::SeedState(si),
+                rng_seed: 1000 + seed,
+                ..Default::default()
+            };
+            // `off` shares `on`'s first tick, then streams without the lock.
+            let mut on = Character::new(model.clone(), &options).map_err(|e| e.to_string())?;
             let mut off = on.clone();
             off.set_foot_lock(false).map_err(|e| e.to_string())?;
             let mut w_on = on.world_positions().to_vec();
             let mut w_off = off.world_positions().to_vec();
-            let mut pins_prev = [on.foot_pinned(0), on.foot_pinned(1)];
+            let mut pins_prev = [on.is_foot_pinned(0), on.is_foot_pinned(1)];
             for t in 0..ticks {
                 on.tick();
                 off.tick();
                 // The evaluation's own measure of the explosion detector.
                 let v_on = max_joint_speed(&w_on, on.world_positions(), rate);
                 let v_off = max_joint_speed(&w_off, off.world_positions(), rate);
-                let pins = [on.foot_pinned(0), on.foot_pinned(1)];
+                let pins = [on.is_foot_pinned(0), on.is_foot_pinned(1)];
                 if v_on > limit && v_off <= limit {
                     println!(
                         "seed state {si} rng {seed} tick {t}: {} {v_on:.2} m/s (raw max {v_off:.2}); pins {pins_prev:?} -> {pins:?}",

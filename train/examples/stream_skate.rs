@@ -6,9 +6,9 @@
 //!
 //! `cargo run --release -p dfn-train --example stream_skate -- [MODEL.dfn] [TICKS]`
 
+use dfn::Character;
 use dfn::Model;
-use dfn::stream::Character;
-use dfn::stream::foot_lock::refit_step;
+use dfn::foot_lock::refit_step;
 use dfn_train::data::{DataOptions, data_dir, load};
 use dfn_train::eval::datastats::{CONTACT_THRESHOLD, FOOT_JOINTS, compute};
 use glam::{Quat, Vec3};
@@ -137,11 +137,14 @@ fn main() -> Result<(), String> {
             let mut a = Acc::default();
             let mut fixed = Acc::default();
             for r in 0..4u64 {
-                let mut ch =
-                    Character::new(model.clone(), si, 77 + r).map_err(|e| e.to_string())?;
-                ch.set_temperature(temp).map_err(|e| e.to_string())?;
-                ch.set_foot_lock(false).map_err(|e| e.to_string())?;
-                ch.reset(si, 77 + r).map_err(|e| e.to_string())?;
+                let options = dfn::CharacterOptions {
+                    start: dfn::Start::SeedState(si),
+                    rng_seed: 77 + r,
+                    temperature: temp,
+                    foot_lock: false,
+                    ..Default::default()
+                };
+                let mut ch = Character::new(model.clone(), &options).map_err(|e| e.to_string())?;
                 let local = |ch: &Character| -> (Vec<Vec3>, Vec<Vec3>) {
                     let root = ch.current_root();
                     let inv = Quat::from_rotation_y(-root.yaw);
@@ -191,10 +194,13 @@ fn main() -> Result<(), String> {
             // The runtime's foot lock: skating of ankles and toes, pinned or not.
             let mut sums = [[0.0f64; 2]; 4];
             for r in 0..4u64 {
-                let mut ch =
-                    Character::new(model.clone(), si, 77 + r).map_err(|e| e.to_string())?;
-                ch.set_temperature(temp).map_err(|e| e.to_string())?;
-                ch.reset(si, 77 + r).map_err(|e| e.to_string())?;
+                let options = dfn::CharacterOptions {
+                    start: dfn::Start::SeedState(si),
+                    rng_seed: 77 + r,
+                    temperature: temp,
+                    ..Default::default()
+                };
+                let mut ch = Character::new(model.clone(), &options).map_err(|e| e.to_string())?;
                 let mut w0: Vec<[f32; 3]> = ch.world_positions().to_vec();
                 for _ in 0..ticks {
                     ch.tick();
@@ -204,7 +210,7 @@ fn main() -> Result<(), String> {
                         if w0[k][1] < lim && w1[k][1] < lim {
                             let v =
                                 ((w1[k][0] - w0[k][0]).hypot(w1[k][2] - w0[k][2]) as f64) * rate;
-                            let pinned = ch.foot_pinned(i / 2) as usize;
+                            let pinned = ch.is_foot_pinned(i / 2) as usize;
                             sums[(i % 2) * 2 + pinned][0] += v;
                             sums[(i % 2) * 2 + pinned][1] += 1.0;
                         }

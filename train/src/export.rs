@@ -126,13 +126,15 @@ pub fn export(
         };
         let n = c.seed_prefix_frames.min(clip.frames());
         let j = p.data.skeleton.len();
-        let ch = dfn::Character::from_prefix(
-            model.clone(),
-            &clip.rotations[..n * j],
-            &clip.hips[..n],
-            0,
-        )
-        .map_err(|e| e.to_string())?;
+        let start = dfn::Start::Prefix {
+            rotations: &clip.rotations[..n * j],
+            hips: &clip.hips[..n],
+        };
+        let options = dfn::CharacterOptions {
+            start,
+            ..Default::default()
+        };
+        let ch = dfn::Character::new(model.clone(), &options).map_err(|e| e.to_string())?;
         let tensor = format!("seed.{class}");
         w.add(
             &tensor,

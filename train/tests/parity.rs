@@ -59,10 +59,14 @@ fn trainer_and_runtime_agree_over_100_ticks() {
     let model = Arc::new(dfn::Model::from_bytes(&w.to_bytes(&man)).unwrap());
 
     let rng_seed = 99;
-    let mut ch = dfn::Character::new(model.clone(), 0, rng_seed).unwrap();
     // The parity is the networks': the foot lock (a post-process that bends the legs of the
-    // displayed pose) stays off. The first tick, already run, has no pinned offset yet.
-    ch.set_foot_lock(false).unwrap();
+    // displayed pose) stays off.
+    let options = dfn::CharacterOptions {
+        rng_seed,
+        foot_lock: false,
+        ..Default::default()
+    };
+    let mut ch = dfn::Character::new(model.clone(), &options).unwrap();
     let mut rng = rand_pcg::Pcg32::seed_from_u64(rng_seed);
     let mut h: Vec<Tensor<2>> = (0..d.h_layers)
         .map(|l| tensor2(seed[l * d.h..(l + 1) * d.h].to_vec(), [1, d.h], &device))

@@ -31,7 +31,11 @@ fn smoke_training_losses_fall_and_model_streams() {
     let model = Arc::new(dfn::Model::load(&out).unwrap());
     assert!(model.seed_state_count() >= 2);
     assert_eq!(model.manifest().provenance.command, "smoke test");
-    let mut ch = dfn::Character::new(model, 0, 1).unwrap();
+    let options = dfn::CharacterOptions {
+        rng_seed: 1,
+        ..Default::default()
+    };
+    let mut ch = dfn::Character::new(model, &options).unwrap();
     for _ in 0..300 {
         ch.tick();
     }

@@ -37,13 +37,39 @@ pub fn load(bytes: &[u8]) -> *mut dfn_model {
     m
 }
 
+/// The default options (`dfn_character_options_default`) with seed state `seed_state` and
+/// RNG seed `rng_seed`.
+pub fn options(seed_state: usize, rng_seed: u64) -> dfn_character_options {
+    // SAFETY: `dfn_character_options_default` overwrites every field; zeroed bytes are a valid
+    // value of the struct (integers, floats, NULL pointers) to start from.
+    let mut o: dfn_character_options = unsafe { std::mem::zeroed() };
+    // SAFETY: a valid out pointer.
+    assert_eq!(
+        unsafe { dfn_character_options_default(&mut o) },
+        dfn_status::DFN_OK
+    );
+    o.seed_state_index = seed_state;
+    o.rng_seed = rng_seed;
+    o
+}
+
+/// A character of `model` made by `dfn_character_new` with `options`, panicking with the
+/// message on failure.
+pub fn character_with(
+    model: *const dfn_model,
+    options: &dfn_character_options,
+) -> *mut dfn_character {
+    let mut c = ptr::null_mut();
+    // SAFETY: a live model, valid options and a valid out pointer.
+    let s = unsafe { dfn_character_new(model, options, &mut c) };
+    assert_eq!(s, dfn_status::DFN_OK, "{}", last_error());
+    assert!(!c.is_null());
+    c
+}
+
 /// A character of `model` from seed state 0.
 pub fn character(model: *const dfn_model, seed: u64) -> *mut dfn_character {
-    let mut c = ptr::null_mut();
-    // SAFETY: a live model and a valid out pointer.
-    let s = unsafe { dfn_character_new(model, 0, seed, &mut c) };
-    assert_eq!(s, dfn_status::DFN_OK, "{}", last_error());
-    c
+    character_with(model, &options(0, seed))
 }
 
 /// The calling thread's last error message.

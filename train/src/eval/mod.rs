@@ -164,7 +164,7 @@ pub fn par_map<T: Sync, R: Send>(threads: usize, jobs: &[T], f: impl Fn(&T) -> R
 pub enum StartKind {
     /// A named seed state of the model (index).
     SeedState(usize),
-    /// A prefix primed with `Character::from_prefix`.
+    /// A prefix primed with `dfn::Start::Prefix`.
     Prefix(Arc<LoadedPrefix>),
 }
 
@@ -191,25 +191,22 @@ impl Start {
         rng_seed: u64,
         opts: &EvalOptions,
     ) -> Result<Character, String> {
-        let temperature = opts.temperature;
-        let foot_lock = opts.foot_lock && model.manifest().contacts.is_some();
-        let mut c = match &self.kind {
-            StartKind::SeedState(i) => Character::new(model.clone(), *i, rng_seed),
-            StartKind::Prefix(p) => {
-                Character::from_prefix(model.clone(), &p.rotations, &p.hips, rng_seed)
-            }
-        }
-        .map_err(|e| format!("start {}: {e}", self.name))?;
-        if temperature != 1.0 || foot_lock != c.foot_lock() {
-            // The constructors ran their first tick with the defaults: restart with these.
-            c.set_temperature(temperature)
-                .and_then(|_| c.set_foot_lock(foot_lock))
-                .and_then(|_| match &self.kind {
-                    StartKind::SeedState(i) => c.reset(*i, rng_seed),
-                    StartKind::Prefix(p) => c.prime(&p.rotations, &p.hips, rng_seed),
-                })
-                .map_err(|e| format!("start {}: {e}", self.name))?;
-        }
+        let start = match &self.kind {
+            StartKind::SeedState(i) => dfn::Start::SeedState(*i),
+            StartKind::Prefix(p) => dfn::Start::Prefix {
+                rotations: &p.rotations,
+                hips: &p.hips,
+            },
+        };
+        let options = dfn::CharacterOptions {
+            start,
+            rng_seed,
+            temperature: opts.temperature,
+            foot_lock: opts.foot_lock,
+            ..Default::default()
+        };
+        let mut c = Character::new(model.clone(), &options)
+            .map_err(|e| format!("start {}: {e}", self.name))?;
         if c.ticks() == 0 {
             c.tick();
         }

@@ -23,8 +23,11 @@ fn bench_tick(c: &mut Criterion) {
     });
     // The same stream without the foot lock (the fixture's feet are pinned on about 40 % of
     // ticks, so the lock's IK runs often).
-    let mut raw = Character::new(model.clone(), &seeded(0, 1)).unwrap();
-    raw.set_foot_lock(false).unwrap();
+    let options = dfn::CharacterOptions {
+        foot_lock: false,
+        ..seeded(0, 1)
+    };
+    let mut raw = Character::new(model.clone(), &options).unwrap();
     c.bench_function("tick/1 character (DFN sizes, foot lock off)", |b| {
         b.iter(|| {
             raw.tick();

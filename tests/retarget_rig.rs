@@ -9,7 +9,7 @@ use dfn::fixture;
 use dfn::retarget::{
     BindError, GltfAsset, GltfRig, HumanBone, IDENTITY_MATRIX, Rig, RigBinding, SkinSelect, Trs,
 };
-use dfn::{Character, Model, Transform};
+use dfn::{Character, CharacterOptions, Model, Transform};
 use dfn_io::rigs::{self, NameStyle, RigSpec};
 use glam::{Mat4, Quat, Vec3};
 use std::sync::Arc;
@@ -55,7 +55,14 @@ fn trs_bits(t: &[Trs]) -> Vec<u32> {
 /// Everything `apply` produces over `ticks` ticks (current and interpolated poses
 /// alternating): local TRS, skinning matrices, world matrices, as bits.
 fn run(model: &Arc<Model>, b: &RigBinding, ticks: usize) -> Vec<u32> {
-    let mut c = Character::new(model.clone(), 0, 17).unwrap();
+    let mut c = Character::new(
+        model.clone(),
+        &CharacterOptions {
+            rng_seed: 17,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     let mut sc = b.scratch();
     let n = b.joint_count();
     let mut out = vec![Trs::IDENTITY; n];
@@ -177,7 +184,14 @@ fn joint_order_does_not_need_parents_first() {
             b1.humanoid_map().get(bone).map(new_of)
         );
     }
-    let mut c = Character::new(model.clone(), 0, 3).unwrap();
+    let mut c = Character::new(
+        model.clone(),
+        &CharacterOptions {
+            rng_seed: 3,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     let (mut s1, mut s2) = (b1.scratch(), b2.scratch());
     let (mut o1, mut o2) = (vec![Trs::IDENTITY; n], vec![Trs::IDENTITY; n]);
     for _ in 0..50 {

@@ -187,7 +187,7 @@ fn compare_with_rust(path: &Path) {
         .unwrap();
     let mut sc = bind.scratch();
     let n = bind.joint_count();
-    let mut rc = Character::new(model.clone(), 0, 5).unwrap();
+    let mut rc = Character::new(model.clone(), &seeded(0, 5)).unwrap();
 
     let m = load(&bytes);
     let c = character(m, 5);
@@ -1013,7 +1013,7 @@ fn arrays_match_gltf(glb: &[u8], what: &str) {
     check_queries(from_arrays, &bind);
     let (s1, s2) = (scratch(from_gltf), scratch(from_arrays));
     let c = character(m, 11);
-    let mut rc = Character::new(Arc::new(model), 0, 11).unwrap();
+    let mut rc = Character::new(Arc::new(model), &seeded(0, 11)).unwrap();
     let mut sc = bind.scratch();
     let n = bind.joint_count();
     let mut pose = vec![Transform::IDENTITY; rc.model().joint_count()];
@@ -1439,5 +1439,14 @@ fn alpha_is_clamped_the_same_everywhere() {
         dfn_rig_free(r);
         dfn_character_free(c);
         dfn_model_free(m);
+    }
+}
+
+/// Default options starting from seed state `seed_state` with RNG seed `rng_seed`.
+fn seeded(seed_state: usize, rng_seed: u64) -> dfn_rt::CharacterOptions<'static> {
+    dfn_rt::CharacterOptions {
+        start: dfn_rt::Start::SeedState(seed_state),
+        rng_seed,
+        ..Default::default()
     }
 }

@@ -322,7 +322,7 @@ impl HumanoidMap {
 /// `mixamorig:`), lower case, known rig prefixes removed (`mixamorig`, `def-`, `j_bip_c_`,
 /// `j_bip_`, `bip01`, `cc_base_`), then only ASCII letters and digits kept:
 /// `"DEF-upper_arm.L"` becomes `"upperarml"`, `"mixamorig:LeftUpLeg"` `"leftupleg"`.
-pub fn normalize_name(name: &str) -> String {
+pub fn normalise_name(name: &str) -> String {
     let tail = name.rsplit(':').next().unwrap_or(name);
     let mut s = tail.to_ascii_lowercase();
     for p in ["def-", "def_", "def.", "j_bip_c_", "j_bip_", "cc_base_"] {
@@ -526,7 +526,7 @@ pub fn match_humanoid(
             }
         }
         let depth = depths(parents);
-        let norm: Vec<String> = names.iter().map(|s| normalize_name(s)).collect();
+        let norm: Vec<String> = names.iter().map(|s| normalise_name(s)).collect();
         // Rigify's DEF- torso is spine, spine.001, ... spine.006 (hips, 3 spine, 2 neck, head).
         let find = |s: &str| norm.iter().position(|x| x == s);
         if let (Some(h), Some(nk), Some(hd)) = (find("spine"), find("spine004"), find("spine006")) {
@@ -921,10 +921,10 @@ mod tests {
             let f = BoneMapFile::from_ron(text).unwrap_or_else(|e| panic!("{stem}: {e}"));
             assert!(f.bones.len() >= 15, "{stem}");
         }
-        assert_eq!(normalize_name("mixamorig:LeftUpLeg"), "leftupleg");
-        assert_eq!(normalize_name("DEF-upper_arm.L"), "upperarml");
-        assert_eq!(normalize_name("Bip01 L Thigh"), "lthigh");
-        assert_eq!(normalize_name("J_Bip_C_Hips"), "hips");
-        assert_eq!(normalize_name("Biped"), "biped");
+        assert_eq!(normalise_name("mixamorig:LeftUpLeg"), "leftupleg");
+        assert_eq!(normalise_name("DEF-upper_arm.L"), "upperarml");
+        assert_eq!(normalise_name("Bip01 L Thigh"), "lthigh");
+        assert_eq!(normalise_name("J_Bip_C_Hips"), "hips");
+        assert_eq!(normalise_name("Biped"), "biped");
     }
 }

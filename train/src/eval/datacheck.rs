@@ -37,6 +37,16 @@ pub struct ClassRow {
     pub family_minutes: Vec<(String, f64)>,
 }
 
+impl ClassRow {
+    /// Minutes of this class from `family` (0 when it has none).
+    pub fn minutes_in(&self, family: &str) -> f64 {
+        self.family_minutes
+            .iter()
+            .find(|(g, _)| g == family)
+            .map_or(0.0, |x| x.1)
+    }
+}
+
 /// One (performer, class) of a family: per-clip statistics, as (median, min, max) over clips.
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct PerformerRow {
@@ -686,12 +696,7 @@ pub fn minutes_table(classes: &[ClassRow]) -> String {
     for c in classes {
         s.push_str(&format!("{:<8}", c.class));
         for (i, f) in fams.iter().enumerate() {
-            let m = c
-                .family_minutes
-                .iter()
-                .find(|(g, _)| g == f)
-                .map(|x| x.1)
-                .unwrap_or(0.0);
+            let m = c.minutes_in(f);
             tot[i] += m;
             s.push_str(&format!(" {m:>8.2}"));
         }
@@ -977,12 +982,7 @@ pub fn markdown(classes: &[ClassRow], families: &[FamilyRow]) -> String {
     for c in classes {
         s.push_str(&format!("| {} |", c.class));
         for (i, f) in fams.iter().enumerate() {
-            let m = c
-                .family_minutes
-                .iter()
-                .find(|(g, _)| g == f)
-                .map(|x| x.1)
-                .unwrap_or(0.0);
+            let m = c.minutes_in(f);
             tot[i] += m;
             s.push_str(&format!(" {m:.2} |"));
         }

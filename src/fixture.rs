@@ -4,7 +4,8 @@
 //! `FIXTURE`.
 
 use crate::model::{
-    Dims, FacingJoints, FootContacts, Manifest, ModelWriter, Provenance, SeedStateEntry,
+    ControlSpec, Dims, FacingJoints, FootContacts, Manifest, ModelWriter, Provenance,
+    SeedStateEntry, StyleInfo,
 };
 use crate::skeleton::canonical;
 use rand_core::Rng;
@@ -78,6 +79,7 @@ pub fn dfn_default_dims() -> Dims {
         s: 16,
         f: 32,
         horizon: 16,
+        control: 0,
     }
 }
 
@@ -94,6 +96,7 @@ pub fn tiny_dims() -> Dims {
         s: 4,
         f: 5,
         horizon: 4,
+        control: 0,
     }
 }
 
@@ -173,6 +176,7 @@ pub fn manifest(dims: Dims, seed_names: &[&str]) -> Manifest {
             0.05,
         )),
         sampling: None,
+        control: None,
         provenance: Provenance {
             command: "dfn::fixture::model_bytes".into(),
             data: vec![],
@@ -205,7 +209,14 @@ pub fn writer(dims: Dims, hidden: &Hidden, seed_names: &[&str], seed: u64) -> Mo
         let input = if l == 0 { d.s + d.f } else { d.h };
         add_gru(&mut w, &mut rng, &format!("dyn_gru.{l}"), input, d.h);
     }
-    add_mlp(&mut w, &mut rng, "prior_f", d.h, &hidden.prior_f, 2 * d.f);
+    add_mlp(
+        &mut w,
+        &mut rng,
+        "prior_f",
+        d.h + d.control,
+        &hidden.prior_f,
+        2 * d.f,
+    );
     add_mlp(&mut w, &mut rng, "m_net", d.f + d.h, &hidden.m_net, d.m);
     add_mlp(
         &mut w,
@@ -228,7 +239,7 @@ pub fn writer(dims: Dims, hidden: &Hidden, seed_names: &[&str], seed: u64) -> Mo
         &mut w,
         &mut rng,
         "post_f",
-        d.h + d.m,
+        d.h + d.m + d.control,
         &hidden.post_f,
         2 * d.f,
     );
@@ -265,6 +276,58 @@ pub fn tiny_model() -> crate::Model {
         tiny_dims(),
         &Hidden::tiny(),
         &["idle", "walk"],
+        1,
+    ))
+    .expect("fixture model is valid")
+}
+
+/// The control of the controllable fixtures: styles `idle` (no locomotion) and `walk`.
+pub fn control_spec() -> ControlSpec {
+    ControlSpec {
+        styles: vec![
+            StyleInfo {
+                name: "idle".into(),
+                speed: [0.0, 0.2],
+                turn: [-0.5, 0.5],
+                minutes: 1.0,
+            },
+            StyleInfo {
+                name: "walk".into(),
+                speed: [0.3, 1.8],
+                turn: [-1.5, 1.5],
+                minutes: 2.0,
+            },
+        ],
+        velocity_scale: 2.0,
+        turn_scale: 1.0,
+        dropout: 0.25,
+    }
+}
+
+/// Bytes of a controllable fixture model ([`control_spec`]) with the given dims.
+pub fn control_model_bytes(dims: Dims, hidden: &Hidden, seed: u64) -> Vec<u8> {
+    let spec = control_spec();
+    let dims = Dims {
+        control: spec.len(),
+        ..dims
+    };
+    let names = ["idle", "walk"];
+    let mut m = manifest(dims, &names);
+    m.control = Some(spec);
+    writer(dims, hidden, &names, seed).to_bytes(&m)
+}
+
+/// A small controllable fixture (tiny dims, styles and seed states `idle` and `walk`).
+pub fn tiny_control_model() -> crate::Model {
+    crate::Model::from_bytes(&control_model_bytes(tiny_dims(), &Hidden::tiny(), 1))
+        .expect("fixture model is valid")
+}
+
+/// A controllable fixture at the real DFN sizes, for benchmarks.
+pub fn dfn_sized_control_model() -> crate::Model {
+    crate::Model::from_bytes(&control_model_bytes(
+        dfn_default_dims(),
+        &Hidden::dfn_default(),
         1,
     ))
     .expect("fixture model is valid")

@@ -1,7 +1,12 @@
 //! The user-facing frozen model: a validated model file plus its resolved networks.
 
 use super::net::Networks;
-use crate::model::{Dims, FootContacts, MAX_FEET, Manifest, ModelError, ModelFile, Sampling};
+use crate::model::{
+    ControlSpec, Dims, FootContacts, MAX_FEET, Manifest, ModelError, ModelFile, Sampling,
+};
+
+/// Most styles a controllable model may have.
+pub const MAX_STYLES: usize = 64;
 use crate::skeleton::Skeleton;
 
 /// A frozen DFN: immutable after loading, `Send + Sync`, shared by any number of characters
@@ -61,6 +66,7 @@ impl Model {
         if let Some(c) = &m.contacts {
             check_contacts(c, &m.skeleton)?;
         }
+        check_control(m.control.as_ref(), d.control)?;
         if let Some(s) = m.sampling
             && !s.is_valid()
         {
@@ -113,6 +119,26 @@ impl Model {
             fingerprint,
             seeds,
         })
+    }
+
+    /// The model's control (styles and their ranges), `None` for a model without control.
+    pub fn control(&self) -> Option<&ControlSpec> {
+        self.file.manifest.control.as_ref()
+    }
+
+    /// Number of styles (0 for a model without control).
+    pub fn style_count(&self) -> usize {
+        self.control().map_or(0, |c| c.styles.len())
+    }
+
+    /// Index of the style called `name`.
+    pub fn style_index(&self, name: &str) -> Option<usize> {
+        self.control()?.styles.iter().position(|s| s.name == name)
+    }
+
+    /// Name of style `index`.
+    pub fn style_name(&self, index: usize) -> Option<&str> {
+        Some(self.control()?.styles.get(index)?.name.as_str())
     }
 
     /// The noise scales of the two latents at temperature 1 (the manifest's `sampling`, or
@@ -215,6 +241,71 @@ impl Model {
     pub fn file(&self) -> &ModelFile {
         &self.file
     }
+}
+
+/// A control spec must match `dims.control` and state finite, ordered ranges and positive
+/// scales; style names are unique and non-empty.
+fn check_control(c: Option<&ControlSpec>, len: usize) -> Result<(), ModelError> {
+    let Some(c) = c else {
+        return if len == 0 {
+            Ok(())
+        } else {
+            Err(ModelError::Invalid(format!(
+                "dims.control = {len} but the manifest has no control"
+            )))
+        };
+    };
+    if c.len() != len {
+        return Err(ModelError::Invalid(format!(
+            "dims.control = {len} but the control has {} styles (needs {} + 6)",
+            c.styles.len(),
+            c.styles.len()
+        )));
+    }
+    if c.styles.is_empty() || c.styles.len() > MAX_STYLES {
+        return Err(ModelError::Invalid(format!(
+            "control has {} styles, expected 1..={MAX_STYLES}",
+            c.styles.len()
+        )));
+    }
+    let positive = |v: f32| v.is_finite() && v > 0.0 && v < 1e3;
+    if !positive(c.velocity_scale) || !positive(c.turn_scale) {
+        return Err(ModelError::Invalid(format!(
+            "control scales velocity {} / turn {} must be finite and in (0, 1000)",
+            c.velocity_scale, c.turn_scale
+        )));
+    }
+    if !(0.0..=1.0).contains(&c.dropout) {
+        return Err(ModelError::Invalid(format!(
+            "control dropout {} is outside [0, 1]",
+            c.dropout
+        )));
+    }
+    for (i, st) in c.styles.iter().enumerate() {
+        if st.name.is_empty() || c.styles[..i].iter().any(|o| o.name == st.name) {
+            return Err(ModelError::Invalid(format!(
+                "control style {i} name {:?} is empty or used twice",
+                st.name
+            )));
+        }
+        let ordered = |r: [f32; 2], bound: f32| {
+            r.iter().all(|v| v.is_finite() && v.abs() <= bound) && r[0] <= r[1]
+        };
+        if !ordered(st.speed, 20.0) || st.speed[0] < 0.0 || !ordered(st.turn, 20.0) {
+            return Err(ModelError::Invalid(format!(
+                "control style {:?}: speed {:?} / turn {:?} must be finite ordered ranges \
+                 (speed >= 0, both within +-20)",
+                st.name, st.speed, st.turn
+            )));
+        }
+        if !(st.minutes.is_finite() && st.minutes >= 0.0) {
+            return Err(ModelError::Invalid(format!(
+                "control style {:?}: minutes {} must be finite and >= 0",
+                st.name, st.minutes
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// Foot contacts must name leg chains of the skeleton (`upper -> lower -> ankle -> toe`, each

@@ -147,6 +147,12 @@ pub fn check_dims(d: &Dims) -> Result<(), ModelError> {
             )));
         }
     }
+    if d.control > MAX_DIM {
+        return Err(ModelError::Dims(format!(
+            "control = {} is outside 0..={MAX_DIM}",
+            d.control
+        )));
+    }
     if d.feature != 3 * d.joints + 4 {
         return Err(ModelError::Dims(format!(
             "feature = {} but 3 * joints + 4 = {}",
@@ -177,12 +183,12 @@ impl Networks {
             dec_vel: mlp(file, "dec_vel", d.z_vel, 4, slope)?,
             traj_enc: gru(file, "traj_enc", z, d.m)?,
             dyn_gru,
-            prior_f: mlp(file, "prior_f", d.h, 2 * d.f, slope)?,
+            prior_f: mlp(file, "prior_f", d.h + d.control, 2 * d.f, slope)?,
             m_net: mlp(file, "m_net", d.f + d.h, d.m, slope)?,
             prior_s: mlp(file, "prior_s", d.h + d.m, 2 * d.s, slope)?,
             z_net: mlp(file, "z_net", d.s + d.h, z, slope)?,
             post_s: mlp(file, "post_s", d.h + z + d.m, 2 * d.s, slope)?,
-            post_f: mlp(file, "post_f", d.h + d.m, 2 * d.f, slope)?,
+            post_f: mlp(file, "post_f", d.h + d.m + d.control, 2 * d.f, slope)?,
             norm_mean: norm_mean..norm_mean + d.feature,
             norm_std: norm_std..norm_std + d.feature,
         };

@@ -28,6 +28,8 @@ use rand_pcg::Pcg32;
 #[derive(Clone, Debug)]
 pub struct StepScratch {
     eps: Vec<f32>,
+    /// `[h, c]` (prior) or `[h, m, c]` (posterior) for a model with control.
+    in_f: Vec<f32>,
     stats_f: Vec<f32>,
     f: Vec<f32>,
     in_m: Vec<f32>,
@@ -71,6 +73,7 @@ impl StepScratch {
             .unwrap_or(0);
         StepScratch {
             eps: vec![0.0; d.f + d.s],
+            in_f: vec![0.0; d.h + d.m + d.control],
             stats_f: vec![0.0; 2 * d.f],
             f: vec![0.0; d.f],
             in_m: vec![0.0; d.f + d.h],
@@ -175,13 +178,16 @@ pub fn decode_latent(model: &Model, z: &[f32], sc: &mut StepScratch) {
 }
 
 /// One generation tick: sample f and s, compute z, decode it into `sc.quat`/`sc.root`, and
-/// advance the GRU state `h`. Allocation-free.
+/// advance the GRU state `h`. `control` is the control vector (length `dims.control`, see
+/// [`control::encode`](super::control::encode); empty for a model without control).
+/// Allocation-free.
 pub fn generate(
     model: &Model,
     h: &mut [f32],
     sc: &mut StepScratch,
     rng: &mut Pcg32,
     scale: Sampling,
+    control: &[f32],
 ) {
     let p = model.params();
     let net = model.networks();
@@ -191,7 +197,14 @@ pub fn generate(
     fill_normal(rng, &mut sc.eps);
     {
         let ht = &h[top..];
-        net.prior_f.forward(p, ht, &mut sc.stats_f, &mut sc.mlp);
+        if d.control == 0 {
+            net.prior_f.forward(p, ht, &mut sc.stats_f, &mut sc.mlp);
+        } else {
+            let n = d.h + d.control;
+            cat(&mut sc.in_f[..n], ht, control);
+            net.prior_f
+                .forward(p, &sc.in_f[..n], &mut sc.stats_f, &mut sc.mlp);
+        }
         sample(&sc.stats_f, &sc.eps[..d.f], scale.future, clamp, &mut sc.f);
         cat(&mut sc.in_m, &sc.f, ht);
         net.m_net.forward(p, &sc.in_m, &mut sc.m, &mut sc.mlp);
@@ -244,18 +257,35 @@ pub fn encode_future<'a>(
     m_out.copy_from_slice(&sc.traj_a);
 }
 
-/// One inference (posterior-mean) step during priming: given the frame's latent `z` and future
-/// summary `m`, set f and s to their posterior means and advance `h`. Allocation-free.
-pub fn posterior_step(model: &Model, h: &mut [f32], z: &[f32], m: &[f32], sc: &mut StepScratch) {
+/// One inference (posterior-mean) step during priming: given the frame's latent `z`, future
+/// summary `m` and control vector `control` (as in [`generate`]), set f and s to their
+/// posterior means and advance `h`. Allocation-free.
+pub fn posterior_step(
+    model: &Model,
+    h: &mut [f32],
+    z: &[f32],
+    m: &[f32],
+    control: &[f32],
+    sc: &mut StepScratch,
+) {
     let p = model.params();
     let net = model.networks();
     let d = *model.dims();
     let top = (d.h_layers - 1) * d.h;
     {
         let ht = &h[top..];
-        cat(&mut sc.in_s, ht, m);
-        net.post_f
-            .forward(p, &sc.in_s, &mut sc.stats_f, &mut sc.mlp);
+        if d.control == 0 {
+            cat(&mut sc.in_s, ht, m);
+            net.post_f
+                .forward(p, &sc.in_s, &mut sc.stats_f, &mut sc.mlp);
+        } else {
+            let n = d.h + d.m;
+            sc.in_f[..d.h].copy_from_slice(ht);
+            sc.in_f[d.h..n].copy_from_slice(m);
+            sc.in_f[n..].copy_from_slice(control);
+            net.post_f
+                .forward(p, &sc.in_f, &mut sc.stats_f, &mut sc.mlp);
+        }
         sc.f.copy_from_slice(&sc.stats_f[..d.f]);
         let n = ht.len() + z.len();
         sc.in_post_s[..ht.len()].copy_from_slice(ht);
@@ -282,7 +312,7 @@ mod tests {
         let mut sc = StepScratch::new(&model);
         let mut h = model.seed_state(0).unwrap().to_vec();
         let mut rng = Pcg32::seed_from_u64(3);
-        generate(&model, &mut h, &mut sc, &mut rng, Sampling::PRIOR);
+        generate(&model, &mut h, &mut sc, &mut rng, Sampling::PRIOR, &[]);
         let (z, quat, root) = (sc.z().to_vec(), sc.quat.clone(), sc.root);
         let mut other = StepScratch::new(&model);
         decode_latent(&model, &z, &mut other);

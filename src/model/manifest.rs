@@ -26,6 +26,15 @@ pub struct Dims {
     pub f: usize,
     /// Trajectory horizon H in frames (the encoder reads H + 1 latent frames).
     pub horizon: usize,
+    /// Length of the control vector c that the future prior and posterior take
+    /// (`docs/control.md`): `styles + 6`, or 0 for a model without control (absent in older
+    /// files).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub control: usize,
+}
+
+fn is_zero(v: &usize) -> bool {
+    *v == 0
 }
 
 impl Dims {
@@ -162,6 +171,48 @@ impl Default for Sampling {
     }
 }
 
+/// One style of a controllable model (a class of its training data) and what the data
+/// supports for it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StyleInfo {
+    /// Name (e.g. `walk`).
+    pub name: String,
+    /// Speed range `[lo, hi]` in m/s of the data's mean root speed over the horizon (2nd and
+    /// 98th percentile): commands above `hi` are scaled down to it.
+    pub speed: [f32; 2],
+    /// Turn-rate range `[lo, hi]` in rad/s (signed, + = left; 2nd and 98th percentile):
+    /// commands are clamped to it.
+    pub turn: [f32; 2],
+    /// Minutes of training data of this style.
+    pub minutes: f32,
+}
+
+/// How control enters a controllable model (`docs/control.md`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ControlSpec {
+    /// The styles, in one-hot order.
+    pub styles: Vec<StyleInfo>,
+    /// Velocities enter the control vector divided by this (m/s).
+    pub velocity_scale: f32,
+    /// Turn rates enter the control vector divided by this (rad/s).
+    pub turn_scale: f32,
+    /// Probability with which each control group was dropped in training (information).
+    pub dropout: f32,
+}
+
+impl ControlSpec {
+    /// Length of the control vector: the style one-hot and flag, velocity (2) and flag, turn
+    /// and flag.
+    pub fn len(&self) -> usize {
+        self.styles.len() + 6
+    }
+
+    /// Whether there are no styles (a control vector still has its 6 locomotion entries).
+    pub fn is_empty(&self) -> bool {
+        self.styles.is_empty()
+    }
+}
+
 /// How the model was made.
 #[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Provenance {
@@ -200,6 +251,9 @@ pub struct Manifest {
     /// Sampling scales at temperature 1 (absent: [`Sampling::PRIOR`]).
     #[serde(default)]
     pub sampling: Option<Sampling>,
+    /// Control: styles and ranges (absent: the model takes no control; `dims.control` is 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub control: Option<ControlSpec>,
     /// Provenance.
     pub provenance: Provenance,
     /// Tensor table (filled in by the writer).

@@ -25,8 +25,8 @@ mod writer;
 
 pub use error::ModelError;
 pub use manifest::{
-    Dims, FacingJoints, FootContact, FootContacts, MAX_FEET, Manifest, Provenance, Sampling,
-    SeedStateEntry, TensorEntry,
+    ControlSpec, Dims, FacingJoints, FootContact, FootContacts, MAX_FEET, Manifest, Provenance,
+    Sampling, SeedStateEntry, StyleInfo, TensorEntry,
 };
 #[cfg(feature = "write")]
 pub use writer::ModelWriter;

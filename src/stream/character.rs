@@ -57,6 +57,8 @@ pub struct Character {
     feat: Vec<f32>,
     zring: Vec<f32>,
     m_buf: Vec<f32>,
+    /// The encoded control vector (`dims.control` values, docs/control.md).
+    pub(super) control_vec: Vec<f32>,
     pub(super) lock: FootLock,
 }
 
@@ -130,6 +132,7 @@ impl Character {
             feat: vec![0.0; d.feature],
             zring: vec![0.0; (d.horizon + 1) * d.z()],
             m_buf: vec![0.0; d.m],
+            control_vec: vec![0.0; d.control],
             lock: FootLock::new(model.manifest().contacts.is_some()),
             model,
         }
@@ -270,7 +273,14 @@ impl Character {
     pub fn tick(&mut self) {
         let scale = self.sampling();
         let model = &*self.model;
-        step::generate(model, &mut self.h, &mut self.sc, &mut self.rng, scale);
+        step::generate(
+            model,
+            &mut self.h,
+            &mut self.sc,
+            &mut self.rng,
+            scale,
+            &self.control_vec,
+        );
         std::mem::swap(&mut self.prev, &mut self.cur);
         self.prev_root = self.cur_root;
         self.cur_root = self.root;
@@ -660,6 +670,7 @@ impl Character {
             &mut self.h,
             &ring[r..r + zd],
             &self.m_buf,
+            &self.control_vec,
             &mut self.sc,
         );
     }

@@ -83,8 +83,9 @@ pub struct DimsConfig {
 }
 
 impl DimsConfig {
-    /// The model-file dims for a skeleton of `joints` joints.
-    pub fn dims(&self, joints: usize) -> dfn::model::Dims {
+    /// The model-file dims for a skeleton of `joints` joints and a control vector of
+    /// `control` values (0: no control).
+    pub fn dims(&self, joints: usize, control: usize) -> dfn::model::Dims {
         dfn::model::Dims {
             joints,
             feature: 3 * joints + 4,
@@ -96,6 +97,7 @@ impl DimsConfig {
             s: self.s,
             f: self.f,
             horizon: self.horizon,
+            control,
         }
     }
 }
@@ -125,6 +127,18 @@ pub struct HiddenConfig {
     pub td_q: Vec<usize>,
     /// TD skip predictor s_t2 ~ p(s_t1, dt).
     pub td_skip: Vec<usize>,
+}
+
+/// Control (`docs/control.md`): the future prior and posterior take a control vector computed
+/// from the data, each group dropped with probability `dropout` per row and window.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ControlConfig {
+    /// Probability of dropping each group (style, velocity, turn).
+    pub dropout: f32,
+    /// Velocities enter the control vector divided by this (m/s).
+    pub velocity_scale: f32,
+    /// Turn rates enter the control vector divided by this (rad/s).
+    pub turn_scale: f32,
 }
 
 /// A training run.
@@ -175,6 +189,9 @@ pub struct TrainConfig {
     /// plain prior). Chosen by evaluating the trained model (`dfn eval --sampling`).
     #[serde(default)]
     pub sampling: Option<dfn::model::Sampling>,
+    /// Control (`None`: an unconditioned model, as the paper's).
+    #[serde(default)]
+    pub control: Option<ControlConfig>,
     /// Frames of a training clip used to prime each seed state.
     pub seed_prefix_frames: usize,
     /// Checkpoint every this many steps.

@@ -5,12 +5,18 @@ use crate::data;
 use crate::eval::datastats::{CONTACT_THRESHOLD, ground_height};
 use crate::nets::Tensors;
 use crate::trainer::Prepared;
-use dfn::model::{FootContacts, Manifest, ModelWriter, Provenance, SeedStateEntry};
+use dfn::model::{ControlSpec, FootContacts, Manifest, ModelWriter, Provenance, SeedStateEntry};
 use std::path::Path;
 use std::sync::Arc;
 
 /// The manifest of a trained model (seed states and tensors filled in by [`export`]).
-pub fn manifest(c: &TrainConfig, p: &Prepared, command: &str, wall_s: f64) -> Manifest {
+pub fn manifest(
+    c: &TrainConfig,
+    p: &Prepared,
+    control: Option<&ControlSpec>,
+    command: &str,
+    wall_s: f64,
+) -> Manifest {
     let j = p.data.skeleton.len();
     let data_list: Vec<String> = p
         .data
@@ -35,7 +41,7 @@ pub fn manifest(c: &TrainConfig, p: &Prepared, command: &str, wall_s: f64) -> Ma
     Manifest {
         name: c.name.clone(),
         rate_hz: data::RATE_HZ as f32,
-        dims: c.dims.dims(j),
+        dims: c.dims.dims(j, control.map_or(0, |k| k.len())),
         leaky_slope: dfn::nn::LEAKY_SLOPE,
         log_sigma_clamp: c.log_sigma_clamp,
         skeleton: p.data.skeleton.clone(),
@@ -43,6 +49,7 @@ pub fn manifest(c: &TrainConfig, p: &Prepared, command: &str, wall_s: f64) -> Ma
         seed_states: vec![],
         contacts: Some(foot_contacts(&p.data)),
         sampling: c.sampling,
+        control: control.cloned(),
         provenance: Provenance {
             command: command.to_string(),
             data: data_list,
@@ -102,12 +109,13 @@ fn writer(t: &Tensors, p: &Prepared) -> ModelWriter {
 pub fn export(
     c: &TrainConfig,
     p: &Prepared,
+    control: Option<&ControlSpec>,
     t: &Tensors,
     command: &str,
     wall_s: f64,
     out: &Path,
 ) -> Result<(), String> {
-    let man = manifest(c, p, command, wall_s);
+    let man = manifest(c, p, control, command, wall_s);
     let bytes = writer(t, p).to_bytes(&man);
     let model = Arc::new(dfn::Model::from_bytes(&bytes).map_err(|e| e.to_string())?);
     let mut w = writer(t, p);

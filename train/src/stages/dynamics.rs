@@ -13,7 +13,7 @@ use burn::prelude::*;
 pub struct Dynamics {
     /// GRU layers.
     pub gru: Vec<Gru>,
-    /// p(f | h).
+    /// p(f | h, c) (c: the control vector, absent for a model without control).
     pub prior_f: Mlp,
     /// m = M(f, h).
     pub m_net: Mlp,
@@ -23,7 +23,7 @@ pub struct Dynamics {
     pub z_net: Mlp,
     /// q(s | h, z, m).
     pub post_s: Mlp,
-    /// q(f | h, m).
+    /// q(f | h, m, c).
     pub post_f: Mlp,
     /// TD smoothing posterior q(s_t1 | s_t2, h_t1, h_t2).
     pub td_q: Mlp,
@@ -32,8 +32,9 @@ pub struct Dynamics {
 }
 
 impl Dynamics {
-    /// A new dynamics model.
-    pub fn new(c: &TrainConfig, device: &Device) -> Dynamics {
+    /// A new dynamics model whose future prior and posterior take a control vector of
+    /// `control` values (0: no control; `docs/control.md`).
+    pub fn new(c: &TrainConfig, control: usize, device: &Device) -> Dynamics {
         let d = &c.dims;
         let h = &c.hidden;
         let z = d.z_pose + d.z_vel;
@@ -41,12 +42,12 @@ impl Dynamics {
             gru: (0..d.h_layers)
                 .map(|l| Gru::new(if l == 0 { d.s + d.f } else { d.h }, d.h, device))
                 .collect(),
-            prior_f: Mlp::new(d.h, &h.prior_f, 2 * d.f, device),
+            prior_f: Mlp::new(d.h + control, &h.prior_f, 2 * d.f, device),
             m_net: Mlp::new(d.f + d.h, &h.m_net, d.m, device),
             prior_s: Mlp::new(d.h + d.m, &h.prior_s, 2 * d.s, device),
             z_net: Mlp::new(d.s + d.h, &h.z_net, z, device),
             post_s: Mlp::new(d.h + z + d.m, &h.post_s, 2 * d.s, device),
-            post_f: Mlp::new(d.h + d.m, &h.post_f, 2 * d.f, device),
+            post_f: Mlp::new(d.h + d.m + control, &h.post_f, 2 * d.f, device),
             td_q: Mlp::new(d.s + 2 * d.h, &h.td_q, 2 * d.s, device),
             td_skip: Mlp::new(d.s + 1, &h.td_skip, 2 * d.s, device),
         }
@@ -83,6 +84,22 @@ impl Dynamics {
         self.td_skip.import("td_skip", t, device)
     }
 
+    /// The future prior's statistics `[mu, log sigma]` (unclamped) from the top GRU layer `ht`
+    /// and the control `c` `[B, control]` (`None` for a model without control).
+    pub fn prior_f_stats(&self, ht: Tensor<2>, c: Option<&Tensor<2>>) -> Tensor<2> {
+        match c {
+            Some(c) => self.prior_f.forward(Tensor::cat(vec![ht, c.clone()], 1)),
+            None => self.prior_f.forward(ht),
+        }
+    }
+
+    /// The future posterior's statistics from `ht`, the future summary `m` and the control.
+    pub fn post_f_stats(&self, ht: Tensor<2>, m: Tensor<2>, c: Option<&Tensor<2>>) -> Tensor<2> {
+        let mut x = vec![ht, m];
+        x.extend(c.cloned());
+        self.post_f.forward(Tensor::cat(x, 1))
+    }
+
     /// Advance the GRU stack with input `x`.
     pub fn step_gru(&self, h: &[Tensor<2>], x: Tensor<2>) -> Vec<Tensor<2>> {
         let mut out: Vec<Tensor<2>> = Vec::with_capacity(h.len());
@@ -100,7 +117,8 @@ impl Dynamics {
 
 impl Dynamics {
     /// One generation step exactly as the runtime runs it (docs/dfn-model.md §4.1): returns the
-    /// new GRU state, f, s and z. `eps_f`, `eps_s` are the standard normals; `temperature` scales them.
+    /// new GRU state, f, s and z. `eps_f`, `eps_s` are the standard normals; `temperature` scales
+    /// them; `control` is the control vector (`None` for a model without control).
     pub fn generate_step(
         &self,
         h: &[Tensor<2>],
@@ -108,9 +126,10 @@ impl Dynamics {
         eps_s: Tensor<2>,
         temperature: f32,
         clamp: [f32; 2],
+        control: Option<&Tensor<2>>,
     ) -> (Vec<Tensor<2>>, Tensor<2>, Tensor<2>, Tensor<2>) {
         let ht = h[h.len() - 1].clone();
-        let (mf, lf) = gaussian(self.prior_f.forward(ht.clone()), clamp);
+        let (mf, lf) = gaussian(self.prior_f_stats(ht.clone(), control), clamp);
         let f = mf + lf.exp() * eps_f * temperature;
         let m = self
             .m_net

@@ -73,7 +73,7 @@ impl Run {
         for (n, s, v) in t {
             w.add(n, s, v.clone());
         }
-        let dims = c.dims.dims(dfn::skeleton::canonical::NAMES.len());
+        let dims = c.dims.dims(dfn::skeleton::canonical::NAMES.len(), 0);
         let mut man = dfn::fixture::manifest(dims, &[]);
         man.name = format!("checkpoint of {}", c.name);
         man.provenance.notes = format!("step={step}{}", if done { ";done" } else { "" });

@@ -51,7 +51,8 @@ pub(super) fn stage(
     let (c, p, ad) = (cx.c, cx.p, cx.ad);
     let d = &c.dims;
     let dc = &c.dynamics;
-    let mut model = Dynamics::new(c, ad);
+    let ctl = cx.control;
+    let mut model = Dynamics::new(c, ctl.map_or(0, |k| k.len()), ad);
     let start = match cx.run.resume("dyn", cx.resume, |t| model.import(t, ad))? {
         Some(Resumed::Finished(t)) => return Ok(t),
         Some(Resumed::At(step)) => step,
@@ -103,6 +104,20 @@ pub(super) fn stage(
     let mut carry: Vec<Vec<f32>> = vec![vec![0.0; b * d.h]; d.h_layers];
     for step in start..stop {
         let starts = walk.starts();
+        // Per row, the control groups it keeps for this window (docs/control.md: dropout).
+        let keeps: Vec<[bool; 3]> = match ctl {
+            Some(k) => (0..b).map(|_| k.keep(rng)).collect(),
+            None => Vec::new(),
+        };
+        let control_at = |t: usize| -> Option<Tensor<2>> {
+            let k = ctl?;
+            let n = k.len();
+            let mut v = vec![0.0f32; b * n];
+            for (row, (&s, keep)) in starts.iter().zip(&keeps).enumerate() {
+                k.encode(s + t, *keep, &mut v[row * n..(row + 1) * n]);
+            }
+            Some(tensor2(v, [b, n], ad))
+        };
         let gather = |src: &[f32], w: usize, t: usize| -> Tensor<2> {
             let v: Vec<f32> = starts
                 .iter()
@@ -140,11 +155,10 @@ pub(super) fn stage(
             let z = gather(z_all, zd, t);
             let m = gather(m_all, d.m, t);
             let ht = h[d.h_layers - 1].clone();
-            let (mpf, lpf) = gaussian(model.prior_f.forward(ht.clone()), clamp);
+            let ct = control_at(t);
+            let (mpf, lpf) = gaussian(model.prior_f_stats(ht.clone(), ct.as_ref()), clamp);
             let (mqf, lqf) = gaussian(
-                model
-                    .post_f
-                    .forward(Tensor::cat(vec![ht.clone(), m.clone()], 1)),
+                model.post_f_stats(ht.clone(), m.clone(), ct.as_ref()),
                 clamp,
             );
             let ef = tensor2(normals(rng, b * d.f), [b, d.f], ad);
@@ -216,7 +230,8 @@ pub(super) fn stage(
             for step_k in 0..k {
                 let ef = tensor2(normals(rng, b * d.f), [b, d.f], ad);
                 let es = tensor2(normals(rng, b * d.s), [b, d.s], ad);
-                let (h2, _, _, zr) = model.generate_step(&hr, ef, es, 1.0, clamp);
+                let cr = control_at(t0 + step_k);
+                let (h2, _, _, zr) = model.generate_step(&hr, ef, es, 1.0, clamp, cr.as_ref());
                 nll_r = nll_r
                     + weighted_sq(zr - gather(z_all, zd, t0 + step_k), &zw) * (0.5 / k as f32);
                 hr = h2;

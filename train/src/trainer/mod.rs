@@ -8,6 +8,7 @@
 
 mod ae;
 mod checkpoint;
+pub mod control;
 mod dynamics;
 mod log;
 mod optim;
@@ -39,6 +40,8 @@ struct Ctx<'a> {
     ad: &'a Device,
     resume: bool,
     init: Option<&'a Tensors>,
+    /// Control targets (`None`: an unconditioned model).
+    control: Option<&'a control::ControlData>,
 }
 
 /// Train all stages (resuming from checkpoints in the work dir when `resume`) and export.
@@ -85,6 +88,17 @@ pub fn train(c: &TrainConfig, command: &str, resume: bool) -> Result<PathBuf, St
     };
     let mut rng = Pcg32::new(c.seed, 0xda7a);
     let init = checkpoint::init_tensors(c)?;
+    let ctl = c.control.as_ref().map(|k| {
+        control::ControlData::new(&p, c.dims.horizon, data::RATE_HZ as f32, k)
+    });
+    if let Some(k) = &ctl {
+        for s in &k.spec.styles {
+            eprintln!(
+                "control: style {:>8} {:5.2} min, speed {:.2}..{:.2} m/s, turn {:+.2}..{:+.2} rad/s",
+                s.name, s.minutes, s.speed[0], s.speed[1], s.turn[0], s.turn[1]
+            );
+        }
+    }
     let cx = Ctx {
         c,
         p: &p,
@@ -92,6 +106,7 @@ pub fn train(c: &TrainConfig, command: &str, resume: bool) -> Result<PathBuf, St
         ad: &ad,
         resume,
         init: init.as_ref(),
+        control: ctl.as_ref(),
     };
 
     // ---- Stage 1: pose auto-encoder.
@@ -112,7 +127,7 @@ pub fn train(c: &TrainConfig, command: &str, resume: bool) -> Result<PathBuf, St
     all.extend(dy_t);
     let out = PathBuf::from(&c.out);
     let wall = t_all.elapsed().as_secs_f64();
-    export::export(c, &p, &all, command, wall, &out)?;
+    export::export(c, &p, ctl.as_ref().map(|k| &k.spec), &all, command, wall, &out)?;
     eprintln!("exported {} after {:.1} min", out.display(), wall / 60.0);
     Ok(out)
 }

@@ -1,0 +1,179 @@
+//! Control targets from the data (`docs/control.md`): per training frame the style (the clip's
+//! class), the mean facing-frame root velocity and the mean turn rate over the next H frames,
+//! measured the way the runtime moves its root; the per-style ranges the model file records;
+//! the per-row, per-window group dropout of the dynamics stage.
+
+use super::Prepared;
+use crate::config::ControlConfig;
+use dfn::generator::control::encode;
+use dfn::model::{ControlSpec, StyleInfo};
+use dfn::skeleton::RootMotion;
+use glam::{Quat, Vec3};
+use rand_core::Rng;
+use rand_pcg::Pcg32;
+
+/// Control of every training frame (in [`Prepared`] frame order) and the spec it encodes with.
+pub struct ControlData {
+    /// Styles and ranges (written into the model file).
+    pub spec: ControlSpec,
+    /// Style (class index) per frame.
+    pub style: Vec<usize>,
+    /// Mean velocity over the next H frames in the frame's facing frame (m/s), or `None` near
+    /// a clip's end (fewer than H / 4 frames left).
+    pub future: Vec<Option<([f32; 2], f32)>>,
+}
+
+/// The mean facing-frame velocity (m/s) and turn rate (rad/s) over the next `horizon` frames
+/// of every frame of one clip, from its raw root values (`vx, vz, yaw rate` per frame at
+/// `rate` Hz, in `root[k]`), integrated with the runtime's [`RootMotion`].
+pub fn future_motion(
+    root: &[[f32; 3]],
+    horizon: usize,
+    rate: f32,
+) -> Vec<Option<([f32; 2], f32)>> {
+    let n = root.len();
+    let mut at = Vec::with_capacity(n);
+    let mut r = RootMotion::default();
+    let mut unwrapped = 0.0f32;
+    for v in root {
+        r.integrate(v[0], v[1], v[2]);
+        unwrapped += if v[2].is_finite() { v[2] } else { 0.0 };
+        at.push((r, unwrapped));
+    }
+    let min = (horizon / 4).max(1);
+    (0..n)
+        .map(|t| {
+            let k = horizon.min(n - 1 - t);
+            if k < min {
+                return None;
+            }
+            let (a, ya) = at[t];
+            let (b, yb) = at[t + k];
+            let secs = k as f32 / rate;
+            let d = Vec3::new(b.position[0] - a.position[0], 0.0, b.position[2] - a.position[2]);
+            let local = Quat::from_rotation_y(-a.yaw) * d;
+            Some(([local.x / secs, local.z / secs], (yb - ya) / secs))
+        })
+        .collect()
+}
+
+/// The `q`-quantile of `v` (sorted copy, nearest rank; 0 for an empty slice).
+fn quantile(v: &[f32], q: f64) -> f32 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    let mut s = v.to_vec();
+    s.sort_by(f32::total_cmp);
+    s[((s.len() - 1) as f64 * q).round() as usize]
+}
+
+impl ControlData {
+    /// Control targets of every training frame of `p`, with the model's horizon and rate.
+    pub fn new(p: &Prepared, horizon: usize, rate: f32, cfg: &ControlConfig) -> ControlData {
+        let j = p.data.skeleton.len();
+        let fd = 3 * j + 4;
+        let mut style = vec![0; p.frames()];
+        let mut future = vec![None; p.frames()];
+        let train = p.data.clips.iter().filter(|c| !c.held_out);
+        for (clip, &(start, len, class)) in train.zip(&p.clips) {
+            let root: Vec<[f32; 3]> = clip
+                .features
+                .chunks_exact(fd)
+                .map(|x| [x[3 * j], x[3 * j + 1], x[3 * j + 2]])
+                .collect();
+            for (t, fm) in future_motion(&root, horizon, rate).into_iter().enumerate() {
+                style[start + t] = class;
+                future[start + t] = fm;
+            }
+            debug_assert_eq!(root.len(), len);
+        }
+        let styles = p
+            .classes
+            .iter()
+            .enumerate()
+            .map(|(ci, name)| {
+                let (mut speeds, mut turns) = (Vec::new(), Vec::new());
+                let mut frames = 0usize;
+                for (s, f) in style.iter().zip(&future) {
+                    if *s != ci {
+                        continue;
+                    }
+                    frames += 1;
+                    if let Some((v, w)) = f {
+                        speeds.push((v[0] * v[0] + v[1] * v[1]).sqrt());
+                        turns.push(*w);
+                    }
+                }
+                StyleInfo {
+                    name: name.clone(),
+                    speed: [quantile(&speeds, 0.02), quantile(&speeds, 0.98)],
+                    turn: [quantile(&turns, 0.02), quantile(&turns, 0.98)],
+                    minutes: frames as f32 / rate / 60.0,
+                }
+            })
+            .collect();
+        ControlData {
+            spec: ControlSpec {
+                styles,
+                velocity_scale: cfg.velocity_scale,
+                turn_scale: cfg.turn_scale,
+                dropout: cfg.dropout,
+            },
+            style,
+            future,
+        }
+    }
+
+    /// Length of a control vector.
+    pub fn len(&self) -> usize {
+        self.spec.len()
+    }
+
+    /// Whether there are no styles.
+    pub fn is_empty(&self) -> bool {
+        self.spec.is_empty()
+    }
+
+    /// Which groups (style, velocity, turn) a batch row keeps for one window: each is dropped
+    /// with the spec's dropout probability.
+    pub fn keep(&self, rng: &mut Pcg32) -> [bool; 3] {
+        let mut u = || (rng.next_u32() >> 8) as f32 / 16_777_216.0 >= self.spec.dropout;
+        [u(), u(), u()]
+    }
+
+    /// Write the control vector of `frame` with the groups `keep` into `out`, exactly as the
+    /// runtime encodes a command (same clamping to the style's ranges).
+    pub fn encode(&self, frame: usize, keep: [bool; 3], out: &mut [f32]) {
+        let style = keep[0].then_some(self.style[frame]);
+        let fut = self.future[frame];
+        let velocity = fut.filter(|_| keep[1]).map(|f| f.0);
+        let turn = fut.filter(|_| keep[2]).map(|f| f.1);
+        encode(&self.spec, style, velocity, turn, out);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn future_motion_of_a_straight_walk_and_a_turn() {
+        // 1 m/s forward at 30 Hz, no turn.
+        let root = vec![[0.0, 1.0 / 30.0, 0.0]; 40];
+        let f = future_motion(&root, 16, 30.0);
+        let (v, w) = f[0].unwrap();
+        assert!((v[1] - 1.0).abs() < 1e-4 && v[0].abs() < 1e-4 && w.abs() < 1e-6);
+        // The last frames have no future.
+        assert!(f[39].is_none() && f[36].is_none() && f[35].is_some());
+        // Turning in place at 0.5 rad/s.
+        let root = vec![[0.0, 0.0, 0.5 / 30.0]; 40];
+        let (_, w) = future_motion(&root, 16, 30.0)[3].unwrap();
+        assert!((w - 0.5).abs() < 1e-4);
+        // Walking forward while turning: the velocity is in the start frame's facing frame,
+        // so it swings to the turn's side (+x is the left for a yaw increase).
+        let root = vec![[0.0, 1.0 / 30.0, 1.0 / 30.0]; 40];
+        let (v, _) = future_motion(&root, 16, 30.0)[0].unwrap();
+        assert!(v[1] > 0.8, "{v:?}");
+        assert!(v[0].abs() > 0.1, "{v:?}");
+    }
+}

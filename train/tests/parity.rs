@@ -30,14 +30,14 @@ fn trainer_and_runtime_agree_over_100_ticks() {
     let j = 24;
     let ae = PoseAe::new(&c, j, &device);
     let traj = Traj::new(&c, &device);
-    let dy = Dynamics::new(&c, &device);
+    let dy = Dynamics::new(&c, 0, &device);
     let mut t = Tensors::new();
     ae.export(&mut t);
     traj.enc.export("traj_enc", &mut t);
     dy.export(&mut t);
     // Normalisation and seed state: any finite values.
     let d = &c.dims;
-    let dims = d.dims(j);
+    let dims = d.dims(j, 0);
     let mut w = dfn::model::ModelWriter::new();
     for (n, s, v) in &t {
         w.add(n, s, v.clone());
@@ -81,6 +81,7 @@ fn trainer_and_runtime_agree_over_100_ticks() {
             tensor2(eps[d.f..].to_vec(), [1, d.s], &device),
             1.0,
             c.log_sigma_clamp,
+            None,
         );
         h = h2;
         let zv = values(z.clone());
@@ -106,4 +107,87 @@ fn trainer_and_runtime_agree_over_100_ticks() {
         assert!(worst < 1e-4, "tick {tick}: max difference {worst}");
     }
     eprintln!("parity: max abs difference over 100 ticks = {worst:e}");
+}
+
+/// The conditioned path (docs/control.md): the future prior takes `[h, c]`; the runtime's
+/// generation step and the trainer's agree for a control vector with every group given, one
+/// with some groups dropped, and none.
+#[test]
+fn conditioned_generation_agrees_over_100_ticks() {
+    let c = config();
+    let device = Device::flex();
+    device.seed(11);
+    let j = 24;
+    let spec = fixture::control_spec();
+    let nc = spec.len();
+    let ae = PoseAe::new(&c, j, &device);
+    let traj = Traj::new(&c, &device);
+    let dy = Dynamics::new(&c, nc, &device);
+    let mut t = Tensors::new();
+    ae.export(&mut t);
+    traj.enc.export("traj_enc", &mut t);
+    dy.export(&mut t);
+    let d = &c.dims;
+    let mut w = dfn::model::ModelWriter::new();
+    for (n, s, v) in &t {
+        w.add(n, s, v.clone());
+    }
+    w.add("norm.mean", &[3 * j + 4], vec![0.0; 3 * j + 4]);
+    w.add("norm.std", &[3 * j + 4], vec![0.1; 3 * j + 4]);
+    let seed: Vec<f32> = (0..d.h_layers * d.h)
+        .map(|i| (i as f32 * 0.23).sin() * 0.4)
+        .collect();
+    w.add("seed.walk", &[d.h_layers, d.h], seed.clone());
+    let mut man = fixture::manifest(d.dims(j, nc), &["walk"]);
+    man.control = Some(spec.clone());
+    man.log_sigma_clamp = c.log_sigma_clamp;
+    let model = dfn::Model::from_bytes(&w.to_bytes(&man)).unwrap();
+    let commands: [(Option<usize>, Option<[f32; 2]>, Option<f32>); 3] = [
+        (Some(1), Some([0.2, 1.3]), Some(-0.4)),
+        (None, Some([0.0, 0.9]), None),
+        (None, None, None),
+    ];
+    for (style, velocity, turn) in commands {
+        let mut cv = vec![0.0; nc];
+        dfn::generator::control::encode(&spec, style, velocity, turn, &mut cv);
+        let ct = tensor2(cv.clone(), [1, nc], &device);
+        let mut sc = dfn::generator::step::StepScratch::new(&model);
+        let mut hr = seed.clone();
+        let mut rng = rand_pcg::Pcg32::seed_from_u64(5);
+        let mut rng_t = rand_pcg::Pcg32::seed_from_u64(5);
+        let mut h: Vec<Tensor<2>> = (0..d.h_layers)
+            .map(|l| tensor2(seed[l * d.h..(l + 1) * d.h].to_vec(), [1, d.h], &device))
+            .collect();
+        let mut worst = 0.0f32;
+        for tick in 0..100 {
+            dfn::generator::step::generate(
+                &model,
+                &mut hr,
+                &mut sc,
+                &mut rng,
+                dfn::model::Sampling::PRIOR,
+                &cv,
+            );
+            let mut eps = vec![0.0; d.f + d.s];
+            dfn::generator::fill_normal(&mut rng_t, &mut eps);
+            let (h2, _f, _s, z) = dy.generate_step(
+                &h,
+                tensor2(eps[..d.f].to_vec(), [1, d.f], &device),
+                tensor2(eps[d.f..].to_vec(), [1, d.s], &device),
+                1.0,
+                c.log_sigma_clamp,
+                Some(&ct),
+            );
+            h = h2;
+            for (a, b) in values(z).iter().zip(sc.z()) {
+                worst = worst.max((a - b).abs());
+            }
+            let hv: Vec<f32> = h.iter().flat_map(|x| values(x.clone())).collect();
+            for (a, b) in hv.iter().zip(&hr) {
+                worst = worst.max((a - b).abs());
+            }
+            assert!(worst < 1e-4, "{style:?} {velocity:?} {turn:?} tick {tick}: {worst}");
+        }
+        eprintln!("conditioned parity {style:?} {velocity:?} {turn:?}: max abs difference {worst:e}");
+    }
 }

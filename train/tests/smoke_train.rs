@@ -30,6 +30,11 @@ fn smoke_training_losses_fall_and_model_streams() {
     }
     let model = Arc::new(dfn::Model::load(&out).unwrap());
     assert!(model.seed_state_count() >= 2);
+    // The smoke config trains with control: one style per class, ranges from the data.
+    let ctl = model.control().expect("the smoke model has control");
+    assert_eq!(ctl.styles.len(), model.seed_state_count());
+    assert_eq!(model.dims().control, ctl.styles.len() + 6);
+    assert!(ctl.styles.iter().all(|s| s.speed[0] <= s.speed[1] && s.minutes > 0.0));
     assert_eq!(model.manifest().provenance.command, "smoke test");
     let mut ch = dfn::Character::new(model, 0, 1).unwrap();
     for _ in 0..300 {

@@ -36,7 +36,11 @@ fn smoke_training_losses_fall_and_model_streams() {
     assert_eq!(model.dims().control, ctl.styles.len() + 6);
     assert!(ctl.styles.iter().all(|s| s.speed[0] <= s.speed[1] && s.minutes > 0.0));
     assert_eq!(model.manifest().provenance.command, "smoke test");
-    let mut ch = dfn::Character::new(model, 0, 1).unwrap();
+    let options = dfn::CharacterOptions {
+        rng_seed: 1,
+        ..Default::default()
+    };
+    let mut ch = dfn::Character::new(model, &options).unwrap();
     for _ in 0..300 {
         ch.tick();
     }

@@ -71,5 +71,6 @@ pub use error::Error;
 #[cfg(feature = "internals")]
 pub use stream::foot_lock;
 pub use stream::{
-    Character, CharacterOptions, DEFAULT_MAX_TICKS_PER_ADVANCE, MAX_PREFIX_FRAMES, Start, Transform,
+    Character, CharacterOptions, Control, DEFAULT_MAX_TICKS_PER_ADVANCE, MAX_PREFIX_FRAMES, Start,
+    Steering, Transform,
 };

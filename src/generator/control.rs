@@ -12,15 +12,15 @@ pub const MIN_LOCOMOTION_SPEED: f32 = 0.3;
 fn ranges(spec: &ControlSpec, style: Option<usize>) -> ([f32; 2], [f32; 2]) {
     match style.and_then(|i| spec.styles.get(i)) {
         Some(s) => (s.speed, s.turn),
-        None => spec.styles.iter().fold(
-            ([f32::INFINITY, 0.0], [0.0f32, 0.0f32]),
-            |(sp, tu), s| {
+        None => spec
+            .styles
+            .iter()
+            .fold(([f32::INFINITY, 0.0], [0.0f32, 0.0f32]), |(sp, tu), s| {
                 (
                     [sp[0].min(s.speed[0]), sp[1].max(s.speed[1])],
                     [tu[0].min(s.turn[0]), tu[1].max(s.turn[1])],
                 )
-            },
-        ),
+            }),
     }
 }
 

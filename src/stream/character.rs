@@ -86,6 +86,10 @@ pub struct Character {
     m_buf: Vec<f32>,
     /// The encoded control vector (`dims.control` values, docs/control.md).
     pub(super) control_vec: Vec<f32>,
+    /// The game's command.
+    pub(super) control: super::Control,
+    /// The game's steering goal.
+    pub(super) steering: super::Steering,
     pub(super) lock: FootLock,
 }
 
@@ -98,7 +102,7 @@ impl Character {
     /// allocation of its life).
     ///
     /// Errors: [`Error::UnknownSeedState`], [`Error::InvalidArgument`] (temperature or tick cap
-    /// out of range, a bad prefix), [`Error::NonFinite`] and [`Error::PrefixTooLong`] (a bad
+    /// out of range, a bad prefix, a control the model cannot take), [`Error::NonFinite`] and [`Error::PrefixTooLong`] (a bad
     /// prefix).
     pub fn new(model: Arc<Model>, options: &CharacterOptions<'_>) -> Result<Character, Error> {
         check_temperature(options.temperature)?;
@@ -107,6 +111,9 @@ impl Character {
         c.temperature = options.temperature;
         c.max_ticks = options.max_ticks_per_advance;
         c.lock.enabled = options.foot_lock && c.model.manifest().contacts.is_some();
+        if options.control != super::Control::NONE {
+            c.set_control(options.control)?;
+        }
         let seed = options.rng_seed;
         match options.start {
             Start::SeedState(i) => c.reset(i, seed)?,
@@ -155,6 +162,8 @@ impl Character {
             zring: vec![0.0; (d.horizon + 1) * d.z()],
             m_buf: vec![0.0; d.m],
             control_vec: vec![0.0; d.control],
+            control: super::Control::NONE,
+            steering: super::Steering::Off,
             lock: FootLock::new(model.manifest().contacts.is_some()),
             model,
         }
@@ -289,6 +298,9 @@ impl Character {
 
     /// Run exactly one tick now (independent of the accumulator). Allocation-free.
     pub fn tick(&mut self) {
+        if self.steering != super::Steering::Off {
+            self.encode_control();
+        }
         let scale = self.sampling();
         let model = &*self.model;
         step::generate(

@@ -1,6 +1,7 @@
 //! Streams: a [`Character`] owns one DFN stream's state and runs it at the model rate.
 
 mod character;
+mod control;
 // The foot-lock maths works on glam types: the crate root re-exports it only with the feature
 // `internals` (this module is private).
 pub mod foot_lock;
@@ -9,5 +10,6 @@ mod pose;
 mod snapshot;
 
 pub use character::{Character, DEFAULT_MAX_TICKS_PER_ADVANCE};
+pub use control::{Control, Steering};
 pub use options::{CharacterOptions, MAX_PREFIX_FRAMES, Start};
 pub use pose::Transform;

@@ -1,6 +1,7 @@
 //! [`CharacterOptions`]: everything a [`Character`](super::Character) is created with.
 
 use super::character::DEFAULT_MAX_TICKS_PER_ADVANCE;
+use super::control::Control;
 
 /// Where a character's stream starts.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -74,6 +75,10 @@ pub struct CharacterOptions<'a> {
     /// Most ticks one [`advance`](super::Character::advance) call runs, `1..=100000` (default
     /// [`DEFAULT_MAX_TICKS_PER_ADVANCE`]).
     pub max_ticks_per_advance: u32,
+    /// The command from the first tick on (default: none; see [`Control`] and
+    /// `docs/control.md`). A model without control accepts only the default. Can be changed
+    /// later with [`Character::set_control`](super::Character::set_control).
+    pub control: Control,
 }
 
 impl Default for CharacterOptions<'_> {
@@ -84,6 +89,7 @@ impl Default for CharacterOptions<'_> {
             temperature: 1.0,
             foot_lock: true,
             max_ticks_per_advance: DEFAULT_MAX_TICKS_PER_ADVANCE,
+            control: Control::NONE,
         }
     }
 }

@@ -133,8 +133,12 @@ pub struct HiddenConfig {
 /// from the data, each group dropped with probability `dropout` per row and window.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct ControlConfig {
-    /// Probability of dropping each group (style, velocity, turn).
+    /// Probability of dropping each group (style, velocity, turn) independently.
     pub dropout: f32,
+    /// Probability of dropping all groups at once (the unconditioned DFN), before the
+    /// per-group dropout (absent: 0).
+    #[serde(default)]
+    pub dropout_all: f32,
     /// Velocities enter the control vector divided by this (m/s).
     pub velocity_scale: f32,
     /// Turn rates enter the control vector divided by this (rad/s).

@@ -190,8 +190,13 @@ fn conditioned_generation_agrees_over_100_ticks() {
             for (a, b) in hv.iter().zip(&hr) {
                 worst = worst.max((a - b).abs());
             }
-            assert!(worst < 1e-4, "{style:?} {velocity:?} {turn:?} tick {tick}: {worst}");
+            assert!(
+                worst < 1e-4,
+                "{style:?} {velocity:?} {turn:?} tick {tick}: {worst}"
+            );
         }
-        eprintln!("conditioned parity {style:?} {velocity:?} {turn:?}: max abs difference {worst:e}");
+        eprintln!(
+            "conditioned parity {style:?} {velocity:?} {turn:?}: max abs difference {worst:e}"
+        );
     }
 }

@@ -34,7 +34,11 @@ fn smoke_training_losses_fall_and_model_streams() {
     let ctl = model.control().expect("the smoke model has control");
     assert_eq!(ctl.styles.len(), model.seed_state_count());
     assert_eq!(model.dims().control, ctl.styles.len() + 6);
-    assert!(ctl.styles.iter().all(|s| s.speed[0] <= s.speed[1] && s.minutes > 0.0));
+    assert!(
+        ctl.styles
+            .iter()
+            .all(|s| s.speed[0] <= s.speed[1] && s.minutes > 0.0)
+    );
     assert_eq!(model.manifest().provenance.command, "smoke test");
     let options = dfn::CharacterOptions {
         rng_seed: 1,

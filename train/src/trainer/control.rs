@@ -21,16 +21,13 @@ pub struct ControlData {
     /// Mean velocity over the next H frames in the frame's facing frame (m/s), or `None` near
     /// a clip's end (fewer than H / 4 frames left).
     pub future: Vec<Option<([f32; 2], f32)>>,
+    dropout_all: f32,
 }
 
 /// The mean facing-frame velocity (m/s) and turn rate (rad/s) over the next `horizon` frames
 /// of every frame of one clip, from its raw root values (`vx, vz, yaw rate` per frame at
 /// `rate` Hz, in `root[k]`), integrated with the runtime's [`RootMotion`].
-pub fn future_motion(
-    root: &[[f32; 3]],
-    horizon: usize,
-    rate: f32,
-) -> Vec<Option<([f32; 2], f32)>> {
+pub fn future_motion(root: &[[f32; 3]], horizon: usize, rate: f32) -> Vec<Option<([f32; 2], f32)>> {
     let n = root.len();
     let mut at = Vec::with_capacity(n);
     let mut r = RootMotion::default();
@@ -50,7 +47,11 @@ pub fn future_motion(
             let (a, ya) = at[t];
             let (b, yb) = at[t + k];
             let secs = k as f32 / rate;
-            let d = Vec3::new(b.position[0] - a.position[0], 0.0, b.position[2] - a.position[2]);
+            let d = Vec3::new(
+                b.position[0] - a.position[0],
+                0.0,
+                b.position[2] - a.position[2],
+            );
             let local = Quat::from_rotation_y(-a.yaw) * d;
             Some(([local.x / secs, local.z / secs], (yb - ya) / secs))
         })
@@ -121,7 +122,13 @@ impl ControlData {
             },
             style,
             future,
+            dropout_all: cfg.dropout_all,
         }
+    }
+
+    /// Probability of dropping every group of a row's window at once.
+    pub fn dropout_all(&self) -> f32 {
+        self.dropout_all
     }
 
     /// Length of a control vector.
@@ -134,11 +141,15 @@ impl ControlData {
         self.spec.is_empty()
     }
 
-    /// Which groups (style, velocity, turn) a batch row keeps for one window: each is dropped
-    /// with the spec's dropout probability.
+    /// Which groups (style, velocity, turn) a batch row keeps for one window: all are dropped
+    /// with probability `dropout_all`, else each with the spec's dropout probability.
     pub fn keep(&self, rng: &mut Pcg32) -> [bool; 3] {
-        let mut u = || (rng.next_u32() >> 8) as f32 / 16_777_216.0 >= self.spec.dropout;
-        [u(), u(), u()]
+        let mut u = || (rng.next_u32() >> 8) as f32 / 16_777_216.0;
+        if u() < self.dropout_all {
+            return [false; 3];
+        }
+        let p = self.spec.dropout;
+        [u() >= p, u() >= p, u() >= p]
     }
 
     /// Write the control vector of `frame` with the groups `keep` into `out`, exactly as the

@@ -88,9 +88,10 @@ pub fn train(c: &TrainConfig, command: &str, resume: bool) -> Result<PathBuf, St
     };
     let mut rng = Pcg32::new(c.seed, 0xda7a);
     let init = checkpoint::init_tensors(c)?;
-    let ctl = c.control.as_ref().map(|k| {
-        control::ControlData::new(&p, c.dims.horizon, data::RATE_HZ as f32, k)
-    });
+    let ctl = c
+        .control
+        .as_ref()
+        .map(|k| control::ControlData::new(&p, c.dims.horizon, data::RATE_HZ as f32, k));
     if let Some(k) = &ctl {
         for s in &k.spec.styles {
             eprintln!(
@@ -127,7 +128,15 @@ pub fn train(c: &TrainConfig, command: &str, resume: bool) -> Result<PathBuf, St
     all.extend(dy_t);
     let out = PathBuf::from(&c.out);
     let wall = t_all.elapsed().as_secs_f64();
-    export::export(c, &p, ctl.as_ref().map(|k| &k.spec), &all, command, wall, &out)?;
+    export::export(
+        c,
+        &p,
+        ctl.as_ref().map(|k| &k.spec),
+        &all,
+        command,
+        wall,
+        &out,
+    )?;
     eprintln!("exported {} after {:.1} min", out.display(), wall / 60.0);
     Ok(out)
 }

@@ -103,6 +103,17 @@ fn writer(t: &Tensors, p: &Prepared) -> ModelWriter {
     w
 }
 
+/// The model of tensors `t` without seed states (for checks while training).
+pub fn unseeded_model(
+    c: &TrainConfig,
+    p: &Prepared,
+    control: Option<&ControlSpec>,
+    t: &Tensors,
+) -> Result<dfn::Model, String> {
+    let man = manifest(c, p, control, "", 0.0);
+    dfn::Model::from_bytes(&writer(t, p).to_bytes(&man)).map_err(|e| e.to_string())
+}
+
 /// Write the model: tensors + normalisation, then one seed state per class, primed by the
 /// runtime itself on the first `seed_prefix_frames` frames of the longest training clip of
 /// that class (so seed states are exactly what `Character::prime` produces).

@@ -47,6 +47,7 @@ pub(super) fn stage(
     z_all: &[f32],
     m_all: &[f32],
     rng: &mut Pcg32,
+    monitor: &dyn Fn(usize, &Tensors),
 ) -> Result<Tensors, String> {
     let (c, p, ad) = (cx.c, cx.p, cx.ad);
     let d = &c.dims;
@@ -267,8 +268,11 @@ pub(super) fn stage(
                 values(nll_r)[0] as f64,
             ]
         });
-        cx.run
-            .checkpoint_after("dyn", c, step, stop, || exported(|o| model.export(o)));
+        cx.run.checkpoint_after("dyn", c, step, stop, || {
+            let t = exported(|o| model.export(o));
+            monitor(step + 1, &t);
+            t
+        });
     }
     let t = exported(|o| model.export(o));
     cx.run.save("dyn", c, &t, stop, stop == steps);

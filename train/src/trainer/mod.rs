@@ -11,6 +11,7 @@ mod checkpoint;
 pub mod control;
 mod dynamics;
 mod log;
+pub mod monitor;
 mod optim;
 mod prepared;
 mod stats;
@@ -122,7 +123,29 @@ pub fn train(c: &TrainConfig, command: &str, resume: bool) -> Result<PathBuf, St
     traj.enc.import("traj_enc", &tr_t, &device)?;
     let m_all = traj::future_all(&traj, &p, &z_all, &device, c);
     // ---- Stage 3: dynamics.
-    let dy_t = dynamics::stage(&cx, &z_all, &m_all, &mut rng)?;
+    // Rollout health at every checkpoint: warn when the run heads for a frozen or exploding
+    // model (docs/training.md).
+    let spec = ctl.as_ref().map(|k| &k.spec);
+    let monitor = |step: usize, dy: &Tensors| {
+        let mut t = ae_t.clone();
+        t.extend(
+            tr_t.iter()
+                .filter(|t| t.0.starts_with("traj_enc."))
+                .cloned(),
+        );
+        t.extend(dy.iter().cloned());
+        match export::unseeded_model(c, &p, spec, &t) {
+            Ok(m) => {
+                for h in monitor::check(std::sync::Arc::new(m), &p, c.seed_prefix_frames) {
+                    if let Some(w) = h.warning() {
+                        eprintln!("\nwarning: [dyn] step {step}: {w}");
+                    }
+                }
+            }
+            Err(e) => eprintln!("\nwarning: [dyn] step {step}: the networks make no model: {e}"),
+        }
+    };
+    let dy_t = dynamics::stage(&cx, &z_all, &m_all, &mut rng, &monitor)?;
     let mut all = ae_t.clone();
     all.extend(tr_t.into_iter().filter(|t| t.0.starts_with("traj_enc.")));
     all.extend(dy_t);

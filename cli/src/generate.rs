@@ -1,9 +1,9 @@
-//! `dfn generate` (stream motion; write canonical BVH, or a rig's GLB with the motion
-//! retargeted onto it, and optionally a filmstrip PNG) and `dfn mannequin`.
+//! `dfn generate` (stream motion, optionally directed by a controllable model's style,
+//! velocity, turn or a path (`steer`); write canonical BVH, or a rig's GLB with the motion
+//! retargeted onto it, and optionally a filmstrip and a top-view PNG) and `dfn mannequin`.
 
 use dfn::retarget::{BoneMapFile, GltfAsset, GltfRig, RigBinding, SkinSelect, Trs};
 use dfn::{Character, CharacterOptions, Start};
-use dfn_io::bvh::Bvh;
 use dfn_io::canonical::{self, Frame};
 use dfn_io::export::{self, Clip};
 use dfn_train::plot::{FilmRow, StickSkeleton, View, filmstrip};
@@ -20,7 +20,9 @@ pub struct GenerateArgs {
     /// Seed state name (default: the model's first).
     #[arg(long)]
     seed_state: Option<String>,
-    /// Prime from this BVH on the canonical skeleton instead of a seed state.
+    /// Prime from this BVH instead of a seed state: any skeleton family the data pipeline
+    /// reads (a bundled joint map: cmu 31-joint, cmu_daz 43-joint, accad 22-joint), retargeted
+    /// as the pipeline does, or the canonical skeleton (e.g. an earlier `dfn generate`).
     #[arg(long, conflicts_with = "seed_state")]
     prefix: Option<PathBuf>,
     /// RNG seed.
@@ -62,11 +64,14 @@ pub struct GenerateArgs {
     /// Output file: .bvh (canonical skeleton) or .glb (with --rig).
     #[arg(long)]
     out: PathBuf,
+    /// Style, velocity, turn, path and top view.
+    #[command(flatten)]
+    steer: crate::steer::SteerArgs,
 }
 
 /// Create the directories above an output file (so `--out out/motion.bvh` works on a fresh
 /// clone).
-fn ensure_parent(p: &Path) -> Result<(), String> {
+pub(crate) fn ensure_parent(p: &Path) -> Result<(), String> {
     match p.parent() {
         Some(d) if !d.as_os_str().is_empty() => {
             std::fs::create_dir_all(d).map_err(|e| format!("{}: {e}", d.display()))
@@ -108,23 +113,43 @@ pub fn generate(a: GenerateArgs) -> Result<(), String> {
     if a.filmstrip.is_some() && !(1..=64).contains(&a.filmstrip_frames) {
         return Err("--filmstrip-frames must be within 1..=64".into());
     }
-    let (mut m, _) = crate::bundled::load(a.model.as_deref())?;
+    let (mut m, model_name) = crate::bundled::load(a.model.as_deref())?;
     if let Some(s) = a.sampling {
         m = m.with_sampling(s).map_err(|e| e.to_string())?;
     }
     let m = Arc::new(m);
+    let mut steer = a.steer.resolve(&m, &model_name)?;
     let prefix = match &a.prefix {
         Some(p) => {
-            let b = Bvh::load(p).map_err(|e| format!("{}: {e}", p.display()))?;
-            Some(
-                canonical::prefix_from_bvh(m.skeleton(), &b)
-                    .map_err(|e| format!("{}: {e}", p.display()))?,
-            )
+            let mut pre =
+                dfn_train::eval::prefix::load_prefix(p, m.skeleton(), m.rate_hz() as f64)?;
+            let dropped = pre.keep_last(dfn::MAX_PREFIX_FRAMES);
+            println!(
+                "priming from {} ({} skeleton, {} frames at {} Hz{}{})",
+                p.display(),
+                pre.family,
+                pre.frames(),
+                m.rate_hz(),
+                if pre.trimmed > 0 {
+                    format!(", {} leading calibration frames dropped", pre.trimmed)
+                } else {
+                    String::new()
+                },
+                if dropped > 0 {
+                    format!(", the first {dropped} frames dropped (at most MAX_PREFIX_FRAMES)")
+                } else {
+                    String::new()
+                }
+            );
+            Some(pre)
         }
         None => None,
     };
     let start = match (&a.seed_state, &prefix) {
-        (_, Some((rotations, hips))) => Start::Prefix { rotations, hips },
+        (_, Some(p)) => Start::Prefix {
+            rotations: &p.rotations,
+            hips: &p.hips,
+        },
         (Some(name), None) => Start::SeedStateName(name),
         (None, None) => Start::SeedState(0),
     };
@@ -133,6 +158,7 @@ pub fn generate(a: GenerateArgs) -> Result<(), String> {
         rng_seed: a.seed,
         temperature: a.temperature,
         foot_lock: !a.no_foot_lock,
+        control: steer.control,
         ..Default::default()
     };
     let mut c = Character::new(m.clone(), &options).map_err(|e| match (e, start) {
@@ -145,6 +171,7 @@ pub fn generate(a: GenerateArgs) -> Result<(), String> {
         }
         (e, _) => e.to_string(),
     })?;
+    steer.start(&c);
 
     // The rig, bound before streaming so a refused rig fails fast.
     let rig = match &a.rig {
@@ -237,7 +264,9 @@ pub fn generate(a: GenerateArgs) -> Result<(), String> {
     }
     for i in 0..ticks {
         if i > 0 {
+            steer.before_tick(&mut c)?;
             c.tick();
+            steer.after_tick(&c);
         }
         let root = c.root_transform();
         frames.push(Frame {
@@ -293,6 +322,7 @@ pub fn generate(a: GenerateArgs) -> Result<(), String> {
         a.out.display(),
         faults
     );
+    steer.finish(m.rate_hz() as f64)?;
     if let Some(p) = &a.filmstrip {
         let mut rows = vec![FilmRow {
             label: "SOURCE".into(),

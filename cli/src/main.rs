@@ -5,6 +5,7 @@ mod data_cmd;
 mod eval_cmd;
 
 mod generate;
+mod steer;
 mod train_cmd;
 
 use clap::{Parser, Subcommand};
@@ -31,8 +32,8 @@ enum Command {
     Train(train_cmd::TrainArgs),
     /// Dataset tools (`dfn data check`).
     Data(data_cmd::DataArgs),
-    /// Print a model's manifest summary: dims, parameters, FLOPs per tick, seed states, foot
-    /// contacts.
+    /// Print a model's manifest summary: dims, parameters, FLOPs per tick, seed states,
+    /// control styles with their speed and turn ranges, foot contacts.
     Inspect {
         /// Model file (.dfn). Default: the model built into this binary (a copy of
         /// assets/models/cmu-mixed.dfn made at compile time).
@@ -40,7 +41,7 @@ enum Command {
     },
     /// Stream motion from a model and write it as BVH on the canonical skeleton, or retarget
     /// it onto a glTF rig (--rig) and write the rig with the animation as GLB.
-    Generate(generate::GenerateArgs),
+    Generate(Box<generate::GenerateArgs>),
     /// Write the project's procedural mannequin (canonical skeleton, a box per bone, skinned)
     /// as GLB; the bundled copy is assets/mannequin.glb.
     Mannequin(generate::MannequinArgs),
@@ -50,6 +51,9 @@ enum Command {
         /// RNG seed of the weights.
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// A controllable fixture (styles idle and walk, docs/control.md).
+        #[arg(long)]
+        control: bool,
         /// Output file (.dfn).
         #[arg(long)]
         out: PathBuf,
@@ -101,6 +105,40 @@ fn inspect(path: Option<&std::path::Path>) -> Result<String, String> {
     _ = writeln!(o, "seed states  {}", m.seed_state_count());
     for s in &man.seed_states {
         _ = writeln!(o, "  {:<12} class {:<8} {}", s.name, s.class, s.source);
+    }
+    match m.control() {
+        Some(c) => {
+            _ = writeln!(
+                o,
+                "control      {} styles (velocity scale {} m/s, turn scale {} rad/s, dropout {})",
+                c.styles.len(),
+                c.velocity_scale,
+                c.turn_scale,
+                c.dropout
+            );
+            for s in &c.styles {
+                let loco = s.speed[1] >= dfn::generator::control::MIN_LOCOMOTION_SPEED;
+                _ = writeln!(
+                    o,
+                    "  {:<12} speed {:.2}..{:.2} m/s{}  turn {:+.2}..{:+.2} rad/s ({:+.0}..{:+.0} deg/s)  {:.1} min",
+                    s.name,
+                    s.speed[0],
+                    s.speed[1],
+                    if loco { "" } else { " (no locomotion)" },
+                    s.turn[0],
+                    s.turn[1],
+                    s.turn[0].to_degrees(),
+                    s.turn[1].to_degrees(),
+                    s.minutes
+                );
+            }
+        }
+        None => {
+            _ = writeln!(
+                o,
+                "control      none (no styles: the model takes no commands)"
+            )
+        }
     }
     match &man.contacts {
         Some(c) => {
@@ -172,17 +210,19 @@ fn main() -> ExitCode {
         Command::Eval(a) => eval_cmd::run(a),
         Command::Data(a) => data_cmd::run(a),
         Command::Train(a) => train_cmd::run(a),
-        Command::Generate(args) => generate::generate(args),
+        Command::Generate(args) => generate::generate(*args),
         Command::Mannequin(args) => generate::mannequin(args),
-        Command::Fixture { seed, out } => {
+        Command::Fixture { seed, control, out } => {
             let d = dfn::fixture::dfn_default_dims();
             let h = dfn::fixture::Hidden::dfn_default();
-            std::fs::write(
-                &out,
-                dfn::fixture::model_bytes(d, &h, &["idle", "walk"], seed),
-            )
-            .map_err(|e| format!("{}: {e}", out.display()))
-            .map(|()| println!("wrote FIXTURE model (random weights) to {}", out.display()))
+            let bytes = if control {
+                dfn::fixture::control_model_bytes(d, &h, seed)
+            } else {
+                dfn::fixture::model_bytes(d, &h, &["idle", "walk"], seed)
+            };
+            std::fs::write(&out, bytes)
+                .map_err(|e| format!("{}: {e}", out.display()))
+                .map(|()| println!("wrote FIXTURE model (random weights) to {}", out.display()))
         }
     };
     match r {

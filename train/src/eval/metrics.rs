@@ -1,6 +1,7 @@
 //! The per-frame and per-sequence measures of the evaluation, independent of where the frames
 //! come from (generated rollouts or data clips): APD, frozen-window and explosion detection,
-//! foot skating, nearest-class labelling and transition counting.
+//! foot skating, nearest-class labelling, transition counting, window labels and the first
+//! run of a label.
 //!
 //! Positions are metres. *Root-relative* poses are the first `3 J` values of the frame
 //! features: joint positions minus the hips' ground projection, rotated into the facing frame.
@@ -458,6 +459,33 @@ pub fn count_transitions(labels: &[u16], min_run: usize) -> usize {
         i = k;
     }
     kept.len().saturating_sub(1)
+}
+
+/// The label of every consecutive, non-overlapping window of `window` labels (an incomplete
+/// last window is dropped): the label most frequent in the window (ties: the one that occurs
+/// first). `u16::MAX` (unlabelled) does not vote; a window without votes is `u16::MAX`.
+pub fn window_labels(labels: &[u16], window: usize) -> Vec<u16> {
+    labels
+        .chunks_exact(window.max(1))
+        .map(|w| {
+            let mut best = (0usize, u16::MAX);
+            for &l in w.iter().filter(|&&l| l != u16::MAX) {
+                let n = w.iter().filter(|&&x| x == l).count();
+                if n > best.0 {
+                    best = (n, l);
+                }
+            }
+            best.1
+        })
+        .collect()
+}
+
+/// The index of the first label at or after `from` that starts a run of at least `min_run`
+/// consecutive `target` labels (the run must fit in `labels`); `None` when there is none.
+pub fn first_run(labels: &[u16], target: u16, min_run: usize, from: usize) -> Option<usize> {
+    let n = min_run.max(1);
+    (from..labels.len().saturating_sub(n - 1))
+        .find(|&i| labels[i..i + n].iter().all(|&l| l == target))
 }
 
 /// The `q`-quantile (0..=1) of the finite values of `v` by linear interpolation of the sorted

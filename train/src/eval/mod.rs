@@ -1,5 +1,7 @@
 //! Evaluation of a frozen DFN model: stability, diversity, realism, foot skating and action
-//! transitions of generated motion, measured against the data, with PNG figures.
+//! transitions of generated motion, measured against the data, with PNG figures; for a model
+//! with control also how well it follows commands (speed, turning, direction changes, paths,
+//! styles).
 //!
 //! Generation uses only the runtime (`dfn::Model`, `dfn::Character`); the dataset supplies
 //! the data-side statistics ([`datastats`]). Every distance is in metres on *root-relative*
@@ -10,15 +12,21 @@
 //!
 //! One module per part: `start` (where rollouts start), `rollouts` (what each kind of rollout
 //! records), `pool` (the worker threads), `aggregate` (a start's rollouts into its report
-//! section), [`report`] (the JSON schema and the targets), `figures` (the PNGs), and the data
+//! section), [`report`] (the JSON schema and the targets), `figures` (the PNGs), the control
+//! evaluation ([`control`]: its rollouts and figures, [`control_report`]: its schema and
+//! targets, `control_figures`: its PNGs, [`paths`]: paths and the follower), and the data
 //! side: [`datastats`], [`metrics`], [`linalg`], [`prefix`], [`datacheck`].
 
 mod aggregate;
+pub mod control;
+mod control_figures;
+pub mod control_report;
 pub mod datacheck;
 pub mod datastats;
 mod figures;
 pub mod linalg;
 pub mod metrics;
+pub mod paths;
 mod pool;
 pub mod prefix;
 pub mod report;
@@ -95,11 +103,13 @@ pub struct EvalOptions {
     /// Run the characters' foot lock (when the model has foot contacts; the runtime default).
     /// Off measures the model's raw output.
     pub foot_lock: bool,
+    /// Sizes of the control evaluation (run when the model has control).
+    pub control: control::ControlSizes,
 }
 
 impl EvalOptions {
     /// The full evaluation: 4 x 30,000-tick stability rollouts, 64 x 30 s diversity rollouts,
-    /// 1024 latent rollouts.
+    /// 1024 latent rollouts, the control evaluation's [`ControlSizes::full`](control::ControlSizes::full).
     pub fn full(out_dir: impl Into<PathBuf>) -> EvalOptions {
         EvalOptions {
             out_dir: out_dir.into(),
@@ -116,11 +126,12 @@ impl EvalOptions {
             temperature: 1.0,
             sampling: None,
             foot_lock: true,
+            control: control::ControlSizes::full(),
         }
     }
 
     /// Smoke-test sizes: 2 x 600 stability ticks, 8 x 10 s diversity rollouts, 64 latent
-    /// rollouts.
+    /// rollouts, the control evaluation's [`ControlSizes::quick`](control::ControlSizes::quick).
     pub fn quick(out_dir: impl Into<PathBuf>) -> EvalOptions {
         EvalOptions {
             quick: true,
@@ -130,6 +141,7 @@ impl EvalOptions {
             diversity_rollouts: 8,
             diversity_ticks: 300,
             latent_rollouts: 64,
+            control: control::ControlSizes::quick(),
             ..Self::full(out_dir)
         }
     }
@@ -226,6 +238,16 @@ pub fn run(
     });
     let lat: Vec<LatentOut> = lat.into_iter().collect::<Result<_, _>>()?;
     timing.insert("latent".to_string(), t.elapsed().as_secs_f64());
+    // Control, for a model that takes it.
+    let control = match model.control() {
+        Some(spec) => {
+            let t = Instant::now();
+            let r = control::evaluate(&cx, spec, &starts, data, &opts.control)?;
+            timing.insert("control".to_string(), t.elapsed().as_secs_f64());
+            Some(r)
+        }
+        None => None,
+    };
     // Per-start figures.
     let t = Instant::now();
     let mut start_reports = Vec::new();
@@ -275,6 +297,7 @@ pub fn run(
         data: DataInfo::new(data, data_dir, &stats),
         starts: start_reports,
         latent_pca: latent,
+        control: control.as_ref().map(|c| c.0.clone()),
         targets: Vec::new(),
         all_pass: false,
         plots: Vec::new(),
@@ -293,6 +316,10 @@ pub fn run(
             &lat,
             &rep,
         )?;
+        if let (Some((_, figs)), Some(cr)) = (&control, &rep.control) {
+            let files = control_figures::write_all(&opts.out_dir, cr, figs)?;
+            rep.plots.extend(files);
+        }
         timing.insert("plots".to_string(), t.elapsed().as_secs_f64());
     }
     timing.insert("total".to_string(), t_all.elapsed().as_secs_f64());

@@ -29,6 +29,8 @@ pub struct EvalReport {
     pub starts: Vec<StartReport>,
     /// Fig. 8-style latent spreads (first seed state).
     pub latent_pca: Option<LatentReport>,
+    /// Control figures (`None`: the model takes no control).
+    pub control: Option<super::control_report::ControlReport>,
     /// Targets, one row per start and figure.
     pub targets: Vec<TargetRow>,
     /// Every target passed.
@@ -460,7 +462,8 @@ pub struct TargetRow {
 
 /// The targets of `docs/evaluation.md`, per start: 0 NaN ticks, 0 frozen windows, 0 explosions; APD
 /// rising from 1 s (APD(1 s) < APD(4 s) and APD(10 s) >= 0.95 APD(4 s)) and APD(4 s) >= 0.5x the
-/// data APD; normalised Fréchet <= 0.3; foot skating <= 2x the data's.
+/// data APD; normalised Fréchet <= 0.3; foot skating <= 2x the data's. Then, for a model with
+/// control, the control rows ([`control_targets`](super::control_report::control_targets)).
 pub fn targets(rep: &EvalReport) -> Vec<TargetRow> {
     let mut v = Vec::new();
     for s in &rep.starts {
@@ -525,6 +528,9 @@ pub fn targets(rep: &EvalReport) -> Vec<TargetRow> {
             format!("<= {TARGET_FOOT_RATIO}x"),
             f.ratio <= TARGET_FOOT_RATIO,
         );
+    }
+    if let Some(c) = &rep.control {
+        v.extend(super::control_report::control_targets(c));
     }
     v
 }

@@ -39,6 +39,18 @@ impl Start {
         rng_seed: u64,
         opts: &EvalOptions,
     ) -> Result<Character, String> {
+        self.character_with(model, rng_seed, opts, dfn::Control::NONE)
+    }
+
+    /// [`character`](Self::character) with `control` from the first tick on
+    /// (`CharacterOptions::control`; the default asks for nothing).
+    pub fn character_with(
+        &self,
+        model: &Arc<Model>,
+        rng_seed: u64,
+        opts: &EvalOptions,
+        control: dfn::Control,
+    ) -> Result<Character, String> {
         let start = match &self.kind {
             StartKind::SeedState(i) => dfn::Start::SeedState(*i),
             StartKind::Prefix(p) => dfn::Start::Prefix {
@@ -51,6 +63,7 @@ impl Start {
             rng_seed,
             temperature: opts.temperature,
             foot_lock: opts.foot_lock,
+            control,
             ..Default::default()
         };
         let mut c = Character::new(model.clone(), &options)

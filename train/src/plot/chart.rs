@@ -62,6 +62,9 @@ pub struct Chart {
     pub y_from_zero: bool,
     /// Draw with equal scales on both axes (scatter of a 2-D embedding).
     pub equal_aspect: bool,
+    /// X grows to the left (e.g. a top view of the ground seen from above, where +X is to
+    /// the left of +Z up).
+    pub x_reversed: bool,
 }
 
 /// A "nice" tick step (1, 2 or 5 times a power of ten) for about `target` ticks over `span`.
@@ -181,7 +184,10 @@ impl Chart {
                 (x0, x1) = (m - h, m + h);
             }
         }
-        let px = |x: f64| left as f32 + ((x - x0) / (x1 - x0) * pw as f64) as f32;
+        let px = |x: f64| {
+            let f = (x - x0) / (x1 - x0);
+            left as f32 + ((if self.x_reversed { 1.0 - f } else { f }) * pw as f64) as f32
+        };
         let py = |y: f64| (top + ph) as f32 - ((y - y0) / (y1 - y0) * ph as f64) as f32;
         // Grid and ticks.
         let xs = nice_step(x1 - x0, 6);
@@ -209,6 +215,12 @@ impl Chart {
         plot.pixels.clone_from(&c.pixels);
         for b in &self.bands {
             for w in b.points.windows(2) {
+                // Left to right on the screen (reversed x draws the pair the other way).
+                let w = if px(w[0].0) <= px(w[1].0) {
+                    [w[0], w[1]]
+                } else {
+                    [w[1], w[0]]
+                };
                 let (xa, xb) = (px(w[0].0), px(w[1].0));
                 for xi in xa.round() as i32..=xb.round() as i32 {
                     let f = if xb > xa {

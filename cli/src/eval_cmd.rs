@@ -1,5 +1,6 @@
 //! `dfn eval MODEL`: stability, diversity, realism, foot skating and transitions of a model's
-//! rollouts against the data (see docs/evaluation.md); writes `eval.json` and PNG figures.
+//! rollouts against the data, and for a controllable model how it follows commands (see
+//! docs/evaluation.md); writes `eval.json` and PNG figures.
 
 use clap::Args;
 use dfn_train::data::{DataOptions, data_dir, load};
@@ -20,8 +21,8 @@ pub struct EvalArgs {
     /// Small counts for smoke tests (same JSON schema).
     #[arg(long)]
     pub quick: bool,
-    /// Also evaluate rollouts primed from this BVH (cmu 31-joint, cmu_daz 43-joint or
-    /// canonical skeleton).
+    /// Also evaluate rollouts primed from this BVH (any family with a bundled joint map: cmu
+    /// 31-joint, cmu_daz 43-joint, accad 22-joint; or the canonical skeleton).
     #[arg(long)]
     pub prefix: Option<PathBuf>,
     /// Worker threads (default: available cores, at most 8).

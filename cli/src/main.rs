@@ -26,7 +26,8 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Evaluate a model's rollouts against the data: stability, diversity, realism, foot
-    /// skating, transitions; writes eval.json and PNG figures (docs/evaluation.md).
+    /// skating, transitions, and for a controllable model speed, turning, direction changes,
+    /// paths and styles; writes eval.json and PNG figures (docs/evaluation.md).
     Eval(eval_cmd::EvalArgs),
     /// Train a model from a RON config (three stages, checkpoints, loss logs) and export it.
     Train(train_cmd::TrainArgs),
@@ -39,8 +40,9 @@ enum Command {
         /// assets/models/cmu-mixed.dfn made at compile time).
         model: Option<PathBuf>,
     },
-    /// Stream motion from a model and write it as BVH on the canonical skeleton, or retarget
-    /// it onto a glTF rig (--rig) and write the rig with the animation as GLB.
+    /// Stream motion from a model (free, or directed by a controllable model's style,
+    /// velocity, turn or a path) and write it as BVH on the canonical skeleton, or retarget it
+    /// onto a glTF rig (--rig) and write the rig with the animation as GLB.
     Generate(Box<generate::GenerateArgs>),
     /// Write the project's procedural mannequin (canonical skeleton, a box per bone, skinned)
     /// as GLB; the bundled copy is assets/mannequin.glb.

@@ -90,6 +90,7 @@ fn quick_eval_of_the_control_fixture_measures_every_control_figure() {
     for p in paths {
         finite(&p["mean_distance"], "path mean");
         finite(&p["max_distance"], "path max");
+        finite(&p["progress_ratio"], "path progress");
         assert!(p["max_distance"].as_f64() >= p["mean_distance"].as_f64());
     }
     let sa = &c["style_adherence"];
@@ -128,6 +129,7 @@ fn quick_eval_of_the_control_fixture_measures_every_control_figure() {
         "walk: 180 deg redirect",
         "circle:3: mean path distance",
         "eight:3: max path distance",
+        "eight:3: progress",
         "idle: style share",
         "walk: style change latency",
         "walk: skating with control",

@@ -3,7 +3,7 @@
 
 use dfn_train::eval::metrics::{
     ExplosionLimits, FootSkate, StabilityMonitor, apd, count_transitions, explosion_ticks,
-    frozen_windows, mean_joint_accel, pose_distance,
+    first_run, frozen_windows, mean_joint_accel, pose_distance, window_labels,
 };
 
 const J: usize = 24;
@@ -153,4 +153,23 @@ fn acceleration_separates_jitter_from_motion() {
     assert!((s.mean_speed() - 0.3).abs() < 1e-3 && (k.mean_speed() - 0.3).abs() < 1e-3);
     assert!(s.mean_accel() < 0.01, "{}", s.mean_accel());
     assert!((k.mean_accel() - 18.0).abs() < 0.01, "{}", k.mean_accel());
+}
+
+#[test]
+fn window_labels_vote_and_first_run_finds_a_persisting_label() {
+    const U: u16 = u16::MAX;
+    // Windows of 4: majority, tie (the earlier label), unlabelled samples do not vote, an
+    // all-unlabelled window, and the incomplete last window is dropped.
+    let l = [1, 1, 2, 1, 2, 3, 3, 2, U, U, 4, U, U, U, U, U, 5, 5];
+    assert_eq!(window_labels(&l, 4), vec![1, 2, 4, U]);
+    assert!(window_labels(&l[..3], 4).is_empty());
+    // The first run of at least 3 labels 7 at or after index 2.
+    let l = [7, 7, 7, 1, 7, 7, 1, 7, 7, 7, 7];
+    assert_eq!(first_run(&l, 7, 3, 0), Some(0));
+    assert_eq!(first_run(&l, 7, 3, 1), Some(7));
+    assert_eq!(first_run(&l, 7, 5, 0), None);
+    assert_eq!(first_run(&l, 7, 4, 0), Some(7));
+    assert_eq!(first_run(&l, 9, 1, 0), None);
+    assert_eq!(first_run(&[], 7, 1, 0), None);
+    assert_eq!(first_run(&l, 7, 1, 20), None);
 }

@@ -772,6 +772,8 @@ pub(super) fn evaluate(
                 max_distance: maxes.iter().copied().fold(f64::NAN, f64::max),
                 per_seed_mean: means,
                 per_seed_max: maxes,
+                commanded_m: speed * sizes.path_s,
+                progress_ratio: mean(&progress) / (speed * sizes.path_s),
                 progress_m: progress,
             });
         }

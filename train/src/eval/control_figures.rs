@@ -77,7 +77,7 @@ pub(super) fn write_all(
             });
         }
         let c = top_view(
-            "CHANGES OF DIRECTION (FIRST SEED), DASHED: NEW DIRECTION",
+            "DIRECTION CHANGES, SEED 1 (DASHED: NEW)",
             &commanded,
             &achieved,
             640,

@@ -16,6 +16,9 @@ pub const TARGET_REDIRECT_180_TICKS: f64 = 30.0;
 pub const TARGET_PATH_MEAN: f64 = 0.25;
 /// Target: largest distance (m) of the root to a followed path at most this.
 pub const TARGET_PATH_MAX: f64 = 0.6;
+/// Target: path length covered at least this fraction of the commanded distance (speed times
+/// duration): a character that stands on the start point is not following the path.
+pub const TARGET_PATH_PROGRESS: f64 = 0.8;
 /// Target: share of 2-s windows classified as the commanded style at least this.
 pub const TARGET_STYLE_SHARE: f64 = 0.9;
 /// Target: mean seconds until the classifier agrees with a new style at most this.
@@ -190,6 +193,10 @@ pub struct PathFollowing {
     pub per_seed_max: Vec<f64>,
     /// Path length covered (m) per seed.
     pub progress_m: Vec<f64>,
+    /// Distance commanded: speed times seconds (m).
+    pub commanded_m: f64,
+    /// Mean of `progress_m` over `commanded_m`.
+    pub progress_ratio: f64,
 }
 
 /// Style adherence by the nearest-neighbour classifier of `data.nn_*` (per-pose labels at
@@ -362,6 +369,16 @@ pub fn control_targets(c: &ControlReport) -> Vec<TargetRow> {
             format!("{:.3} m", p.max_distance),
             format!("<= {TARGET_PATH_MAX} m"),
             p.max_distance <= TARGET_PATH_MAX,
+        );
+        row(
+            format!("{}: progress", p.path),
+            format!(
+                "{:.0} % of {:.1} m",
+                100.0 * p.progress_ratio,
+                p.commanded_m
+            ),
+            format!(">= {:.0} %", 100.0 * TARGET_PATH_PROGRESS),
+            p.progress_ratio >= TARGET_PATH_PROGRESS,
         );
     }
     let sa = &c.style_adherence;

@@ -116,11 +116,16 @@ impl SteerArgs {
             None => None,
         };
         let style_name = style.map(|i| spec.styles[i].name.to_uppercase());
-        if self.velocity.is_some() && !has_locomotion(spec, style) {
+        if (self.velocity.is_some() || self.path.is_some()) && !has_locomotion(spec, style) {
             eprintln!(
-                "note: style {} has no locomotion in the data (top speed below 0.3 m/s): \
-                 --velocity is ignored",
-                self.style.as_deref().unwrap_or("-")
+                "note: style {} has no locomotion in the data (top speed below 0.3 m/s): it \
+                 ignores velocity commands{}",
+                self.style.as_deref().unwrap_or("-"),
+                if self.path.is_some() {
+                    " (the path only turns it)"
+                } else {
+                    ""
+                }
             );
         }
         steer.control = Control {
@@ -224,7 +229,8 @@ impl Steer {
         let dist =
             |a: [f64; 2], b: [f64; 2]| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt();
         if let (Some(f), Some((spec, _))) = (&self.follower, &self.path) {
-            let settle = (rate.round() as usize).min(n);
+            // After the first second (of at most half the run).
+            let settle = (rate.round() as usize).min(n / 2);
             let d: Vec<f64> = self.root[settle..]
                 .iter()
                 .map(|&q| f.path().distance(q))
@@ -233,10 +239,11 @@ impl Steer {
             let max = d.iter().copied().fold(0.0, f64::max);
             println!(
                 "path {}: {:.1} m of {:.1} m covered; distance to the path after the first \
-                 second: mean {mean:.3} m, max {max:.3} m",
+                 {:.1} s: mean {mean:.3} m, max {max:.3} m",
                 spec.name(),
                 f.progress(),
-                f.path().length()
+                f.path().length(),
+                settle as f64 / rate
             );
         } else if n >= 2 {
             let len: f64 = self.root.windows(2).map(|w| dist(w[0], w[1])).sum();

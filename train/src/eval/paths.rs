@@ -321,8 +321,10 @@ impl Follower {
         self.progress = self
             .path
             .nearest_near(root, self.progress, SEARCH_BACK, SEARCH_AHEAD);
+        // Never before the start (a character that steps back at first has covered nothing).
+        self.progress = self.progress.max(0.0);
         if !self.path.closed {
-            self.progress = self.progress.clamp(0.0, self.path.length);
+            self.progress = self.progress.min(self.path.length);
         }
         let t = self.path.point_at(self.progress + LOOKAHEAD);
         Steering::Toward {

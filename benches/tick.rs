@@ -34,6 +34,23 @@ fn bench_tick(c: &mut Criterion) {
             black_box(raw.pose());
         })
     });
+    // A controllable model of the same sizes (its prior takes the control vector), steering
+    // toward a point: the steering is evaluated after every tick.
+    let controlled = Arc::new(fixture::dfn_sized_control_model());
+    let mut steered = Character::new(controlled, &seeded(1, 1)).unwrap();
+    steered.set_style_by_name("walk").unwrap();
+    steered
+        .set_steering(dfn::Steering::Toward {
+            target: [5.0, 3.0],
+            speed: 1.2,
+        })
+        .unwrap();
+    c.bench_function("tick/1 character (DFN sizes, control, steering)", |b| {
+        b.iter(|| {
+            steered.tick();
+            black_box(steered.pose());
+        })
+    });
     let mut pose = vec![Transform::IDENTITY; model.joint_count()];
     c.bench_function("interpolated_pose (24 joints)", |b| {
         b.iter(|| black_box(ch.interpolated_pose(black_box(0.5), &mut pose).unwrap()))

@@ -3,10 +3,12 @@
  *
  * A dfn_model is a frozen, immutable motion model loaded once and shared (any number of
  * threads); a dfn_character is one stream of generated motion (one thread at a time) that
- * runs fixed-rate ticks and hands out one pose per tick. A dfn_rig is a glTF skin bound to a
- * model's skeleton (immutable, any number of threads); dfn_rig_apply retargets a character's
- * pose onto it per tick (glTF local TRS and skinning matrices), with a dfn_rig_scratch per
- * thread or character. Guide: docs/c-api.md.
+ * runs fixed-rate ticks and hands out one pose per tick. A controllable model
+ * (dfn_model_style_count > 0) takes a dfn_control per character (style, velocity, turn) and
+ * steers it toward a point or along a direction (docs/control.md). A dfn_rig is a glTF skin
+ * bound to a model's skeleton (immutable, any number of threads); dfn_rig_apply retargets a
+ * character's pose onto it per tick (glTF local TRS and skinning matrices), with a
+ * dfn_rig_scratch per thread or character. Guide: docs/c-api.md.
  *
  * Conventions: right-handed, Y up, metres, a character faces +Z at yaw 0; quaternions are
  * stored [x, y, z, w]. A pose is one dfn_transform per joint of the model's canonical
@@ -21,8 +23,8 @@
  * DFN_ERR_INVALID_ARG. A Rust panic never crosses the boundary: it becomes DFN_ERR_PANIC.
  *
  * Memory: creating a model, a character, a rig or a scratch allocates; after that, advancing,
- * ticking, reading poses, priming, resetting, snapshot, restore and dfn_rig_apply allocate
- * nothing, also when they fail. Every buffer is the caller's.
+ * ticking, reading poses, priming, resetting, control and steering, snapshot, restore and
+ * dfn_rig_apply allocate nothing, also when they fail. Every buffer is the caller's.
  *
  * Link: libdfn.a (on Linux glibc also -lgcc_s -lutil -lrt -lpthread -lm -ldl -lc; see
  * docs/c-api.md) or libdfn.so.
@@ -60,6 +62,22 @@
 // `dfn_character_options`): 65536, over 36 minutes at 30 Hz. Priming runs the model's encoders
 // once per frame, so the cap bounds the time one call takes.
 #define DFN_MAX_PREFIX_FRAMES 65536
+
+// The `style` of a `dfn_control` that asks for no style.
+#define DFN_STYLE_NONE -1
+
+// `dfn_steering.kind`: no steering (the control's velocity and turn are used as given).
+#define DFN_STEERING_OFF 0
+
+// `dfn_steering.kind`: go to the ground point `xz` (`dfn_character_steer_toward`).
+#define DFN_STEERING_TOWARD 1
+
+// `dfn_steering.kind`: move along the direction `xz` (`dfn_character_steer_along`).
+#define DFN_STEERING_ALONG 2
+
+// Largest steering speed (m/s) `dfn_character_steer_toward` and `_steer_along` accept; the
+// style's speed range then clamps it.
+#define DFN_STEERING_MAX_SPEED 20.0
 
 // Result of every fallible `dfn_*` call. `DFN_OK` is 0; every other value is an error, and the
 // call that returned it has recorded a message for `dfn_last_error_message` on the calling
@@ -118,8 +136,8 @@ typedef uint32_t dfn_status;
 // Lifetime: created by `dfn_character_new`, freed by `dfn_character_free`. The character keeps
 // its model alive, so freeing the model first is safe.
 // Memory: everything it needs is allocated at creation; from then on advancing, ticking,
-// reading poses, priming, resetting, snapshot and restore allocate nothing, also when they
-// fail.
+// reading poses, priming, resetting, control and steering, snapshot and restore allocate
+// nothing, also when they fail.
 typedef struct dfn_character dfn_character;
 
 // A loaded, fully validated, immutable model (opaque; internally an `Arc<dfn::Model>`).
@@ -163,6 +181,29 @@ typedef struct dfn_transform {
     // Translation, metres.
     float translation[3];
 } dfn_transform;
+
+// What the game asks of a character of a controllable model (`dfn_model_style_count` > 0):
+// the Rust API's `dfn::Control`. Every group is optional; the default (`style` =
+// `DFN_STYLE_NONE`, both flags 0) asks for nothing, the model's free motion.
+//
+// Conventions (docs/control.md): the facing frame has +z forward and +x to the character's
+// left (right-handed, Y up); turning is about +Y, positive = to the left seen from above.
+// 24 bytes, no padding.
+typedef struct dfn_control {
+    // The style: an index into the model's styles (`dfn_model_style_index`,
+    // `dfn_model_style_name`), or `DFN_STYLE_NONE` (-1) for none.
+    int32_t style;
+    // Non-zero: `velocity` is a command; 0: no velocity command (`velocity` is ignored).
+    int32_t has_velocity;
+    // Root velocity in the character's facing frame, m/s: `[x, z]`, +z forward, +x to the
+    // character's left. Its speed is scaled down to the style's range
+    // (`dfn_model_style_ranges`); a style without locomotion in the data ignores it.
+    float velocity[2];
+    // Non-zero: `turn` is a command; 0: no turn command (`turn` is ignored).
+    int32_t has_turn;
+    // Turn rate about +Y, rad/s (+ = turning left). Clamped to the style's range.
+    float turn;
+} dfn_control;
 
 // How a character starts and runs: given once to `dfn_character_new`. Fill it with
 // `dfn_character_options_default`, then set the fields you need:
@@ -209,7 +250,23 @@ typedef struct dfn_character_options {
     // Most ticks one `dfn_character_advance` call runs, `1..=100000` (default 30). Can be
     // changed later with `dfn_character_set_max_ticks_per_advance`.
     uint32_t max_ticks_per_advance;
+    // The command from the first tick on (see `dfn_control`; default: none, which every model
+    // accepts; a model without control accepts only that). Can be changed later with
+    // `dfn_character_set_control`.
+    struct dfn_control control;
 } dfn_character_options;
+
+// A character's steering as `dfn_character_steering` reports it: the Rust API's
+// `dfn::Steering`. 16 bytes, no padding.
+typedef struct dfn_steering {
+    // `DFN_STEERING_OFF`, `DFN_STEERING_TOWARD` or `DFN_STEERING_ALONG`.
+    uint32_t kind;
+    // TOWARD: the target point on the ground, world `[x, z]` (metres); ALONG: the world
+    // direction `[x, z]`; OFF: zero.
+    float xz[2];
+    // Speed, m/s (OFF: 0).
+    float speed;
+} dfn_steering;
 
 // A joint's local transform as glTF stores it, 40 bytes, no padding; the layout of
 // `dfn::retarget::Trs`.
@@ -249,7 +306,8 @@ const char *dfn_status_name(uint32_t status);
 // and are at most `DFN_ERROR_MESSAGE_MAX - 1` bytes of UTF-8; a longer message is cut at a
 // character boundary and ends with `...`.
 //
-// String-copy rules (shared with `dfn_model_joint_name` and `dfn_model_seed_state_name`):
+// String-copy rules (shared with `dfn_model_joint_name`, `dfn_model_seed_state_name` and
+// `dfn_model_style_name`):
 // - If `len` > the message length: copies the message and a NUL, sets `*written` to the
 //   message length (without the NUL) and returns `DFN_OK`.
 // - Otherwise: copies the longest prefix that fits in `len - 1` bytes without splitting a
@@ -410,7 +468,7 @@ dfn_status dfn_model_sampling(const struct dfn_model *model,
                               float *current);
 
 // Fill `*options` with the defaults: seed state 0, RNG seed 0, temperature 1, foot lock on,
-// 30 ticks per advance, no name, no prefix. Overwrites every field.
+// 30 ticks per advance, no name, no prefix, no control. Overwrites every field.
 //
 // Errors: `DFN_ERR_NULL`.
 //
@@ -421,14 +479,16 @@ dfn_status dfn_character_options_default(struct dfn_character_options *options);
 // Create a character of `model` set up by `*options` (see `dfn_character_options`): it
 // starts from a seed state (the first tick has run, so a pose is available at once) or is
 // primed from a prefix (the pose is the prefix's last frame), with the options' RNG seed,
-// temperature, foot lock and tick cap. Allocates the character's memory (the only allocation
-// of its life). On success stores the handle in `*out` (free it with `dfn_character_free`).
+// temperature, foot lock, tick cap and control. Allocates the character's memory (the only
+// allocation of its life). On success stores the handle in `*out` (free it with
+// `dfn_character_free`).
 //
 // Errors: `DFN_ERR_NULL` (also for one prefix pointer NULL and the other not),
 // `DFN_ERR_UNKNOWN_SEED_STATE` (the message lists the model's seed states for a name),
 // `DFN_ERR_INVALID_ARG` (temperature or tick cap out of range, a name not UTF-8, both a name
-// and a prefix, `prefix_frames` 0 or more than `DFN_MAX_PREFIX_FRAMES`), `DFN_ERR_NON_FINITE`
-// (the prefix holds NaN, infinity or a zero quaternion).
+// and a prefix, `prefix_frames` 0 or more than `DFN_MAX_PREFIX_FRAMES`, a control the model
+// cannot take: see `dfn_character_set_control`), `DFN_ERR_NON_FINITE` (the prefix holds NaN,
+// infinity or a zero quaternion; the control a NaN or infinite value).
 //
 // # Safety
 // `model` must be a live model handle; `options` valid for a read of a
@@ -447,7 +507,8 @@ void dfn_character_free(struct dfn_character *character);
 
 // Restart from seed state `seed_state_index` with RNG seed `rng_seed`: GRU state from the
 // model, root at the origin facing +Z, tick counter 0, then run the first tick. Keeps the
-// temperature and the tick cap. Allocation-free. On failure the character is unchanged.
+// temperature, the foot lock, the tick cap, the control and the steering. Allocation-free. On
+// failure the character is unchanged.
 //
 // Errors: `DFN_ERR_NULL`, `DFN_ERR_UNKNOWN_SEED_STATE`.
 //
@@ -463,8 +524,9 @@ dfn_status dfn_character_reset(struct dfn_character *character,
 // Layout: `rotations` holds `frames * joint_count` local joint rotations `[x, y, z, w]`,
 // frame-major (frame 0's joints 0..J-1, then frame 1's...), where joint 0's rotation is the
 // hips' *world* rotation; `hips` holds `frames` world hips positions `[x, y, z]` (metres,
-// Y up). The GRU state is rebuilt from the prefix; the current pose becomes the prefix's last
-// frame and the root continues from it. Allocation-free.
+// Y up). The GRU state is rebuilt from the prefix (the model's posterior sees no control over
+// it); the current pose becomes the prefix's last frame and the root continues from it. The
+// control and steering are kept. Allocation-free.
 //
 // Errors (the character is then unchanged): `DFN_ERR_NULL`, `DFN_ERR_INVALID_ARG` (`frames`
 // 0 or more than `DFN_MAX_PREFIX_FRAMES`), `DFN_ERR_NON_FINITE` (NaN, infinity or a zero
@@ -663,9 +725,9 @@ dfn_status dfn_character_snapshot_size(const struct dfn_character *character,
                                        size_t *size);
 
 // Copy the character's complete state (GRU state, RNG, accumulated time, counters, roots,
-// poses, settings) into `buf` (`len` bytes, at least `dfn_character_snapshot_size`) and store
-// the bytes written in `*written`. The bytes are portable (little-endian) and carry the
-// model's fingerprint and a checksum. Allocation-free.
+// poses, settings, foot lock, control and steering) into `buf` (`len` bytes, at least
+// `dfn_character_snapshot_size`) and store the bytes written in `*written`. The bytes are
+// portable (little-endian) and carry the model's fingerprint and a checksum. Allocation-free.
 //
 // Errors: `DFN_ERR_NULL`, `DFN_ERR_BUFFER_TOO_SMALL` (nothing written).
 //
@@ -691,6 +753,139 @@ dfn_status dfn_character_snapshot(const struct dfn_character *character,
 dfn_status dfn_character_restore(struct dfn_character *character,
                                  const uint8_t *bytes,
                                  size_t len);
+
+// Store the number of styles of the model in `*count`: 0 for a model without control (such a
+// model takes no `dfn_control` other than the default and no steering).
+//
+// # Safety
+// `model` must be a live model handle; `count` valid for a write.
+dfn_status dfn_model_style_count(const struct dfn_model *model,
+                                 size_t *count);
+
+// Copy the name of style `index` into `buf` (`len` bytes), under the string-copy rules of
+// `dfn_last_error_message`.
+//
+// Errors: `DFN_ERR_NULL`, `DFN_ERR_INVALID_ARG` (index out of range),
+// `DFN_ERR_BUFFER_TOO_SMALL` (`*written` = size needed).
+//
+// # Safety
+// `model` must be a live model handle; `buf` valid for writes of `len` bytes (or NULL with
+// `len` 0); `written` valid for a write.
+dfn_status dfn_model_style_name(const struct dfn_model *model,
+                                size_t index,
+                                char *buf,
+                                size_t len,
+                                size_t *written);
+
+// Store the index of the style called `name` (NUL-terminated UTF-8) in `*index`.
+//
+// Errors: `DFN_ERR_NULL`, `DFN_ERR_INVALID_ARG` (not UTF-8, or no such style: the message
+// lists the model's styles).
+//
+// # Safety
+// `model` must be a live model handle; `name` a NUL-terminated string; `index` valid for a
+// write.
+dfn_status dfn_model_style_index(const struct dfn_model *model,
+                                 const char *name,
+                                 size_t *index);
+
+// Store what the model's data supports for style `index`: its speed range `[lo, hi]` (m/s) in
+// `speed[0..2]` and its turn-rate range `[lo, hi]` (rad/s, + = left) in `turn[0..2]`. Commands
+// are clamped to them (a speed above `hi` is scaled down to `hi`); a style whose `hi` speed is
+// below 0.3 m/s has no locomotion and ignores velocity commands.
+//
+// Errors: `DFN_ERR_NULL`, `DFN_ERR_INVALID_ARG` (index out of range).
+//
+// # Safety
+// `model` must be a live model handle; `speed` and `turn` valid for writes of 2 floats each.
+dfn_status dfn_model_style_ranges(const struct dfn_model *model,
+                                  size_t index,
+                                  float *speed,
+                                  float *turn);
+
+// Ask for `*control` from the next tick on (see `dfn_control`; it is set at creation by
+// `dfn_character_options.control`). While steering, the steering's velocity and turn replace
+// the control's; the style is the control's. Allocation-free.
+//
+// Errors (the character is then unchanged): `DFN_ERR_NULL`; `DFN_ERR_INVALID_ARG` for a model
+// without control (it takes only the default `dfn_control`) or a `style` that is neither a
+// style index nor `DFN_STYLE_NONE`; `DFN_ERR_NON_FINITE` for a NaN or infinite `velocity` or
+// `turn` whose flag is set.
+//
+// # Safety
+// `character` must be a live character handle not in use by another thread; `control` valid
+// for a read.
+dfn_status dfn_character_set_control(struct dfn_character *character,
+                                     const struct dfn_control *control);
+
+// Store the character's current control in `*control` (flags 0 and values 0 for absent
+// groups, `style` = `DFN_STYLE_NONE` for none).
+//
+// # Safety
+// `character` must be a live character handle; `control` valid for a write.
+dfn_status dfn_character_control(const struct dfn_character *character,
+                                 struct dfn_control *control);
+
+// Set the control's style to the model's style called `name` (NUL-terminated UTF-8), keeping
+// its velocity and turn, from the next tick. Allocation-free.
+//
+// Errors (the character is then unchanged): `DFN_ERR_NULL`, `DFN_ERR_INVALID_ARG` (a model
+// without control, a name not UTF-8 or none of the model's styles: the message lists them).
+//
+// # Safety
+// `character` must be a live character handle not in use by another thread; `name` a
+// NUL-terminated string.
+dfn_status dfn_character_set_style_by_name(struct dfn_character *character,
+                                           const char *name);
+
+// Steer toward the ground point `(x, z)` (world, metres) at `speed` m/s from the next tick on:
+// every tick, from where the character's root is, the direction to the point at the speed
+// (slowing down within 0.5 m of it, standing on it) becomes the velocity command in the
+// facing frame, and a turn toward it the turn command, both clamped to the style's ranges.
+// The control's style is kept. Allocation-free.
+//
+// Errors (the steering is then unchanged): `DFN_ERR_NULL`, `DFN_ERR_INVALID_ARG` (a model
+// without control; `speed` NaN or outside `0..=DFN_STEERING_MAX_SPEED`),
+// `DFN_ERR_NON_FINITE` (`x` or `z` NaN or infinite).
+//
+// # Safety
+// `character` must be a live character handle not in use by another thread.
+dfn_status dfn_character_steer_toward(struct dfn_character *character,
+                                      float x,
+                                      float z,
+                                      float speed);
+
+// Steer along the world direction `(dx, dz)` (any length but zero) at `speed` m/s from the
+// next tick on: the velocity command is the direction at the speed in the facing frame, the
+// turn command turns the facing toward it (speed 0 turns on the spot). The control's style is
+// kept. Allocation-free.
+//
+// Errors (the steering is then unchanged): `DFN_ERR_NULL`, `DFN_ERR_INVALID_ARG` (a model
+// without control, a zero direction, `speed` NaN or outside `0..=DFN_STEERING_MAX_SPEED`),
+// `DFN_ERR_NON_FINITE` (`dx` or `dz` NaN or infinite).
+//
+// # Safety
+// `character` must be a live character handle not in use by another thread.
+dfn_status dfn_character_steer_along(struct dfn_character *character,
+                                     float dx,
+                                     float dz,
+                                     float speed);
+
+// Stop steering: from the next tick the control's velocity and turn are used as given. Any
+// model accepts it. Allocation-free.
+//
+// Errors: `DFN_ERR_NULL`.
+//
+// # Safety
+// `character` must be a live character handle not in use by another thread.
+dfn_status dfn_character_steer_off(struct dfn_character *character);
+
+// Store the character's current steering in `*steering` (see `dfn_steering`).
+//
+// # Safety
+// `character` must be a live character handle; `steering` valid for a write.
+dfn_status dfn_character_steering(const struct dfn_character *character,
+                                  struct dfn_steering *steering);
 
 // Load a glTF 2.0 rig (`.glb`, or `.gltf` with external buffers read relative to it or
 // `data:` URIs) and bind one of its skins to `model`'s canonical skeleton. On success stores a

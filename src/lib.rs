@@ -5,7 +5,9 @@
 //! ([`Model`]), is immutable and `Send + Sync`, and is shared by any number of characters
 //! ([`Character`]), each of which owns all of its state and scratch memory. A character is
 //! created once with its [`CharacterOptions`] (where it starts, RNG seed, temperature, foot
-//! lock, tick cap) and streams from there.
+//! lock, tick cap, control) and streams from there. A model trained with control
+//! (`docs/control.md`) is directed per character by a [`Control`] (style, facing-frame
+//! velocity, turn rate) and a [`Steering`] (toward a world point or along a world direction).
 //!
 //! ```
 //! use std::sync::Arc;
@@ -26,11 +28,11 @@
 //! # Ok::<(), dfn::Error>(())
 //! ```
 //!
-//! The tick path ([`Character::advance`], pose reads, snapshot/restore, priming) allocates
-//! nothing, locks nothing and never panics.
+//! The tick path ([`Character::advance`], pose reads, snapshot/restore, priming, control and
+//! steering) allocates nothing, locks nothing and never panics.
 //!
 //! The public surface: [`Model`], [`Character`] with [`CharacterOptions`] and [`Start`],
-//! [`Transform`] (the pose type at the boundary: plain arrays, `#[repr(C)]`), [`Error`], the
+//! [`Control`] and [`Steering`], [`Transform`] (the pose type at the boundary: plain arrays, `#[repr(C)]`), [`Error`], the
 //! model-file types in [`model`] (including [`model::Sampling`]), the skeleton data in
 //! [`skeleton`] and the rig retargeting in [`retarget`]. No glam type appears in it.
 //!

@@ -1,9 +1,11 @@
 //! Proof that the tick path allocates nothing: a counting global allocator wraps the system
 //! allocator; after the character is created, priming, 10,000 ticks with variable `advance(dt)`,
-//! interpolated pose reads, snapshots, restores, resets and error paths must allocate zero times.
+//! interpolated pose reads, snapshots, restores, resets and error paths must allocate zero times;
+//! so must setting a control, a style by name and a steering, and ticking with them, on a
+//! controllable model.
 
 use dfn::fixture;
-use dfn::{Character, Transform};
+use dfn::{Character, Control, Steering, Transform};
 use std::sync::Arc;
 
 mod common;
@@ -96,6 +98,135 @@ fn tick_path_allocates_nothing() {
         let _ = c.sampling();
     });
     assert_eq!(n, 0, "the tick path allocated {n} times");
+}
+
+#[test]
+fn control_and_steering_allocate_nothing() {
+    // A controllable model at the real DFN sizes.
+    let model = Arc::new(fixture::dfn_sized_control_model());
+    let walk = Control {
+        style: Some(1),
+        velocity: Some([0.0, 1.0]),
+        turn: Some(0.1),
+    };
+    let options = dfn::CharacterOptions {
+        control: walk,
+        ..seeded(1, 3)
+    };
+    let mut c = Character::new(model.clone(), &options).unwrap();
+    let mut snap = vec![0u8; c.snapshot_len()];
+    let j = model.joint_count();
+    let rotations = vec![[0.0, 0.0, 0.0, 1.0]; 12 * j];
+    let hips: Vec<[f32; 3]> = (0..12).map(|i| [0.0, 0.95, i as f32 * 0.04]).collect();
+    let mut pose = vec![Transform::IDENTITY; j];
+    let waypoints = [[2.0, 0.0], [2.0, 2.0], [0.0, 2.0], [0.0, 0.0]];
+    let ((), n) = counted(|| {
+        let mut k = 0usize;
+        for t in 0..3_000 {
+            if t % 150 == 0 {
+                let target = waypoints[(t / 150) % 4];
+                c.set_steering(Steering::Toward { target, speed: 1.2 })
+                    .unwrap();
+            }
+            if t % 400 == 200 {
+                c.set_steering(Steering::Along {
+                    direction: [-1.0, 0.5],
+                    speed: 0.8,
+                })
+                .unwrap();
+            }
+            if t % 500 == 0 {
+                c.set_style_by_name(if t % 1000 == 0 { "idle" } else { "walk" })
+                    .unwrap();
+            }
+            if t % 700 == 0 {
+                c.set_control(Control {
+                    velocity: Some([0.3, 0.5]),
+                    ..walk
+                })
+                .unwrap();
+            }
+            k += c.advance(0.02).unwrap() as usize;
+            c.interpolated_pose(c.alpha(), &mut pose).unwrap();
+            let _ = (c.control(), c.steering(), c.control_vector());
+            if t % 997 == 0 {
+                c.snapshot(&mut snap).unwrap();
+                c.advance(0.1).unwrap();
+                c.restore(&snap).unwrap();
+            }
+        }
+        c.set_steering(Steering::Off).unwrap();
+        c.tick();
+        c.prime(&rotations, &hips, 4).unwrap();
+        c.reset(0, 5).unwrap();
+        c.set_control(Control::NONE).unwrap();
+        c.tick();
+        // Error paths.
+        assert!(
+            c.set_control(Control {
+                style: Some(9),
+                ..walk
+            })
+            .is_err()
+        );
+        assert!(
+            c.set_control(Control {
+                velocity: Some([f32::NAN, 0.0]),
+                ..walk
+            })
+            .is_err()
+        );
+        assert!(
+            c.set_control(Control {
+                turn: Some(f32::INFINITY),
+                ..walk
+            })
+            .is_err()
+        );
+        assert!(c.set_style_by_name("jump").is_err());
+        assert!(
+            c.set_steering(Steering::Along {
+                direction: [0.0, 0.0],
+                speed: 1.0
+            })
+            .is_err()
+        );
+        assert!(
+            c.set_steering(Steering::Toward {
+                target: [f32::NAN, 0.0],
+                speed: 1.0
+            })
+            .is_err()
+        );
+        assert!(
+            c.set_steering(Steering::Toward {
+                target: [0.0, 0.0],
+                speed: -1.0
+            })
+            .is_err()
+        );
+        assert!(k > 1_000);
+    });
+    assert_eq!(n, 0, "control and steering allocated {n} times");
+    assert_eq!(c.fault_ticks(), 0);
+    // A model without control refuses commands without allocating.
+    let mut plain = Character::new(Arc::new(fixture::dfn_sized_model()), &seeded(0, 1)).unwrap();
+    let ((), n) = counted(|| {
+        assert!(plain.set_control(walk).is_err());
+        assert!(plain.set_style_by_name("walk").is_err());
+        assert!(
+            plain
+                .set_steering(Steering::Toward {
+                    target: [1.0, 0.0],
+                    speed: 1.0
+                })
+                .is_err()
+        );
+        plain.set_control(Control::NONE).unwrap();
+        plain.set_steering(Steering::Off).unwrap();
+        plain.tick();
+    });
+    assert_eq!(n, 0, "a model without control allocated {n} times");
 }
 
 /// Default options starting from seed state `seed_state` with RNG seed `rng_seed`.

@@ -17,6 +17,14 @@ static_assert(std::is_same<decltype(&dfn_character_advance),
               "C linkage, C types");
 static_assert(std::is_standard_layout<dfn_character_options>::value, "a plain C struct");
 static_assert(DFN_MAX_PREFIX_FRAMES == 65536, "the priming limit");
+static_assert(sizeof(dfn_control) == 24, "dfn_control is 6 words, no padding");
+static_assert(offsetof(dfn_control, velocity) == 8 && offsetof(dfn_control, turn) == 20,
+              "style, has_velocity, velocity, has_turn, turn");
+static_assert(sizeof(dfn_steering) == 16, "kind, xz, speed");
+static_assert(DFN_STYLE_NONE == -1 && DFN_STEERING_OFF == 0, "the defaults");
+static_assert(std::is_same<decltype(&dfn_character_steer_toward),
+                           dfn_status (*)(dfn_character *, float, float, float)>::value,
+              "C linkage, C types");
 
 // A tiny RAII wrapper, as a C++ engine would write one.
 struct Character {

@@ -1,5 +1,6 @@
 //! `dfn_character`: one stream of generated motion.
 
+use crate::control::{control_from_c, dfn_control};
 use crate::error::{Failure, dfn_status, fail};
 use crate::model::{dfn_model, dfn_transform, too_small, unknown_seed_name};
 use crate::ptr::{self, arg, arg_mut, out};
@@ -15,8 +16,8 @@ use std::ffi::c_char;
 /// Lifetime: created by `dfn_character_new`, freed by `dfn_character_free`. The character keeps
 /// its model alive, so freeing the model first is safe.
 /// Memory: everything it needs is allocated at creation; from then on advancing, ticking,
-/// reading poses, priming, resetting, snapshot and restore allocate nothing, also when they
-/// fail.
+/// reading poses, priming, resetting, control and steering, snapshot and restore allocate
+/// nothing, also when they fail.
 pub struct dfn_character {
     pub(crate) inner: Character,
 }
@@ -127,6 +128,10 @@ pub struct dfn_character_options {
     /// Most ticks one `dfn_character_advance` call runs, `1..=100000` (default 30). Can be
     /// changed later with `dfn_character_set_max_ticks_per_advance`.
     pub max_ticks_per_advance: u32,
+    /// The command from the first tick on (see `dfn_control`; default: none, which every model
+    /// accepts; a model without control accepts only that). Can be changed later with
+    /// `dfn_character_set_control`.
+    pub control: dfn_control,
 }
 
 impl Default for dfn_character_options {
@@ -142,12 +147,13 @@ impl Default for dfn_character_options {
             temperature: d.temperature,
             foot_lock: d.foot_lock as i32,
             max_ticks_per_advance: d.max_ticks_per_advance,
+            control: d.control.into(),
         }
     }
 }
 
 /// Fill `*options` with the defaults: seed state 0, RNG seed 0, temperature 1, foot lock on,
-/// 30 ticks per advance, no name, no prefix. Overwrites every field.
+/// 30 ticks per advance, no name, no prefix, no control. Overwrites every field.
 ///
 /// Errors: `DFN_ERR_NULL`.
 ///
@@ -168,14 +174,16 @@ pub unsafe extern "C" fn dfn_character_options_default(
 /// Create a character of `model` set up by `*options` (see `dfn_character_options`): it
 /// starts from a seed state (the first tick has run, so a pose is available at once) or is
 /// primed from a prefix (the pose is the prefix's last frame), with the options' RNG seed,
-/// temperature, foot lock and tick cap. Allocates the character's memory (the only allocation
-/// of its life). On success stores the handle in `*out` (free it with `dfn_character_free`).
+/// temperature, foot lock, tick cap and control. Allocates the character's memory (the only
+/// allocation of its life). On success stores the handle in `*out` (free it with
+/// `dfn_character_free`).
 ///
 /// Errors: `DFN_ERR_NULL` (also for one prefix pointer NULL and the other not),
 /// `DFN_ERR_UNKNOWN_SEED_STATE` (the message lists the model's seed states for a name),
 /// `DFN_ERR_INVALID_ARG` (temperature or tick cap out of range, a name not UTF-8, both a name
-/// and a prefix, `prefix_frames` 0 or more than `DFN_MAX_PREFIX_FRAMES`), `DFN_ERR_NON_FINITE`
-/// (the prefix holds NaN, infinity or a zero quaternion).
+/// and a prefix, `prefix_frames` 0 or more than `DFN_MAX_PREFIX_FRAMES`, a control the model
+/// cannot take: see `dfn_character_set_control`), `DFN_ERR_NON_FINITE` (the prefix holds NaN,
+/// infinity or a zero quaternion; the control a NaN or infinite value).
 ///
 /// # Safety
 /// `model` must be a live model handle; `options` valid for a read of a
@@ -237,6 +245,7 @@ pub unsafe extern "C" fn dfn_character_new(
             temperature: o.temperature,
             foot_lock: o.foot_lock != 0,
             max_ticks_per_advance: o.max_ticks_per_advance,
+            control: control_from_c(&o.control, &m.inner, "options.control")?,
         };
         let c = Character::new(m.inner.clone(), &options).map_err(|e| match (e, start) {
             (Error::UnknownSeedState, Start::SeedStateName(name)) => {
@@ -266,7 +275,8 @@ pub unsafe extern "C" fn dfn_character_free(character: *mut dfn_character) {
 
 /// Restart from seed state `seed_state_index` with RNG seed `rng_seed`: GRU state from the
 /// model, root at the origin facing +Z, tick counter 0, then run the first tick. Keeps the
-/// temperature and the tick cap. Allocation-free. On failure the character is unchanged.
+/// temperature, the foot lock, the tick cap, the control and the steering. Allocation-free. On
+/// failure the character is unchanged.
 ///
 /// Errors: `DFN_ERR_NULL`, `DFN_ERR_UNKNOWN_SEED_STATE`.
 ///
@@ -293,8 +303,9 @@ pub unsafe extern "C" fn dfn_character_reset(
 /// Layout: `rotations` holds `frames * joint_count` local joint rotations `[x, y, z, w]`,
 /// frame-major (frame 0's joints 0..J-1, then frame 1's...), where joint 0's rotation is the
 /// hips' *world* rotation; `hips` holds `frames` world hips positions `[x, y, z]` (metres,
-/// Y up). The GRU state is rebuilt from the prefix; the current pose becomes the prefix's last
-/// frame and the root continues from it. Allocation-free.
+/// Y up). The GRU state is rebuilt from the prefix (the model's posterior sees no control over
+/// it); the current pose becomes the prefix's last frame and the root continues from it. The
+/// control and steering are kept. Allocation-free.
 ///
 /// Errors (the character is then unchanged): `DFN_ERR_NULL`, `DFN_ERR_INVALID_ARG` (`frames`
 /// 0 or more than `DFN_MAX_PREFIX_FRAMES`), `DFN_ERR_NON_FINITE` (NaN, infinity or a zero
@@ -757,9 +768,9 @@ pub unsafe extern "C" fn dfn_character_snapshot_size(
 }
 
 /// Copy the character's complete state (GRU state, RNG, accumulated time, counters, roots,
-/// poses, settings) into `buf` (`len` bytes, at least `dfn_character_snapshot_size`) and store
-/// the bytes written in `*written`. The bytes are portable (little-endian) and carry the
-/// model's fingerprint and a checksum. Allocation-free.
+/// poses, settings, foot lock, control and steering) into `buf` (`len` bytes, at least
+/// `dfn_character_snapshot_size`) and store the bytes written in `*written`. The bytes are
+/// portable (little-endian) and carry the model's fingerprint and a checksum. Allocation-free.
 ///
 /// Errors: `DFN_ERR_NULL`, `DFN_ERR_BUFFER_TOO_SMALL` (nothing written).
 ///

@@ -31,11 +31,14 @@ mod model;
 
 mod character;
 
+mod control;
+
 mod rig;
 
 mod ptr;
 
 pub use character::*;
+pub use control::*;
 pub use error::{DFN_ERROR_MESSAGE_MAX, dfn_status};
 pub use model::*;
 pub use rig::*;
@@ -129,7 +132,8 @@ pub extern "C" fn dfn_status_name(status: u32) -> *const c_char {
 /// and are at most `DFN_ERROR_MESSAGE_MAX - 1` bytes of UTF-8; a longer message is cut at a
 /// character boundary and ends with `...`.
 ///
-/// String-copy rules (shared with `dfn_model_joint_name` and `dfn_model_seed_state_name`):
+/// String-copy rules (shared with `dfn_model_joint_name`, `dfn_model_seed_state_name` and
+/// `dfn_model_style_name`):
 /// - If `len` > the message length: copies the message and a NUL, sets `*written` to the
 ///   message length (without the NUL) and returns `DFN_OK`.
 /// - Otherwise: copies the longest prefix that fits in `len - 1` bytes without splitting a

@@ -455,6 +455,17 @@ fn options_default_matches_the_rust_defaults() {
         ),
         (0, 1.0, 1, 30)
     );
+    assert_eq!(d.control, dfn_rt::Control::NONE);
+    assert_eq!(
+        o.control,
+        dfn_control {
+            style: DFN_STYLE_NONE,
+            has_velocity: 0,
+            velocity: [0.0; 2],
+            has_turn: 0,
+            turn: 0.0
+        }
+    );
 }
 
 #[test]
@@ -499,6 +510,7 @@ fn options_set_up_the_stream_like_the_rust_api() {
             temperature,
             foot_lock: foot_lock != 0,
             max_ticks_per_advance: cap,
+            control: dfn_rt::Control::NONE,
         };
         let mut r = Character::new(model.clone(), &ro).unwrap();
         // SAFETY: a live character, valid out pointers; freed once.
@@ -824,5 +836,289 @@ fn seeded(seed_state: usize, rng_seed: u64) -> dfn_rt::CharacterOptions<'static>
         start: dfn_rt::Start::SeedState(seed_state),
         rng_seed,
         ..Default::default()
+    }
+}
+
+#[test]
+fn control_layouts_match_the_header() {
+    use std::mem::{align_of, offset_of, size_of};
+    assert_eq!(size_of::<dfn_control>(), 24);
+    assert_eq!(align_of::<dfn_control>(), 4);
+    assert_eq!(offset_of!(dfn_control, style), 0);
+    assert_eq!(offset_of!(dfn_control, has_velocity), 4);
+    assert_eq!(offset_of!(dfn_control, velocity), 8);
+    assert_eq!(offset_of!(dfn_control, has_turn), 16);
+    assert_eq!(offset_of!(dfn_control, turn), 20);
+    assert_eq!(size_of::<dfn_steering>(), 16);
+    assert_eq!(offset_of!(dfn_steering, xz), 4);
+    assert_eq!(offset_of!(dfn_steering, speed), 12);
+    assert_eq!(define("DFN_STYLE_NONE"), "-1");
+    assert_eq!(define("DFN_STEERING_OFF"), "0");
+    assert_eq!(define("DFN_STEERING_TOWARD"), "1");
+    assert_eq!(define("DFN_STEERING_ALONG"), "2");
+    assert_eq!(define("DFN_STEERING_MAX_SPEED"), "20.0");
+    assert_eq!(DFN_STEERING_MAX_SPEED, dfn_rt::Steering::MAX_SPEED);
+    for line in [
+        "typedef struct dfn_control {",
+        "    int32_t style;",
+        "    int32_t has_velocity;",
+        "    float velocity[2];",
+        "    int32_t has_turn;",
+        "    float turn;\n} dfn_control;",
+        "typedef struct dfn_steering {",
+        "    uint32_t kind;",
+        "    float xz[2];",
+        "    float speed;\n} dfn_steering;",
+        "    struct dfn_control control;\n} dfn_character_options;",
+    ] {
+        assert!(HEADER.contains(line), "header lacks {line:?}");
+    }
+}
+
+#[test]
+fn style_queries_match_the_rust_model() {
+    let bytes = control_bytes();
+    let rust = Model::from_bytes(&bytes).unwrap();
+    let m = load(&bytes);
+    let plain = load(&tiny_bytes());
+    // SAFETY: live models; valid out pointers and buffers; freed once.
+    unsafe {
+        let mut n = 99usize;
+        assert_eq!(dfn_model_style_count(m, &mut n), dfn_status::DFN_OK);
+        assert_eq!(n, 2);
+        assert_eq!(name_of(dfn_model_style_name, m, 0), "idle");
+        assert_eq!(name_of(dfn_model_style_name, m, 1), "walk");
+        let walk = CString::new("walk").unwrap();
+        assert_eq!(
+            dfn_model_style_index(m, walk.as_ptr(), &mut n),
+            dfn_status::DFN_OK
+        );
+        assert_eq!(n, 1);
+        for (i, style) in rust.control().unwrap().styles.iter().enumerate() {
+            let (mut speed, mut turn) = ([9.0f32; 3], [9.0f32; 3]);
+            assert_eq!(
+                dfn_model_style_ranges(m, i, speed.as_mut_ptr(), turn.as_mut_ptr()),
+                dfn_status::DFN_OK
+            );
+            assert_eq!(&speed[..2], &style.speed);
+            assert_eq!(&turn[..2], &style.turn);
+            assert_eq!((speed[2], turn[2]), (9.0, 9.0), "two floats each");
+        }
+        assert_eq!(dfn_model_style_count(plain, &mut n), dfn_status::DFN_OK);
+        assert_eq!(n, 0, "a model without control has no styles");
+        dfn_model_free(m);
+        dfn_model_free(plain);
+    }
+}
+
+fn c_control(c: *const dfn_character) -> dfn_control {
+    let mut k = dfn_control {
+        style: 77,
+        has_velocity: 77,
+        velocity: [7.0; 2],
+        has_turn: 77,
+        turn: 7.0,
+    };
+    // SAFETY: live character, valid out pointer.
+    assert_eq!(
+        unsafe { dfn_character_control(c, &mut k) },
+        dfn_status::DFN_OK
+    );
+    k
+}
+
+fn c_steering(c: *const dfn_character) -> dfn_steering {
+    let mut s = dfn_steering {
+        kind: 77,
+        xz: [7.0; 2],
+        speed: 7.0,
+    };
+    // SAFETY: live character, valid out pointer.
+    assert_eq!(
+        unsafe { dfn_character_steering(c, &mut s) },
+        dfn_status::DFN_OK
+    );
+    s
+}
+
+#[test]
+fn control_and_steering_match_the_rust_api_bit_for_bit() {
+    use dfn_rt::{Control, Steering};
+    let bytes = control_bytes();
+    let model = Arc::new(Model::from_bytes(&bytes).unwrap());
+    let m = load(&bytes);
+    let walk = Control {
+        style: Some(1),
+        velocity: Some([0.2, 1.1]),
+        turn: Some(-0.4),
+    };
+    let mut o = options(1, 21);
+    o.control = walk.into();
+    let c = character_with(m, &o);
+    let mut r = Character::new(
+        model.clone(),
+        &dfn_rt::CharacterOptions {
+            control: walk,
+            ..seeded(1, 21)
+        },
+    )
+    .unwrap();
+    assert_eq!(c_snapshot(c), rust_snapshot(&r));
+    let idle = CString::new("idle").unwrap();
+    let mut n = 0u32;
+    // SAFETY: for the whole block: live handles, valid pointers; freed once.
+    unsafe {
+        for t in 0..300 {
+            match t {
+                30 => {
+                    let k = dfn_control {
+                        style: 0,
+                        has_velocity: 0,
+                        velocity: [f32::NAN; 2], // ignored: no velocity command
+                        has_turn: 1,
+                        turn: 0.3,
+                    };
+                    assert_eq!(dfn_character_set_control(c, &k), dfn_status::DFN_OK);
+                    r.set_control(Control {
+                        style: Some(0),
+                        velocity: None,
+                        turn: Some(0.3),
+                    })
+                    .unwrap();
+                }
+                60 => {
+                    assert_eq!(
+                        dfn_character_steer_toward(c, 2.0, -3.0, 1.3),
+                        dfn_status::DFN_OK
+                    );
+                    r.set_steering(Steering::Toward {
+                        target: [2.0, -3.0],
+                        speed: 1.3,
+                    })
+                    .unwrap();
+                }
+                90 => {
+                    let walk = CString::new("walk").unwrap();
+                    assert_eq!(
+                        dfn_character_set_style_by_name(c, walk.as_ptr()),
+                        dfn_status::DFN_OK
+                    );
+                    r.set_style_by_name("walk").unwrap();
+                }
+                150 => {
+                    assert_eq!(
+                        dfn_character_steer_along(c, -1.0, 0.25, 0.9),
+                        dfn_status::DFN_OK
+                    );
+                    r.set_steering(Steering::Along {
+                        direction: [-1.0, 0.25],
+                        speed: 0.9,
+                    })
+                    .unwrap();
+                }
+                200 => {
+                    assert_eq!(
+                        dfn_character_set_style_by_name(c, idle.as_ptr()),
+                        dfn_status::DFN_OK
+                    );
+                    r.set_style_by_name("idle").unwrap();
+                }
+                250 => {
+                    assert_eq!(dfn_character_steer_off(c), dfn_status::DFN_OK);
+                    r.set_steering(Steering::Off).unwrap();
+                }
+                _ => {}
+            }
+            assert_eq!(c_control(c), r.control().into(), "tick {t}");
+            assert_eq!(c_steering(c), r.steering().into(), "tick {t}");
+            assert_eq!(dfn_character_advance(c, 0.034, &mut n), dfn_status::DFN_OK);
+            assert_eq!(n, r.advance(0.034).unwrap());
+            assert_eq!(c_snapshot(c), rust_snapshot(&r), "tick {t}");
+            assert_eq!(c_state(c), rust_state(&r), "tick {t}");
+        }
+        dfn_character_free(c);
+        dfn_model_free(m);
+    }
+}
+
+#[test]
+fn control_getters_report_what_was_set() {
+    let m = load(&control_bytes());
+    let c = character(m, 2);
+    // SAFETY: live handles, valid pointers; freed once.
+    unsafe {
+        assert_eq!(c_control(c), dfn_control::default());
+        assert_eq!(c_control(c).style, DFN_STYLE_NONE);
+        assert_eq!(
+            c_steering(c),
+            dfn_steering {
+                kind: DFN_STEERING_OFF,
+                xz: [0.0; 2],
+                speed: 0.0
+            }
+        );
+        let k = dfn_control {
+            style: 1,
+            has_velocity: 5, // any non-zero value
+            velocity: [0.5, -0.25],
+            has_turn: 0,
+            turn: 123.0, // ignored
+        };
+        assert_eq!(dfn_character_set_control(c, &k), dfn_status::DFN_OK);
+        assert_eq!(
+            c_control(c),
+            dfn_control {
+                style: 1,
+                has_velocity: 1,
+                velocity: [0.5, -0.25],
+                has_turn: 0,
+                turn: 0.0
+            }
+        );
+        assert_eq!(
+            dfn_character_steer_toward(c, 1.0, 2.0, 0.0),
+            dfn_status::DFN_OK
+        );
+        assert_eq!(
+            c_steering(c),
+            dfn_steering {
+                kind: DFN_STEERING_TOWARD,
+                xz: [1.0, 2.0],
+                speed: 0.0
+            }
+        );
+        assert_eq!(
+            dfn_character_steer_along(c, 0.0, -1.0, DFN_STEERING_MAX_SPEED),
+            dfn_status::DFN_OK
+        );
+        assert_eq!(
+            c_steering(c),
+            dfn_steering {
+                kind: DFN_STEERING_ALONG,
+                xz: [0.0, -1.0],
+                speed: 20.0
+            }
+        );
+        // The snapshot carries both.
+        let snap = c_snapshot(c);
+        let other = character(m, 9);
+        assert_eq!(
+            dfn_character_restore(other, snap.as_ptr(), snap.len()),
+            dfn_status::DFN_OK
+        );
+        assert_eq!(c_control(other), c_control(c));
+        assert_eq!(c_steering(other), c_steering(c));
+        let mut n = 0;
+        for _ in 0..20 {
+            assert_eq!(dfn_character_advance(c, 0.05, &mut n), dfn_status::DFN_OK);
+            assert_eq!(
+                dfn_character_advance(other, 0.05, &mut n),
+                dfn_status::DFN_OK
+            );
+            assert_eq!(c_state(c), c_state(other));
+        }
+        dfn_character_free(other);
+        dfn_character_free(c);
+        dfn_model_free(m);
     }
 }

@@ -989,3 +989,422 @@ fn bad_snapshots() {
     assert_eq!(restore(&f.snap), DFN_OK);
     f.still_works();
 }
+
+/// A character of the controllable fixture with a control and a steering set.
+struct ControlFixture {
+    m: *mut dfn_model,
+    c: *mut dfn_character,
+}
+
+impl ControlFixture {
+    fn new() -> ControlFixture {
+        let m = load(&control_bytes());
+        let c = character(m, 1);
+        let k = dfn_control {
+            style: 1,
+            has_velocity: 1,
+            velocity: [0.0, 1.0],
+            has_turn: 1,
+            turn: 0.2,
+        };
+        // SAFETY: live character, valid pointer.
+        unsafe {
+            assert_eq!(dfn_character_set_control(c, &k), DFN_OK);
+            assert_eq!(dfn_character_steer_toward(c, 1.0, 2.0, 1.0), DFN_OK);
+        }
+        ControlFixture { m, c }
+    }
+
+    /// The complete state: snapshot bytes, control and steering.
+    fn state(&self) -> (Vec<u8>, dfn_control, dfn_steering) {
+        let mut size = 0;
+        let mut w = 0;
+        let mut k = dfn_control::default();
+        let mut s = dfn_steering {
+            kind: 9,
+            xz: [0.0; 2],
+            speed: 0.0,
+        };
+        // SAFETY: live character; buffers as sized.
+        unsafe {
+            assert_eq!(dfn_character_snapshot_size(self.c, &mut size), DFN_OK);
+            let mut b = vec![0u8; size];
+            assert_eq!(
+                dfn_character_snapshot(self.c, b.as_mut_ptr(), size, &mut w),
+                DFN_OK
+            );
+            assert_eq!(dfn_character_control(self.c, &mut k), DFN_OK);
+            assert_eq!(dfn_character_steering(self.c, &mut s), DFN_OK);
+            (b, k, s)
+        }
+    }
+}
+
+impl Drop for ControlFixture {
+    fn drop(&mut self) {
+        // SAFETY: both handles are live and freed once.
+        unsafe {
+            dfn_character_free(self.c);
+            dfn_model_free(self.m);
+        }
+    }
+}
+
+#[test]
+fn null_for_every_pointer_argument_of_the_control_functions() {
+    let f = ControlFixture::new();
+    let (m, c) = (f.m, f.c);
+    let before = f.state();
+    let name = CString::new("walk").unwrap();
+    let k = dfn_control::default();
+    let mut ko = dfn_control {
+        style: 42,
+        ..Default::default()
+    };
+    let mut so = dfn_steering {
+        kind: 42,
+        xz: [0.0; 2],
+        speed: 0.0,
+    };
+    let mut sz = 0usize;
+    let mut two = [7.0f32; 2];
+    let mut two_b = [7.0f32; 2];
+    let mut buf = [0u8; 64];
+    let bp: *mut c_char = buf.as_mut_ptr().cast();
+    // SAFETY: for the whole block: every non-NULL pointer is valid for what the header requires.
+    unsafe {
+        let fname = "dfn_model_style_count";
+        null_arg(dfn_model_style_count(null(), &mut sz), fname, "model");
+        null_arg(dfn_model_style_count(m, null_mut()), fname, "count");
+        let fname = "dfn_model_style_name";
+        null_arg(
+            dfn_model_style_name(null(), 0, bp, 64, &mut sz),
+            fname,
+            "model",
+        );
+        null_arg(
+            dfn_model_style_name(m, 0, bp, 64, null_mut()),
+            fname,
+            "written",
+        );
+        null_arg(
+            dfn_model_style_name(m, 0, null_mut(), 64, &mut sz),
+            fname,
+            "buf",
+        );
+        let fname = "dfn_model_style_index";
+        null_arg(
+            dfn_model_style_index(null(), name.as_ptr(), &mut sz),
+            fname,
+            "model",
+        );
+        null_arg(dfn_model_style_index(m, null(), &mut sz), fname, "name");
+        null_arg(
+            dfn_model_style_index(m, name.as_ptr(), null_mut()),
+            fname,
+            "index",
+        );
+        let fname = "dfn_model_style_ranges";
+        let (a, b) = (two.as_mut_ptr(), two_b.as_mut_ptr());
+        null_arg(dfn_model_style_ranges(null(), 0, a, b), fname, "model");
+        null_arg(dfn_model_style_ranges(m, 0, null_mut(), b), fname, "speed");
+        null_arg(dfn_model_style_ranges(m, 0, a, null_mut()), fname, "turn");
+        let fname = "dfn_character_set_control";
+        null_arg(
+            dfn_character_set_control(null_mut(), &k),
+            fname,
+            "character",
+        );
+        null_arg(dfn_character_set_control(c, null()), fname, "control");
+        let fname = "dfn_character_control";
+        null_arg(dfn_character_control(null(), &mut ko), fname, "character");
+        null_arg(dfn_character_control(c, null_mut()), fname, "control");
+        let fname = "dfn_character_set_style_by_name";
+        null_arg(
+            dfn_character_set_style_by_name(null_mut(), name.as_ptr()),
+            fname,
+            "character",
+        );
+        null_arg(dfn_character_set_style_by_name(c, null()), fname, "name");
+        null_arg(
+            dfn_character_steer_toward(null_mut(), 0.0, 0.0, 1.0),
+            "dfn_character_steer_toward",
+            "character",
+        );
+        null_arg(
+            dfn_character_steer_along(null_mut(), 1.0, 0.0, 1.0),
+            "dfn_character_steer_along",
+            "character",
+        );
+        null_arg(
+            dfn_character_steer_off(null_mut()),
+            "dfn_character_steer_off",
+            "character",
+        );
+        let fname = "dfn_character_steering";
+        null_arg(dfn_character_steering(null(), &mut so), fname, "character");
+        null_arg(dfn_character_steering(c, null_mut()), fname, "steering");
+        // Misaligned pointers.
+        let words = [0u64; 8];
+        let bad = words.as_ptr().cast::<u8>().add(1).cast::<dfn_control>();
+        let s = dfn_character_set_control(c, bad);
+        expect_err(s, DFN_ERR_INVALID_ARG, &["'control' is not aligned"]);
+    }
+    // Nothing was written, nothing changed.
+    assert_eq!((sz, two, two_b), (0, [7.0; 2], [7.0; 2]));
+    assert_eq!((ko.style, so.kind), (42, 42));
+    assert_eq!(f.state(), before);
+}
+
+#[test]
+fn bad_controls_and_steering_are_refused_and_change_nothing() {
+    let f = ControlFixture::new();
+    let c = f.c;
+    let before = f.state();
+    let good = before.1;
+    let jump = CString::new("jump").unwrap();
+    let set = |k: dfn_control| {
+        // SAFETY: live character, valid pointer.
+        unsafe { dfn_character_set_control(c, &k) }
+    };
+    // SAFETY: for the whole block: live handles, valid pointers.
+    unsafe {
+        for style in [2, 64, i32::MAX] {
+            expect_err(
+                set(dfn_control { style, ..good }),
+                DFN_ERR_INVALID_ARG,
+                &[&format!(
+                    "dfn_character_set_control: invalid argument: unknown style index {style} in \
+                     control.style (the model has 2 styles)"
+                )],
+            );
+        }
+        for style in [-2, i32::MIN] {
+            expect_err(
+                set(dfn_control { style, ..good }),
+                DFN_ERR_INVALID_ARG,
+                &[&format!(
+                    "control.style is {style}: neither a style index nor DFN_STYLE_NONE (-1)"
+                )],
+            );
+        }
+        for (v, i) in [([f32::NAN, 0.0], 0), ([0.0, f32::INFINITY], 1)] {
+            expect_err(
+                set(dfn_control {
+                    velocity: v,
+                    ..good
+                }),
+                DFN_ERR_NON_FINITE,
+                &[&format!(
+                    "dfn_character_set_control: control velocity holds a non-finite or \
+                     degenerate value at index {i}"
+                )],
+            );
+        }
+        for t in [f32::NAN, f32::NEG_INFINITY] {
+            expect_err(
+                set(dfn_control { turn: t, ..good }),
+                DFN_ERR_NON_FINITE,
+                &["dfn_character_set_control: control turn holds a non-finite"],
+            );
+        }
+        expect_err(
+            dfn_character_set_style_by_name(c, jump.as_ptr()),
+            DFN_ERR_INVALID_ARG,
+            &[
+                "dfn_character_set_style_by_name: invalid argument: unknown style \"jump\"; the \
+                 model has: \"idle\", \"walk\"",
+            ],
+        );
+        let bad = [0xffu8, 0];
+        expect_err(
+            dfn_character_set_style_by_name(c, bad.as_ptr().cast()),
+            DFN_ERR_INVALID_ARG,
+            &["argument 'name' is not valid UTF-8"],
+        );
+        for (x, z) in [(f32::NAN, 0.0), (0.0, f32::INFINITY)] {
+            expect_err(
+                dfn_character_steer_toward(c, x, z, 1.0),
+                DFN_ERR_NON_FINITE,
+                &["dfn_character_steer_toward: steering target holds a non-finite"],
+            );
+            expect_err(
+                dfn_character_steer_along(c, x, z, 1.0),
+                DFN_ERR_NON_FINITE,
+                &["dfn_character_steer_along: steering direction holds a non-finite"],
+            );
+        }
+        expect_err(
+            dfn_character_steer_along(c, 0.0, -0.0, 1.0),
+            DFN_ERR_INVALID_ARG,
+            &["dfn_character_steer_along: invalid argument: steering direction must not be zero"],
+        );
+        for speed in [-0.1, 20.5, f32::NAN, f32::INFINITY] {
+            let msg = "invalid argument: steering speed must be finite and within 0..=20 m/s";
+            expect_err(
+                dfn_character_steer_toward(c, 1.0, 1.0, speed),
+                DFN_ERR_INVALID_ARG,
+                &["dfn_character_steer_toward", msg],
+            );
+            expect_err(
+                dfn_character_steer_along(c, 1.0, 1.0, speed),
+                DFN_ERR_INVALID_ARG,
+                &["dfn_character_steer_along", msg],
+            );
+        }
+        // Queries of styles that do not exist.
+        let mut i = 99usize;
+        let s = dfn_model_style_index(f.m, jump.as_ptr(), &mut i);
+        expect_err(
+            s,
+            DFN_ERR_INVALID_ARG,
+            &[
+                "dfn_model_style_index: invalid argument: unknown style \"jump\"; ",
+                "the model has: \"idle\", \"walk\"",
+            ],
+        );
+        let mut buf = [7u8; 16];
+        let s = dfn_model_style_name(f.m, 2, buf.as_mut_ptr().cast(), 16, &mut i);
+        expect_err(
+            s,
+            DFN_ERR_INVALID_ARG,
+            &["dfn_model_style_name: style index 2 is out of range (the model has 2)"],
+        );
+        let s = dfn_model_style_name(f.m, 1, buf.as_mut_ptr().cast(), 3, &mut i);
+        expect_err(
+            s,
+            DFN_ERR_BUFFER_TOO_SMALL,
+            &["style name needs 5 bytes, got 3"],
+        );
+        assert_eq!((i, &buf[..3]), (5, &b"wa\0"[..]));
+        i = 99;
+        let (mut sp, mut tu) = ([7.0f32; 2], [7.0f32; 2]);
+        let s = dfn_model_style_ranges(f.m, 2, sp.as_mut_ptr(), tu.as_mut_ptr());
+        expect_err(s, DFN_ERR_INVALID_ARG, &["style index 2 is out of range"]);
+        assert_eq!((i, sp, tu), (99, [7.0; 2], [7.0; 2]));
+        // A bad control in the options creates nothing.
+        let mut out = null_mut();
+        let mut o = options(0, 1);
+        o.control = dfn_control {
+            style: 5,
+            ..Default::default()
+        };
+        expect_err(
+            dfn_character_new(f.m, &o, &mut out),
+            DFN_ERR_INVALID_ARG,
+            &[
+                "dfn_character_new: invalid argument: ",
+                "unknown style index 5 in options.control.style",
+            ],
+        );
+        o.control = dfn_control {
+            has_turn: 1,
+            turn: f32::NAN,
+            ..Default::default()
+        };
+        expect_err(
+            dfn_character_new(f.m, &o, &mut out),
+            DFN_ERR_NON_FINITE,
+            &["dfn_character_new: control turn"],
+        );
+        assert!(out.is_null());
+    }
+    assert_eq!(f.state(), before, "refused commands changed the character");
+    // A flag of 0 means "no command": its value is not looked at.
+    let free = dfn_control {
+        style: DFN_STYLE_NONE,
+        has_velocity: 0,
+        velocity: [f32::NAN; 2],
+        has_turn: 0,
+        turn: f32::INFINITY,
+    };
+    assert_eq!(set(free), DFN_OK);
+    let mut n = 0;
+    // SAFETY: live character.
+    assert_eq!(unsafe { dfn_character_advance(c, 0.5, &mut n) }, DFN_OK);
+}
+
+#[test]
+fn a_model_without_control_refuses_commands() {
+    let f = Fixture::new();
+    let c = f.c;
+    let before = f.state();
+    let walk = CString::new("walk").unwrap();
+    let take_none = "this model takes no control";
+    // SAFETY: for the whole block: live handles, valid pointers.
+    unsafe {
+        let mut n = 9usize;
+        assert_eq!(dfn_model_style_count(f.m, &mut n), DFN_OK);
+        assert_eq!(n, 0);
+        for style in [0, 1] {
+            let k = dfn_control {
+                style,
+                ..Default::default()
+            };
+            expect_err(
+                dfn_character_set_control(c, &k),
+                DFN_ERR_INVALID_ARG,
+                &["dfn_character_set_control: invalid argument: ", take_none],
+            );
+        }
+        let k = dfn_control {
+            has_velocity: 1,
+            velocity: [1.0, 0.0],
+            ..Default::default()
+        };
+        expect_err(
+            dfn_character_set_control(c, &k),
+            DFN_ERR_INVALID_ARG,
+            &[take_none],
+        );
+        expect_err(
+            dfn_character_set_style_by_name(c, walk.as_ptr()),
+            DFN_ERR_INVALID_ARG,
+            &["dfn_character_set_style_by_name", take_none],
+        );
+        expect_err(
+            dfn_character_steer_toward(c, 1.0, 1.0, 1.0),
+            DFN_ERR_INVALID_ARG,
+            &["dfn_character_steer_toward", take_none],
+        );
+        expect_err(
+            dfn_character_steer_along(c, 1.0, 1.0, 1.0),
+            DFN_ERR_INVALID_ARG,
+            &["dfn_character_steer_along", take_none],
+        );
+        expect_err(
+            dfn_model_style_index(f.m, walk.as_ptr(), &mut n),
+            DFN_ERR_INVALID_ARG,
+            &["unknown style \"walk\": this model takes no control (it has no styles)"],
+        );
+        let mut buf = [0u8; 8];
+        expect_err(
+            dfn_model_style_name(f.m, 0, buf.as_mut_ptr().cast(), 8, &mut n),
+            DFN_ERR_INVALID_ARG,
+            &["style index 0 is out of range (the model has 0)"],
+        );
+        let (mut a, mut b) = ([0.0f32; 2], [0.0f32; 2]);
+        expect_err(
+            dfn_model_style_ranges(f.m, 0, a.as_mut_ptr(), b.as_mut_ptr()),
+            DFN_ERR_INVALID_ARG,
+            &["out of range"],
+        );
+        let mut out = null_mut();
+        let mut o = options(0, 1);
+        o.control.style = 0;
+        expect_err(
+            dfn_character_new(f.m, &o, &mut out),
+            DFN_ERR_INVALID_ARG,
+            &["dfn_character_new", take_none],
+        );
+        assert!(out.is_null());
+        // Asking for nothing is fine.
+        assert_eq!(
+            dfn_character_set_control(c, &dfn_control::default()),
+            DFN_OK
+        );
+        assert_eq!(dfn_character_steer_off(c), DFN_OK);
+    }
+    assert_eq!(f.state(), before);
+    f.still_works();
+}

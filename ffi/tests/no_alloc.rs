@@ -4,7 +4,8 @@
 //! model queries and the last-error message, and (after `dfn_rig_load_*` and
 //! `dfn_rig_scratch_new`) `dfn_rig_apply` and the rig queries, on their success *and* error
 //! paths (NULL arguments, bad numbers, small buffers, bad snapshots, a scratch of another rig),
-//! must allocate zero times.
+//! must allocate zero times; so must the control surface (styles, `dfn_character_set_control`,
+//! `_set_style_by_name`, steering, and ticking while steering) on a controllable model.
 //!
 //! Allocations are counted per thread (the test harness's other threads do not count).
 
@@ -318,5 +319,178 @@ fn per_tick_surface_allocates_nothing() {
         dfn_rig_free(other_rig);
         dfn_character_free(c);
         dfn_model_free(m);
+    }
+}
+
+#[test]
+fn control_surface_allocates_nothing() {
+    // The controllable fixture at the real DFN sizes.
+    let m = load(&dfn_sized_control_bytes());
+    let plain = load(&dfn_sized_bytes());
+    let mut o = options(1, 3);
+    o.control = dfn_control {
+        style: 1,
+        has_velocity: 1,
+        velocity: [0.0, 1.0],
+        has_turn: 1,
+        turn: 0.1,
+    };
+    let c = character_with(m, &o);
+    let p = character(plain, 3);
+    let j = 24;
+    let mut pose = vec![ID; j];
+    let mut root = ID;
+    let mut size = 0usize;
+    // SAFETY: live character, valid out pointer.
+    unsafe { dfn_character_snapshot_size(c, &mut size) };
+    let mut snap = vec![0u8; size];
+    let mut name = [0u8; 64];
+    // Warm up once outside the count: the first use of a thread-local on this thread.
+    // SAFETY: live character; NaN is rejected.
+    unsafe { dfn_character_advance(c, f64::NAN, null_mut()) };
+    let waypoints = [(2.0f32, 0.0f32), (2.0, 2.0), (0.0, 2.0), (0.0, 0.0)];
+
+    let (errors, n) = counted(|| {
+        let mut errors = 0usize;
+        let mut e = |s: dfn_status| {
+            assert_ne!(s, DFN_OK);
+            errors += 1;
+        };
+        // SAFETY: for the whole block: live handles; every buffer is as large as the length
+        // passed, except where a call is meant to fail.
+        unsafe {
+            let mut z = 0usize;
+            let (mut sp, mut tu) = ([0.0f32; 2], [0.0f32; 2]);
+            assert_eq!(dfn_model_style_count(m, &mut z), DFN_OK);
+            assert_eq!(
+                dfn_model_style_name(m, 1, name.as_mut_ptr().cast(), 64, &mut z),
+                DFN_OK
+            );
+            assert_eq!(dfn_model_style_index(m, c"walk".as_ptr(), &mut z), DFN_OK);
+            assert_eq!(
+                dfn_model_style_ranges(m, 1, sp.as_mut_ptr(), tu.as_mut_ptr()),
+                DFN_OK
+            );
+            let mut k = dfn_control::default();
+            let mut st = dfn_steering {
+                kind: 0,
+                xz: [0.0; 2],
+                speed: 0.0,
+            };
+            for t in 0..1_500 {
+                if t % 100 == 0 {
+                    let (x, zz) = waypoints[(t / 100) % 4];
+                    assert_eq!(dfn_character_steer_toward(c, x, zz, 1.2), DFN_OK);
+                }
+                if t % 300 == 150 {
+                    assert_eq!(dfn_character_steer_along(c, -1.0, 0.5, 0.8), DFN_OK);
+                }
+                if t % 250 == 0 {
+                    let style = if t % 500 == 0 { c"idle" } else { c"walk" };
+                    assert_eq!(dfn_character_set_style_by_name(c, style.as_ptr()), DFN_OK);
+                }
+                if t % 350 == 0 {
+                    assert_eq!(dfn_character_control(c, &mut k), DFN_OK);
+                    k.velocity = [0.3, 0.5];
+                    assert_eq!(dfn_character_set_control(c, &k), DFN_OK);
+                }
+                let mut ran = 0u32;
+                assert_eq!(dfn_character_advance(c, 0.02, &mut ran), DFN_OK);
+                let mut a = 0.0f32;
+                assert_eq!(dfn_character_alpha(c, &mut a), DFN_OK);
+                assert_eq!(
+                    dfn_character_interpolated_pose(c, a, pose.as_mut_ptr(), j, &mut root),
+                    DFN_OK
+                );
+                assert_eq!(dfn_character_steering(c, &mut st), DFN_OK);
+                if t % 397 == 0 {
+                    let mut w = 0;
+                    assert_eq!(
+                        dfn_character_snapshot(c, snap.as_mut_ptr(), size, &mut w),
+                        DFN_OK
+                    );
+                    assert_eq!(dfn_character_advance(c, 0.1, &mut ran), DFN_OK);
+                    assert_eq!(dfn_character_restore(c, snap.as_ptr(), size), DFN_OK);
+                }
+            }
+            assert_eq!(dfn_character_steer_off(c), DFN_OK);
+            assert_eq!(dfn_character_tick(c), DFN_OK);
+            assert_eq!(dfn_character_reset(c, 0, 5), DFN_OK);
+            assert_eq!(
+                dfn_character_set_control(c, &dfn_control::default()),
+                DFN_OK
+            );
+            // Error paths.
+            let bad = |f: fn(&mut dfn_control)| {
+                let mut k = dfn_control::default();
+                f(&mut k);
+                k
+            };
+            e(dfn_character_set_control(c, &bad(|k| k.style = 9)));
+            e(dfn_character_set_control(c, &bad(|k| k.style = -5)));
+            e(dfn_character_set_control(
+                c,
+                &bad(|k| {
+                    k.has_velocity = 1;
+                    k.velocity = [f32::NAN, 0.0];
+                }),
+            ));
+            e(dfn_character_set_control(
+                c,
+                &bad(|k| {
+                    k.has_turn = 1;
+                    k.turn = f32::INFINITY;
+                }),
+            ));
+            e(dfn_character_set_control(c, null()));
+            e(dfn_character_set_style_by_name(c, c"jump".as_ptr()));
+            e(dfn_character_steer_along(c, 0.0, 0.0, 1.0));
+            e(dfn_character_steer_toward(c, f32::NAN, 0.0, 1.0));
+            e(dfn_character_steer_toward(c, 0.0, 0.0, -1.0));
+            e(dfn_character_steer_off(null_mut()));
+            e(dfn_character_control(c, null_mut()));
+            e(dfn_character_steering(null(), &mut st));
+            e(dfn_model_style_index(m, c"jump".as_ptr(), &mut z));
+            e(dfn_model_style_name(
+                m,
+                9,
+                name.as_mut_ptr().cast(),
+                64,
+                &mut z,
+            ));
+            e(dfn_model_style_name(
+                m,
+                1,
+                name.as_mut_ptr().cast(),
+                2,
+                &mut z,
+            ));
+            e(dfn_model_style_ranges(
+                m,
+                9,
+                sp.as_mut_ptr(),
+                tu.as_mut_ptr(),
+            ));
+            // A model without control.
+            e(dfn_character_set_control(p, &bad(|k| k.style = 0)));
+            e(dfn_character_set_style_by_name(p, c"walk".as_ptr()));
+            e(dfn_character_steer_toward(p, 1.0, 0.0, 1.0));
+            e(dfn_model_style_index(plain, c"walk".as_ptr(), &mut z));
+            assert_eq!(dfn_character_steer_off(p), DFN_OK);
+            assert_eq!(dfn_character_tick(p), DFN_OK);
+        }
+        errors
+    });
+    assert_eq!(
+        n, 0,
+        "the control surface allocated {n} times ({errors} error paths)"
+    );
+    assert_eq!(errors, 20);
+    // SAFETY: live handles, freed once.
+    unsafe {
+        dfn_character_free(c);
+        dfn_character_free(p);
+        dfn_model_free(m);
+        dfn_model_free(plain);
     }
 }

@@ -24,22 +24,30 @@ fn ranges(spec: &ControlSpec, style: Option<usize>) -> ([f32; 2], [f32; 2]) {
     }
 }
 
-/// `velocity` (facing frame, m/s) with its speed scaled down to at most the range's `hi`.
+/// `velocity` (facing frame, m/s) with its speed scaled down to at most the range's `hi`
+/// (its direction kept; also for speeds whose square overflows `f32`).
 pub fn clamp_velocity(spec: &ControlSpec, style: Option<usize>, velocity: [f32; 2]) -> [f32; 2] {
     let hi = ranges(spec, style).0[1];
-    let speed = (velocity[0] * velocity[0] + velocity[1] * velocity[1]).sqrt();
-    if speed > hi && speed > 0.0 {
-        let k = hi / speed;
-        [velocity[0] * k, velocity[1] * k]
+    // Scaled by the larger component first, so no square overflows: speed = m * n.
+    let m = velocity[0].abs().max(velocity[1].abs());
+    if !(m > 0.0 && m.is_finite()) {
+        return velocity;
+    }
+    let (x, z) = (velocity[0] / m, velocity[1] / m);
+    let n = (x * x + z * z).sqrt();
+    if m > hi / n {
+        let k = hi / n;
+        [x * k, z * k]
     } else {
         velocity
     }
 }
 
-/// `turn` (rad/s) clamped to the range.
+/// `turn` (rad/s) clamped to the range (by `max` and `min`: never panics, unlike
+/// `f32::clamp`).
 pub fn clamp_turn(spec: &ControlSpec, style: Option<usize>, turn: f32) -> f32 {
     let r = ranges(spec, style).1;
-    turn.clamp(r[0], r[1])
+    turn.max(r[0]).min(r[1])
 }
 
 /// Whether `style` (or, with none, any style) has locomotion in the data.

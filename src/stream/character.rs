@@ -102,8 +102,9 @@ impl Character {
     /// allocation of its life).
     ///
     /// Errors: [`Error::UnknownSeedState`], [`Error::InvalidArgument`] (temperature or tick cap
-    /// out of range, a bad prefix, a control the model cannot take), [`Error::NonFinite`] and [`Error::PrefixTooLong`] (a bad
-    /// prefix).
+    /// out of range, a bad prefix, a control the model cannot take: see
+    /// [`set_control`](Self::set_control)), [`Error::NonFinite`] (a bad prefix or control) and
+    /// [`Error::PrefixTooLong`].
     pub fn new(model: Arc<Model>, options: &CharacterOptions<'_>) -> Result<Character, Error> {
         check_temperature(options.temperature)?;
         check_max_ticks(options.max_ticks_per_advance)?;
@@ -111,9 +112,7 @@ impl Character {
         c.temperature = options.temperature;
         c.max_ticks = options.max_ticks_per_advance;
         c.lock.enabled = options.foot_lock && c.model.manifest().contacts.is_some();
-        if options.control != super::Control::NONE {
-            c.set_control(options.control)?;
-        }
+        c.set_control(options.control)?;
         let seed = options.rng_seed;
         match options.start {
             Start::SeedState(i) => c.reset(i, seed)?,
@@ -171,7 +170,8 @@ impl Character {
 
     /// Restart from seed state `seed_state` with RNG seed `rng_seed`: GRU state from the model,
     /// root at the origin facing +Z, tick counter 0, then run the first tick. Keeps the
-    /// settings (temperature, foot lock, tick cap). Allocation-free.
+    /// settings (temperature, foot lock, tick cap) and the [`control`](Self::control) and
+    /// [`steering`](Self::steering). Allocation-free.
     pub fn reset(&mut self, seed_state: usize, rng_seed: u64) -> Result<(), Error> {
         let seed = self
             .model
@@ -194,6 +194,8 @@ impl Character {
         self.ticks = 0;
         self.faults = 0;
         self.lock.clear();
+        // The root moved: a steering's command with it.
+        self.encode_control();
     }
 
     /// The shared model.
@@ -298,9 +300,6 @@ impl Character {
 
     /// Run exactly one tick now (independent of the accumulator). Allocation-free.
     pub fn tick(&mut self) {
-        if self.steering != super::Steering::Off {
-            self.encode_control();
-        }
         let scale = self.sampling();
         let model = &*self.model;
         step::generate(
@@ -341,6 +340,10 @@ impl Character {
         self.root = self.cur_root;
         self.root.integrate(r[0], r[1], r[2]);
         self.ticks += 1;
+        if self.steering != super::Steering::Off {
+            // Steering is evaluated from the root the next tick starts at.
+            self.encode_control();
+        }
     }
 
     /// Foot lock, part 1: replace the previous tick's root step by one fitted to the contact
@@ -557,7 +560,10 @@ impl Character {
     /// joint 0's is the hips' *world* rotation), `hips` the `T` world hips positions (metres,
     /// Y up). Frames are at the model rate. The GRU state is rebuilt from zero by running the
     /// inference path over the prefix (PoseEnc, trajectory encoder, posterior means); the
-    /// current pose becomes the prefix's last frame and the root continues from it.
+    /// current pose becomes the prefix's last frame and the root continues from it. The
+    /// posterior sees no control over the prefix (the primed state depends on the prefix
+    /// alone); the [`control`](Self::control) and [`steering`](Self::steering) are kept and
+    /// apply from the next tick.
     ///
     /// Rejected without changing the character: an empty prefix, one of more than
     /// [`MAX_PREFIX_FRAMES`] frames ([`Error::PrefixTooLong`]), mismatched lengths, and NaN,
@@ -605,6 +611,10 @@ impl Character {
         }
         self.h.fill(0.0);
         self.restart(RootMotion::default(), rng_seed);
+        // The posterior sees no control over the prefix (every group dropped, a case the
+        // trainer's dropout covers; docs/control.md): the primed state depends on the prefix
+        // alone. The control is encoded again below, for the first generated tick.
+        self.control_vec.fill(0.0);
         let mut yaw = [0.0f32; 2];
         let mut done = 0;
         for i in 0..t_len {
@@ -646,6 +656,7 @@ impl Character {
         self.root.integrate(root_vel[0], root_vel[1], root_vel[2]);
         self.prev.copy_from_slice(&self.cur);
         self.update_world();
+        self.encode_control();
         Ok(())
     }
 
@@ -733,5 +744,12 @@ impl Character {
     #[cfg(feature = "internals")]
     pub fn latent_s(&self) -> &[f32] {
         self.sc.s()
+    }
+
+    /// The root transform the next tick's pose will stand at (steering is evaluated from it;
+    /// feature `internals`).
+    #[cfg(feature = "internals")]
+    pub fn next_root(&self) -> RootMotion {
+        self.root
     }
 }

@@ -54,8 +54,9 @@ pub const MAX_PREFIX_FRAMES: usize = 1 << 16;
 /// ```
 ///
 /// The default is the model's first seed state, RNG seed 0, temperature 1 (the model's own
-/// [`sampling`](crate::Model::sampling)), foot lock on (for a model with foot contacts) and
-/// [`DEFAULT_MAX_TICKS_PER_ADVANCE`] ticks per [`advance`](super::Character::advance).
+/// [`sampling`](crate::Model::sampling)), foot lock on (for a model with foot contacts),
+/// [`DEFAULT_MAX_TICKS_PER_ADVANCE`] ticks per [`advance`](super::Character::advance) and no
+/// control ([`Control::NONE`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CharacterOptions<'a> {
     /// Where the stream starts (default: seed state 0).
@@ -75,9 +76,10 @@ pub struct CharacterOptions<'a> {
     /// Most ticks one [`advance`](super::Character::advance) call runs, `1..=100000` (default
     /// [`DEFAULT_MAX_TICKS_PER_ADVANCE`]).
     pub max_ticks_per_advance: u32,
-    /// The command from the first tick on (default: none; see [`Control`] and
-    /// `docs/control.md`). A model without control accepts only the default. Can be changed
-    /// later with [`Character::set_control`](super::Character::set_control).
+    /// The command from the first tick on (default: [`Control::NONE`]; see [`Control`] and
+    /// `docs/control.md`), checked as [`Character::set_control`](super::Character::set_control)
+    /// checks it: a model without control accepts only the default. Can be changed later with
+    /// `set_control`, `set_style_by_name` and `set_steering`.
     pub control: Control,
 }
 

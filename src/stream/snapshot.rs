@@ -1,17 +1,22 @@
 //! Snapshot and restore of a character's complete state into caller bytes.
 //!
-//! Layout (little-endian): magic `DFNSNAP2`, the model fingerprint (`u64`), joint count and GRU
+//! Layout (little-endian): magic `DFNSNAP3`, the model fingerprint (`u64`), joint count and GRU
 //! state size (`u32` each), RNG state and stream (`u64`), tick and fault counters (`u64`),
 //! accumulator (`f64`), temperature (`f32`), tick cap (`u32`), three root transforms (next,
 //! current, previous: x, y, z, yaw as `f32`), the GRU state, the current and previous poses
 //! (7 `f32` per joint), the world positions (3 `f32` per joint), the foot-lock state (enabled and
 //! has-history flags as `u32`, the last decoded root step (3 `f32`), the previous contact points
 //! (`MAX_FEET * 2 * 3` `f32`), and per foot a pin: locked flag, target x/z, offset x/z, toe
-//! locked flag, toe target x/z, toe offset x/z, as `f32`),
-//! then an FNV-1a 64 checksum of everything before it. Restoring checks all of it before changing
-//! the character.
+//! locked flag, toe target x/z, toe offset x/z, as `f32`), the control (`docs/control.md`:
+//! style as `u32`, `u32::MAX` for none; velocity flag `u32` and x, z `f32`; turn flag `u32` and
+//! turn `f32`; steering kind `u32`, 0 off, 1 toward, 2 along, its x, z and speed `f32`; values
+//! of absent groups are 0), then an FNV-1a 64 checksum of everything before it. Restoring checks
+//! all of it (the control and steering as [`Character::set_control`] and
+//! [`Character::set_steering`] do) before changing the character. `DFNSNAP2` (before the
+//! control) and `DFNSNAP1` (before the foot lock) snapshots are rejected.
 
 use super::character::Character;
+use super::control::{Control, Steering, check_control, check_steering};
 use super::foot_lock::{FootLock, Hold, POINTS};
 use super::pose::Transform;
 use crate::Error;
@@ -20,7 +25,7 @@ use crate::skeleton::RootMotion;
 use glam::{Vec2, Vec3};
 use rand_pcg::Pcg32;
 
-const MAGIC: [u8; 8] = *b"DFNSNAP2";
+const MAGIC: [u8; 8] = *b"DFNSNAP3";
 const FIXED: usize = 8 + 8 + 4 + 4 + 8 + 8 + 8 + 8 + 8 + 4 + 4 + 3 * 16;
 /// Foot-lock floats: step, previous contact points, pins.
 const LOCK_F32S: usize = 3 + MAX_FEET * POINTS * 3 + MAX_FEET * PIN_F32S;
@@ -28,6 +33,11 @@ const LOCK_F32S: usize = 3 + MAX_FEET * POINTS * 3 + MAX_FEET * PIN_F32S;
 const PIN_F32S: usize = 10;
 /// Foot-lock bytes: two `u32` flags and the floats.
 const LOCK: usize = 8 + 4 * LOCK_F32S;
+/// Control bytes: style, velocity flag and 2 floats, turn flag and 1 float, steering kind and
+/// 3 floats.
+const CONTROL: usize = 4 + 4 + 8 + 4 + 4 + 4 + 12;
+/// The style `u32` of "no style".
+const NO_STYLE: u32 = u32::MAX;
 
 struct Writer<'a> {
     buf: &'a mut [u8],
@@ -47,6 +57,24 @@ impl Writer<'_> {
     fn root(&mut self, r: &RootMotion) {
         self.f32s(&r.position);
         self.f32s(&[r.yaw]);
+    }
+    fn u32(&mut self, v: u32) {
+        self.put(&v.to_le_bytes());
+    }
+    fn control(&mut self, c: &Control, s: &Steering) {
+        // A style index is below MAX_STYLES (checked by set_control).
+        self.u32(c.style.map_or(NO_STYLE, |i| i as u32));
+        self.u32(c.velocity.is_some() as u32);
+        self.f32s(&c.velocity.unwrap_or([0.0; 2]));
+        self.u32(c.turn.is_some() as u32);
+        self.f32s(&[c.turn.unwrap_or(0.0)]);
+        let (kind, v, speed) = match *s {
+            Steering::Off => (0, [0.0; 2], 0.0),
+            Steering::Toward { target, speed } => (1, target, speed),
+            Steering::Along { direction, speed } => (2, direction, speed),
+        };
+        self.u32(kind);
+        self.f32s(&[v[0], v[1], speed]);
     }
 }
 
@@ -106,6 +134,45 @@ impl Reader<'_> {
         }
         Some(l)
     }
+    /// The control and steering, or `None` when a flag or kind is out of range or a value is
+    /// not finite (whether the model takes them is checked by the caller).
+    fn control(&mut self) -> Option<(Control, Steering)> {
+        let flag = |v: u32| (v <= 1).then_some(v == 1);
+        let style = match self.u32() {
+            NO_STYLE => None,
+            i => Some(i as usize),
+        };
+        let has_velocity = flag(self.u32())?;
+        let v = [self.f32(), self.f32()];
+        let has_turn = flag(self.u32())?;
+        let turn = self.f32();
+        let kind = self.u32();
+        let (x, z, speed) = (self.f32(), self.f32(), self.f32());
+        if ![v[0], v[1], turn, x, z, speed]
+            .iter()
+            .all(|f| f.is_finite())
+        {
+            return None;
+        }
+        let steering = match kind {
+            0 => Steering::Off,
+            1 => Steering::Toward {
+                target: [x, z],
+                speed,
+            },
+            2 => Steering::Along {
+                direction: [x, z],
+                speed,
+            },
+            _ => return None,
+        };
+        let control = Control {
+            style,
+            velocity: has_velocity.then_some(v),
+            turn: has_turn.then_some(turn),
+        };
+        Some((control, steering))
+    }
     fn pose(&mut self, out: &mut [Transform]) {
         for t in out {
             self.f32s(&mut t.rotation);
@@ -118,12 +185,12 @@ impl Character {
     /// Bytes needed by [`snapshot`](Self::snapshot) (fixed for a model).
     pub fn snapshot_len(&self) -> usize {
         let j = self.cur.len();
-        FIXED + 4 * (self.h.len() + 2 * 7 * j + 3 * j) + LOCK + 8
+        FIXED + 4 * (self.h.len() + 2 * 7 * j + 3 * j) + LOCK + CONTROL + 8
     }
 
-    /// Copy the complete state (GRU state, RNG, accumulator, counters, roots, poses, settings)
-    /// into `out`, returning the bytes written ([`snapshot_len`](Self::snapshot_len)).
-    /// Allocation-free.
+    /// Copy the complete state (GRU state, RNG, accumulator, counters, roots, poses, settings,
+    /// foot lock, control and steering) into `out`, returning the bytes written
+    /// ([`snapshot_len`](Self::snapshot_len)). Allocation-free.
     pub fn snapshot(&self, out: &mut [u8]) -> Result<usize, Error> {
         let n = self.snapshot_len();
         if out.len() < n {
@@ -166,6 +233,7 @@ impl Character {
             w.f32s(&[h.locked as u32 as f32, h.target.x, h.target.y]);
             w.f32s(&[h.offset.x, h.offset.y]);
         }
+        w.control(&self.control, &self.steering);
         let c = crate::model::checksum(&w.buf[..w.at]);
         w.put(&c.to_le_bytes());
         Ok(n)
@@ -212,12 +280,13 @@ impl Character {
         }
         // Check all floats are finite and the flags valid before touching the character.
         let start = r.at;
-        let lock_at = n - 8 - LOCK;
+        let control_at = n - 8 - CONTROL;
+        let lock_at = control_at - LOCK;
         let finite = |b: &[u8]| {
             b.chunks_exact(4)
                 .all(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]).is_finite())
         };
-        if !finite(&bytes[start..lock_at]) || !finite(&bytes[lock_at + 8..n - 8]) {
+        if !finite(&bytes[start..lock_at]) || !finite(&bytes[lock_at + 8..control_at]) {
             return Err(Error::Snapshot("holds non-finite values"));
         }
         let lock = Reader {
@@ -228,6 +297,18 @@ impl Character {
         .ok_or(Error::Snapshot("foot-lock flags out of range"))?;
         if lock.enabled && self.model.manifest().contacts.is_none() {
             return Err(Error::Snapshot("foot lock on for a model without contacts"));
+        }
+        let (control, steering) = Reader {
+            buf: bytes,
+            at: control_at,
+        }
+        .control()
+        .ok_or(Error::Snapshot("control flags or values out of range"))?;
+        let spec = self.model.control();
+        if check_control(spec, &control).is_err() || check_steering(spec, &steering).is_err() {
+            return Err(Error::Snapshot(
+                "a control or steering this model does not take",
+            ));
         }
         self.rng = Pcg32::from_state(state, stream);
         self.ticks = ticks;
@@ -245,6 +326,9 @@ impl Character {
             r.f32s(p);
         }
         self.lock = lock;
+        self.control = control;
+        self.steering = steering;
+        self.encode_control();
         Ok(())
     }
 }

@@ -27,6 +27,20 @@ pub fn dfn_sized_bytes() -> Vec<u8> {
     )
 }
 
+/// Bytes of the tiny controllable fixture (styles and seed states `idle`, `walk`).
+pub fn control_bytes() -> Vec<u8> {
+    fixture::control_model_bytes(fixture::tiny_dims(), &fixture::Hidden::tiny(), 1)
+}
+
+/// Bytes of the controllable fixture at the real DFN sizes.
+pub fn dfn_sized_control_bytes() -> Vec<u8> {
+    fixture::control_model_bytes(
+        fixture::dfn_default_dims(),
+        &fixture::Hidden::dfn_default(),
+        1,
+    )
+}
+
 /// Load model bytes through `dfn_model_load_bytes`, panicking with the message on failure.
 pub fn load(bytes: &[u8]) -> *mut dfn_model {
     let mut m = ptr::null_mut();

@@ -146,12 +146,24 @@ fn conditioned_generation_agrees_over_100_ticks() {
     man.control = Some(spec.clone());
     man.log_sigma_clamp = c.log_sigma_clamp;
     let model = dfn::Model::from_bytes(&w.to_bytes(&man)).unwrap();
-    let commands: [(Option<usize>, Option<[f32; 2]>, Option<f32>); 3] = [
-        (Some(1), Some([0.2, 1.3]), Some(-0.4)),
-        (None, Some([0.0, 0.9]), None),
-        (None, None, None),
+    let commands = [
+        dfn::Control {
+            style: Some(1),
+            velocity: Some([0.2, 1.3]),
+            turn: Some(-0.4),
+        },
+        dfn::Control {
+            velocity: Some([0.0, 0.9]),
+            ..Default::default()
+        },
+        dfn::Control::NONE,
     ];
-    for (style, velocity, turn) in commands {
+    for dfn::Control {
+        style,
+        velocity,
+        turn,
+    } in commands
+    {
         let mut cv = vec![0.0; nc];
         dfn::generator::control::encode(&spec, style, velocity, turn, &mut cv);
         let ct = tensor2(cv.clone(), [1, nc], &device);

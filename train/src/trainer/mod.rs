@@ -8,8 +8,10 @@
 
 mod ae;
 mod checkpoint;
+pub mod control;
 mod dynamics;
 mod log;
+pub mod monitor;
 mod optim;
 mod prepared;
 mod stats;
@@ -39,6 +41,8 @@ struct Ctx<'a> {
     ad: &'a Device,
     resume: bool,
     init: Option<&'a Tensors>,
+    /// Control targets (`None`: an unconditioned model).
+    control: Option<&'a control::ControlData>,
 }
 
 /// Train all stages (resuming from checkpoints in the work dir when `resume`) and export.
@@ -85,6 +89,18 @@ pub fn train(c: &TrainConfig, command: &str, resume: bool) -> Result<PathBuf, St
     };
     let mut rng = Pcg32::new(c.seed, 0xda7a);
     let init = checkpoint::init_tensors(c)?;
+    let ctl = c
+        .control
+        .as_ref()
+        .map(|k| control::ControlData::new(&p, c.dims.horizon, data::RATE_HZ as f32, k));
+    if let Some(k) = &ctl {
+        for s in &k.spec.styles {
+            eprintln!(
+                "control: style {:>8} {:5.2} min, speed {:.2}..{:.2} m/s, turn {:+.2}..{:+.2} rad/s",
+                s.name, s.minutes, s.speed[0], s.speed[1], s.turn[0], s.turn[1]
+            );
+        }
+    }
     let cx = Ctx {
         c,
         p: &p,
@@ -92,6 +108,7 @@ pub fn train(c: &TrainConfig, command: &str, resume: bool) -> Result<PathBuf, St
         ad: &ad,
         resume,
         init: init.as_ref(),
+        control: ctl.as_ref(),
     };
 
     // ---- Stage 1: pose auto-encoder.
@@ -106,13 +123,43 @@ pub fn train(c: &TrainConfig, command: &str, resume: bool) -> Result<PathBuf, St
     traj.enc.import("traj_enc", &tr_t, &device)?;
     let m_all = traj::future_all(&traj, &p, &z_all, &device, c);
     // ---- Stage 3: dynamics.
-    let dy_t = dynamics::stage(&cx, &z_all, &m_all, &mut rng)?;
+    // Rollout health at every checkpoint: warn when the run heads for a frozen or exploding
+    // model (docs/training.md).
+    let spec = ctl.as_ref().map(|k| &k.spec);
+    let monitor = |step: usize, dy: &Tensors| {
+        let mut t = ae_t.clone();
+        t.extend(
+            tr_t.iter()
+                .filter(|t| t.0.starts_with("traj_enc."))
+                .cloned(),
+        );
+        t.extend(dy.iter().cloned());
+        match export::unseeded_model(c, &p, spec, &t) {
+            Ok(m) => {
+                for h in monitor::check(std::sync::Arc::new(m), &p, c.seed_prefix_frames) {
+                    if let Some(w) = h.warning() {
+                        eprintln!("\nwarning: [dyn] step {step}: {w}");
+                    }
+                }
+            }
+            Err(e) => eprintln!("\nwarning: [dyn] step {step}: the networks make no model: {e}"),
+        }
+    };
+    let dy_t = dynamics::stage(&cx, &z_all, &m_all, &mut rng, &monitor)?;
     let mut all = ae_t.clone();
     all.extend(tr_t.into_iter().filter(|t| t.0.starts_with("traj_enc.")));
     all.extend(dy_t);
     let out = PathBuf::from(&c.out);
     let wall = t_all.elapsed().as_secs_f64();
-    export::export(c, &p, &all, command, wall, &out)?;
+    export::export(
+        c,
+        &p,
+        ctl.as_ref().map(|k| &k.spec),
+        &all,
+        command,
+        wall,
+        &out,
+    )?;
     eprintln!("exported {} after {:.1} min", out.display(), wall / 60.0);
     Ok(out)
 }

@@ -131,18 +131,7 @@ pub fn export(
     let model = Arc::new(dfn::Model::from_bytes(&bytes).map_err(|e| e.to_string())?);
     let mut w = writer(t, p);
     let mut seeds = Vec::new();
-    let mut classes: Vec<&str> = p.classes.iter().map(|s| s.as_str()).collect();
-    classes.sort_unstable();
-    for class in classes {
-        let Some(clip) = p
-            .data
-            .clips
-            .iter()
-            .filter(|k| !k.held_out && k.class == class)
-            .max_by_key(|k| k.frames())
-        else {
-            continue;
-        };
+    for (class, clip) in p.seed_clips() {
         let n = c.seed_prefix_frames.min(clip.frames());
         let j = p.data.skeleton.len();
         let start = dfn::Start::Prefix {

@@ -86,19 +86,8 @@ pub fn check(model: Arc<Model>, p: &Prepared, prefix_frames: usize) -> Vec<Healt
     let j = model.joint_count();
     let ticks = (ROLLOUT_S * rate) as usize;
     let win = (FROZEN_WINDOW_S * rate) as usize;
-    let mut classes: Vec<&str> = p.classes.iter().map(|s| s.as_str()).collect();
-    classes.sort_unstable();
     let mut out = Vec::new();
-    for class in classes {
-        let Some(clip) = p
-            .data
-            .clips
-            .iter()
-            .filter(|k| !k.held_out && k.class == class)
-            .max_by_key(|k| k.frames())
-        else {
-            continue;
-        };
+    for (class, clip) in p.seed_clips() {
         let n = prefix_frames.min(clip.frames());
         let options = CharacterOptions {
             start: Start::Prefix {

@@ -79,6 +79,24 @@ impl Prepared {
         self.class_weight = w.iter().map(|x| x / tot).collect();
     }
 
+    /// The longest training clip of every class, classes in name order: where the seed
+    /// states (and the training monitor's rollouts) start.
+    pub fn seed_clips(&self) -> Vec<(&str, &crate::data::Clip)> {
+        let mut classes: Vec<&str> = self.classes.iter().map(|s| s.as_str()).collect();
+        classes.sort_unstable();
+        classes
+            .into_iter()
+            .filter_map(|class| {
+                self.data
+                    .clips
+                    .iter()
+                    .filter(|k| !k.held_out && k.class == class)
+                    .max_by_key(|k| k.frames())
+                    .map(|clip| (class, clip))
+            })
+            .collect()
+    }
+
     /// Frames in all training clips.
     pub fn frames(&self) -> usize {
         self.clips.iter().map(|c| c.1).sum()

@@ -7,6 +7,10 @@ use dfn::{Character, Transform};
 use std::hint::black_box;
 use std::sync::Arc;
 
+#[path = "../tests/common/mod.rs"]
+mod common;
+use common::seeded;
+
 fn bench_tick(c: &mut Criterion) {
     let model = Arc::new(fixture::dfn_sized_model());
     println!(
@@ -101,12 +105,3 @@ fn bench_retarget(c: &mut Criterion) {
 
 criterion_group!(benches, bench_tick, bench_retarget);
 criterion_main!(benches);
-
-/// Default options starting from seed state `seed_state` with RNG seed `rng_seed`.
-fn seeded(seed_state: usize, rng_seed: u64) -> dfn::CharacterOptions<'static> {
-    dfn::CharacterOptions {
-        start: dfn::Start::SeedState(seed_state),
-        rng_seed,
-        ..Default::default()
-    }
-}

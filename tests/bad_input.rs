@@ -6,6 +6,9 @@ use dfn::model::ModelError;
 use dfn::{Character, Error, Model, Transform};
 use std::sync::Arc;
 
+mod common;
+use common::seeded;
+
 fn good() -> Vec<u8> {
     fixture::model_bytes(fixture::tiny_dims(), &Hidden::tiny(), &["idle", "walk"], 3)
 }
@@ -402,13 +405,4 @@ fn bad_options_are_refused() {
     // has them.
     let c = Character::new(m.clone(), &dfn::CharacterOptions::default()).unwrap();
     assert!(c.is_foot_lock_on());
-}
-
-/// Default options starting from seed state `seed_state` with RNG seed `rng_seed`.
-fn seeded(seed_state: usize, rng_seed: u64) -> dfn::CharacterOptions<'static> {
-    dfn::CharacterOptions {
-        start: dfn::Start::SeedState(seed_state),
-        rng_seed,
-        ..Default::default()
-    }
 }

@@ -9,17 +9,8 @@ use dfn::{Character, CharacterOptions, Control, Error, Start, Steering, fixture}
 use glam::{Quat, Vec3};
 use std::sync::Arc;
 
-fn bits(c: &Character) -> Vec<u32> {
-    let mut v: Vec<u32> = c
-        .pose()
-        .iter()
-        .flat_map(|t| t.rotation.iter().chain(&t.translation))
-        .map(|x| x.to_bits())
-        .collect();
-    v.extend(c.root_transform().translation.iter().map(|x| x.to_bits()));
-    v.extend(c.world_positions().iter().flatten().map(|x| x.to_bits()));
-    v
-}
+mod common;
+use common::{bits, seeded};
 
 /// The complete state of a character: its snapshot bytes.
 fn state(c: &Character) -> Vec<u8> {
@@ -30,14 +21,6 @@ fn state(c: &Character) -> Vec<u8> {
 
 fn controllable() -> Arc<dfn::Model> {
     Arc::new(fixture::tiny_control_model())
-}
-
-fn seeded(seed_state: usize, rng_seed: u64) -> CharacterOptions<'static> {
-    CharacterOptions {
-        start: Start::SeedState(seed_state),
-        rng_seed,
-        ..Default::default()
-    }
 }
 
 const WALK: Control = Control {

@@ -5,17 +5,8 @@ use dfn::Character;
 use dfn::fixture;
 use std::sync::Arc;
 
-fn bits(c: &Character) -> Vec<u32> {
-    let mut v: Vec<u32> = c
-        .pose()
-        .iter()
-        .flat_map(|t| t.rotation.iter().chain(&t.translation))
-        .map(|x| x.to_bits())
-        .collect();
-    v.extend(c.root_transform().translation.iter().map(|x| x.to_bits()));
-    v.extend(c.world_positions().iter().flatten().map(|x| x.to_bits()));
-    v
-}
+mod common;
+use common::{bits, seeded};
 
 fn model() -> Arc<dfn::Model> {
     Arc::new(fixture::dfn_sized_model())
@@ -185,13 +176,4 @@ fn default_options_start_from_the_first_seed_state_with_seed_0() {
         a.max_ticks_per_advance(),
         dfn::DEFAULT_MAX_TICKS_PER_ADVANCE
     );
-}
-
-/// Default options starting from seed state `seed_state` with RNG seed `rng_seed`.
-fn seeded(seed_state: usize, rng_seed: u64) -> dfn::CharacterOptions<'static> {
-    dfn::CharacterOptions {
-        start: dfn::Start::SeedState(seed_state),
-        rng_seed,
-        ..Default::default()
-    }
 }

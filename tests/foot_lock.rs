@@ -7,6 +7,9 @@ use dfn::model::ModelWriter;
 use dfn::{Character, Model};
 use std::sync::Arc;
 
+mod common;
+use common::seeded;
+
 fn sized() -> Arc<Model> {
     Arc::new(fixture::dfn_sized_model())
 }
@@ -163,14 +166,5 @@ fn bad_contacts_are_rejected_at_load() {
         let e = Model::from_bytes(&w.to_bytes(&man));
         assert!(e.is_err(), "case {i} was accepted");
         assert!(e.unwrap_err().to_string().contains("contacts"), "case {i}");
-    }
-}
-
-/// Default options starting from seed state `seed_state` with RNG seed `rng_seed`.
-fn seeded(seed_state: usize, rng_seed: u64) -> dfn::CharacterOptions<'static> {
-    dfn::CharacterOptions {
-        start: dfn::Start::SeedState(seed_state),
-        rng_seed,
-        ..Default::default()
     }
 }

@@ -10,7 +10,7 @@ use std::sync::Arc;
 
 mod common;
 
-use common::counted;
+use common::{counted, seeded};
 
 #[global_allocator]
 static GLOBAL: common::Counting = common::Counting;
@@ -227,13 +227,4 @@ fn control_and_steering_allocate_nothing() {
         plain.tick();
     });
     assert_eq!(n, 0, "a model without control allocated {n} times");
-}
-
-/// Default options starting from seed state `seed_state` with RNG seed `rng_seed`.
-fn seeded(seed_state: usize, rng_seed: u64) -> dfn::CharacterOptions<'static> {
-    dfn::CharacterOptions {
-        start: dfn::Start::SeedState(seed_state),
-        rng_seed,
-        ..Default::default()
-    }
 }

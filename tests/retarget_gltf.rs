@@ -17,6 +17,9 @@ use std::sync::Arc;
 mod shared_assets;
 use shared_assets::assets_dir;
 
+mod common;
+use common::seeded;
+
 fn shared_rig(name: &str) -> Option<GltfAsset> {
     let p = assets_dir()?.join(format!("gltf/{name}/{name}.glb"));
     Some(GltfAsset::load(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display())))
@@ -316,13 +319,4 @@ fn fox_is_refused_with_the_missing_bones() {
     };
     assert!(missing.contains(&"hips") && missing.contains(&"leftUpperLeg"));
     assert!(e.to_string().contains("leftUpperLeg"));
-}
-
-/// Default options starting from seed state `seed_state` with RNG seed `rng_seed`.
-fn seeded(seed_state: usize, rng_seed: u64) -> dfn::CharacterOptions<'static> {
-    dfn::CharacterOptions {
-        start: dfn::Start::SeedState(seed_state),
-        rng_seed,
-        ..Default::default()
-    }
 }

@@ -14,7 +14,7 @@ use std::sync::Arc;
 
 mod common;
 
-use common::counted;
+use common::{counted, seeded};
 
 #[global_allocator]
 static GLOBAL: common::Counting = common::Counting;
@@ -111,14 +111,5 @@ fn apply_allocates_nothing() {
             "SKIPPED CesiumMan part: {} not found (set DFN_ASSETS_DIR)",
             p.display()
         );
-    }
-}
-
-/// Default options starting from seed state `seed_state` with RNG seed `rng_seed`.
-fn seeded(seed_state: usize, rng_seed: u64) -> dfn::CharacterOptions<'static> {
-    dfn::CharacterOptions {
-        start: dfn::Start::SeedState(seed_state),
-        rng_seed,
-        ..Default::default()
     }
 }

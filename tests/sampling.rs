@@ -7,6 +7,9 @@ use dfn::model::{ModelError, ModelFile, Sampling};
 use dfn::{Character, Model};
 use std::sync::Arc;
 
+mod common;
+use common::seeded;
+
 fn stream(model: &Arc<Model>, temperature: f32, ticks: usize) -> Vec<[f32; 3]> {
     let mut c = Character::new(model.clone(), &seeded(0, 11)).unwrap();
     c.set_temperature(temperature).unwrap();
@@ -127,13 +130,4 @@ fn bad_scales_are_refused() {
         current: Sampling::MAX,
     });
     assert!(edge.is_ok());
-}
-
-/// Default options starting from seed state `seed_state` with RNG seed `rng_seed`.
-fn seeded(seed_state: usize, rng_seed: u64) -> dfn::CharacterOptions<'static> {
-    dfn::CharacterOptions {
-        start: dfn::Start::SeedState(seed_state),
-        rng_seed,
-        ..Default::default()
-    }
 }

@@ -830,15 +830,6 @@ fn last_error_message_copy_rules() {
     }
 }
 
-/// Default options starting from seed state `seed_state` with RNG seed `rng_seed`.
-fn seeded(seed_state: usize, rng_seed: u64) -> dfn_rt::CharacterOptions<'static> {
-    dfn_rt::CharacterOptions {
-        start: dfn_rt::Start::SeedState(seed_state),
-        rng_seed,
-        ..Default::default()
-    }
-}
-
 #[test]
 fn control_layouts_match_the_header() {
     use std::mem::{align_of, offset_of, size_of};

@@ -1441,12 +1441,3 @@ fn alpha_is_clamped_the_same_everywhere() {
         dfn_model_free(m);
     }
 }
-
-/// Default options starting from seed state `seed_state` with RNG seed `rng_seed`.
-fn seeded(seed_state: usize, rng_seed: u64) -> dfn_rt::CharacterOptions<'static> {
-    dfn_rt::CharacterOptions {
-        start: dfn_rt::Start::SeedState(seed_state),
-        rng_seed,
-        ..Default::default()
-    }
-}

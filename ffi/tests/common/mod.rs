@@ -119,3 +119,12 @@ pub const SENTINEL: dfn_transform = dfn_transform {
     rotation: [7.0; 4],
     translation: [7.0; 3],
 };
+
+/// Default options starting from seed state `seed_state` with RNG seed `rng_seed`.
+pub fn seeded(seed_state: usize, rng_seed: u64) -> dfn_rt::CharacterOptions<'static> {
+    dfn_rt::CharacterOptions {
+        start: dfn_rt::Start::SeedState(seed_state),
+        rng_seed,
+        ..Default::default()
+    }
+}

@@ -183,7 +183,8 @@ pub fn summarize(ds: &Dataset) -> (Vec<ClassRow>, Vec<FamilyRow>) {
     let mut families: Vec<FamilyRow> = fams.iter().map(|f| family_row(ds, f)).collect();
     for (i, f) in fams.iter().enumerate() {
         families[i].poses.extend(fams[..i].iter().flat_map(|g| {
-            shared_classes(ds, g, f)
+            let (ga, fb) = (ds.clips.iter(), ds.clips.iter());
+            shared_classes(ga.filter(|c| &c.family == g), fb.filter(|c| &c.family == f))
                 .into_iter()
                 .map(|cl| pose_row(ds, &cl, (g, None), (f, None)))
         }));
@@ -216,21 +217,24 @@ fn performers_of(ds: &Dataset, family: &str) -> Vec<String> {
     v.into_iter().map(|(s, _)| s.to_string()).collect()
 }
 
-/// Classes present in both families (or both performers of one family), sorted.
-fn shared_classes(ds: &Dataset, a: &str, b: &str) -> Vec<String> {
-    let classes = |f: &str| -> Vec<String> {
-        let mut v: Vec<String> = ds
-            .clips
-            .iter()
-            .filter(|c| c.family == f)
-            .map(|c| c.class.clone())
-            .collect();
-        v.sort();
-        v.dedup();
-        v
-    };
-    let cb = classes(b);
-    classes(a).into_iter().filter(|c| cb.contains(c)).collect()
+/// The classes of `clips`, sorted, each once.
+fn classes_of<'a>(clips: impl Iterator<Item = &'a Clip>) -> Vec<String> {
+    let mut v: Vec<String> = clips.map(|c| c.class.clone()).collect();
+    v.sort();
+    v.dedup();
+    v
+}
+
+/// The classes of `clips` that `other` has too (two families, or two performers), sorted.
+fn shared_classes<'a>(
+    clips: impl Iterator<Item = &'a Clip>,
+    other: impl Iterator<Item = &'a Clip>,
+) -> Vec<String> {
+    let cb = classes_of(other);
+    classes_of(clips)
+        .into_iter()
+        .filter(|c| cb.contains(c))
+        .collect()
 }
 
 /// Median, min and max.
@@ -450,18 +454,11 @@ fn family_row(ds: &Dataset, family: &str) -> FamilyRow {
     let mut poses = Vec::new();
     for (i, a) in perf.iter().enumerate() {
         for b in &perf[i + 1..] {
-            let classes = |p: &str| -> Vec<String> {
-                let mut v: Vec<String> = clips
-                    .iter()
-                    .filter(|c| c.subject == p)
-                    .map(|c| c.class.clone())
-                    .collect();
-                v.sort();
-                v.dedup();
-                v
-            };
-            let cb = classes(b);
-            for cl in classes(a).into_iter().filter(|c| cb.contains(c)) {
+            let (ca, cb) = (clips.iter().copied(), clips.iter().copied());
+            for cl in shared_classes(
+                ca.filter(|c| &c.subject == a),
+                cb.filter(|c| &c.subject == b),
+            ) {
                 poses.push(pose_row(ds, &cl, (family, Some(a)), (family, Some(b))));
             }
         }

@@ -42,7 +42,7 @@
 #define DFN_VERSION_MAJOR 0
 
 // Minor version of the library.
-#define DFN_VERSION_MINOR 1
+#define DFN_VERSION_MINOR 2
 
 // Patch version of the library.
 #define DFN_VERSION_PATCH 0
@@ -51,7 +51,7 @@
 // returns the library's value. A program built with header version H runs with library
 // version L when, while the major version is 0, H and L have the same major and minor version
 // (`H / 1000 == L / 1000`); from 1.0 on, the same major version and L's minor version >= H's.
-#define DFN_ABI_VERSION 1000
+#define DFN_ABI_VERSION 2000
 
 // Size in bytes, including the terminating NUL, of a buffer that holds any last-error message
 // in full. A longer message is cut when it is recorded, at a UTF-8 character boundary, and
@@ -254,6 +254,11 @@ typedef struct dfn_character_options {
     // accepts; a model without control accepts only that). Can be changed later with
     // `dfn_character_set_control`.
     struct dfn_control control;
+    // Non-zero (default 1): command tracking, which corrects the velocity and turn commands by
+    // what the root achieves so that a steady command is met (docs/control.md). 0: the
+    // commands reach the model as given. Can be changed later with
+    // `dfn_character_set_command_tracking`.
+    int32_t command_tracking;
 } dfn_character_options;
 
 // A character's steering as `dfn_character_steering` reports it: the Rust API's
@@ -290,7 +295,7 @@ extern "C" {
 // header's `DFN_ABI_VERSION` at start-up; the compatibility rule is at `DFN_ABI_VERSION`.
 uint32_t dfn_abi_version(void);
 
-// The library's version as a static NUL-terminated string, e.g. `"0.1.0"`. Never free it.
+// The library's version as a static NUL-terminated string, e.g. `"0.2.0"`. Never free it.
 const char *dfn_version(void);
 
 // The name of a status code as a static NUL-terminated string (`"DFN_ERR_NULL"`), or
@@ -468,7 +473,8 @@ dfn_status dfn_model_sampling(const struct dfn_model *model,
                               float *current);
 
 // Fill `*options` with the defaults: seed state 0, RNG seed 0, temperature 1, foot lock on,
-// 30 ticks per advance, no name, no prefix, no control. Overwrites every field.
+// 30 ticks per advance, no name, no prefix, no control, command tracking on. Overwrites every
+// field.
 //
 // Errors: `DFN_ERR_NULL`.
 //
@@ -886,6 +892,26 @@ dfn_status dfn_character_steer_off(struct dfn_character *character);
 // `character` must be a live character handle; `steering` valid for a write.
 dfn_status dfn_character_steering(const struct dfn_character *character,
                                   struct dfn_steering *steering);
+
+// Store whether command tracking runs in `*enabled` (1 = on, the default; 0 = off). Command
+// tracking corrects the velocity and turn commands by what the root achieves, so that a
+// steady command is met (docs/control.md).
+//
+// # Safety
+// `character` must be a live character handle; `enabled` valid for a write.
+dfn_status dfn_character_command_tracking(const struct dfn_character *character,
+                                          int32_t *enabled);
+
+// Turn command tracking on (`enabled` != 0) or off (0), from the next tick; turning it off
+// clears its corrections. Any model accepts it (a model without control has no commands to
+// track). Allocation-free.
+//
+// Errors: `DFN_ERR_NULL`.
+//
+// # Safety
+// `character` must be a live character handle not in use by another thread.
+dfn_status dfn_character_set_command_tracking(struct dfn_character *character,
+                                              int32_t enabled);
 
 // Load a glTF 2.0 rig (`.glb`, or `.gltf` with external buffers read relative to it or
 // `data:` URIs) and bind one of its skins to `model`'s canonical skeleton. On success stores a

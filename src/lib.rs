@@ -74,5 +74,5 @@ pub use error::Error;
 pub use stream::foot_lock;
 pub use stream::{
     Character, CharacterOptions, Control, DEFAULT_MAX_TICKS_PER_ADVANCE, MAX_PREFIX_FRAMES, Start,
-    Steering, Transform,
+    Steering, TRACKING_GAIN, TRACKING_LIMIT, Transform,
 };

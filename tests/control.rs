@@ -1,9 +1,10 @@
 //! Runtime control (`docs/control.md`): `Control` and `Steering` per character. A model without
 //! control refuses commands and streams as before; bad commands are refused without changing
 //! anything; control changes the stream deterministically; steering encodes the facing-frame
-//! command the trainer's data has; control and steering are part of the snapshot.
+//! command the trainer's data has; command tracking corrects the commands by the achieved root
+//! motion; control, steering and tracking are part of the snapshot.
 
-use dfn::generator::control::{clamp_turn, encode};
+use dfn::generator::control::{clamp_turn, clamped, encode, range_scales, write};
 use dfn::skeleton::RootMotion;
 use dfn::{Character, CharacterOptions, Control, Error, Start, Steering, fixture};
 use glam::{Quat, Vec3};
@@ -115,7 +116,12 @@ fn a_model_without_control_refuses_commands_and_streams_as_before() {
 #[test]
 fn bad_commands_are_refused_and_change_nothing() {
     let m = controllable();
-    let mut c = Character::new(m, &seeded(0, 3)).unwrap();
+    // Command tracking off: the clamping of the commands is checked on the plain vector.
+    let o = CharacterOptions {
+        command_tracking: false,
+        ..seeded(0, 3)
+    };
+    let mut c = Character::new(m, &o).unwrap();
     c.set_control(WALK).unwrap();
     let steer = Steering::Toward {
         target: [2.0, -1.0],
@@ -432,7 +438,13 @@ fn assert_close(a: &[f32], b: &[f32], what: &str) {
 fn steering_encodes_the_facing_frame_command() {
     let m = controllable();
     let spec = m.control().unwrap().clone();
-    let mut c = Character::new(m.clone(), &seeded(1, 7)).unwrap();
+    // Command tracking off: the vector is the steering's command alone (tracking's
+    // corrections are tested below).
+    let o = CharacterOptions {
+        command_tracking: false,
+        ..seeded(1, 7)
+    };
+    let mut c = Character::new(m.clone(), &o).unwrap();
     c.set_control(WALK).unwrap();
     for steering in [
         Steering::Toward {
@@ -627,7 +639,7 @@ fn snapshots_carry_control_and_steering() {
 fn patched(snap: &[u8], at: usize, v: [u8; 4]) -> Vec<u8> {
     let mut b = snap.to_vec();
     let n = b.len();
-    let base = n - 8 - 40;
+    let base = n - 8 - 56;
     b[base + at..base + at + 4].copy_from_slice(&v);
     let sum = dfn::model::checksum(&b[..n - 8]);
     b[n - 8..].copy_from_slice(&sum.to_le_bytes());
@@ -645,7 +657,7 @@ fn snapshots_with_bad_control_are_refused() {
     })
     .unwrap();
     let snap = state(&c);
-    assert_eq!(&snap[..8], b"DFNSNAP3");
+    assert_eq!(&snap[..8], b"DFNSNAP4");
     // The unpatched bytes restore (the patch helper is right).
     assert!(c.restore(&patched(&snap, 0, 1u32.to_le_bytes())).is_ok());
     assert_eq!(c.control().style, Some(1));
@@ -664,6 +676,10 @@ fn snapshots_with_bad_control_are_refused() {
         (32, f(f32::NAN), "direction"),
         (36, f(-1.0), "speed"),
         (36, f(Steering::MAX_SPEED * 2.0), "speed"),
+        (40, u(2), "tracking flag"),
+        (44, f(f32::NAN), "velocity correction"),
+        (48, f(1e6), "velocity correction out of range"),
+        (52, f(-1e6), "turn correction out of range"),
     ] {
         let bad = patched(&snap, at, v);
         assert!(
@@ -687,9 +703,122 @@ fn snapshots_with_bad_control_are_refused() {
         p.restore(&patched(&ps, 20, f(f32::NAN))),
         Err(Error::Snapshot(_))
     ));
+    assert!(matches!(
+        p.restore(&patched(&ps, 52, f(0.1))),
+        Err(Error::Snapshot(s)) if s.contains("corrections")
+    ));
     // The older layout is refused by its magic.
     let mut old = ps.clone();
-    old[..8].copy_from_slice(b"DFNSNAP2");
+    old[..8].copy_from_slice(b"DFNSNAP3");
     assert!(matches!(p.restore(&old), Err(Error::Snapshot(s)) if s.contains("magic")));
     p.restore(&ps).unwrap();
+}
+
+/// The root's facing-frame velocity and turn rate over one tick, computed here with glam.
+fn achieved_motion(prev: RootMotion, cur: RootMotion, dt: f32) -> ([f32; 2], f32) {
+    let d = Vec3::new(
+        cur.position[0] - prev.position[0],
+        0.0,
+        cur.position[2] - prev.position[2],
+    );
+    let local = Quat::from_rotation_y(-prev.yaw) * d / dt;
+    let w = dfn::skeleton::wrap_angle(cur.yaw - prev.yaw) / dt;
+    ([local.x, local.z], w)
+}
+
+#[test]
+fn command_tracking_integrates_the_error_of_the_achieved_motion() {
+    let m = controllable();
+    let spec = m.control().unwrap().clone();
+    let mut c = Character::new(m.clone(), &seeded(1, 3)).unwrap();
+    assert!(c.is_command_tracking_on(), "on by default");
+    c.set_control(WALK).unwrap();
+    let dt = c.tick_seconds() as f32;
+    let (v, w) = clamped(&spec, WALK.style, WALK.velocity, WALK.turn);
+    let (v, w) = (v.unwrap(), w.unwrap());
+    let s = range_scales(&spec, WALK.style);
+    let (lv, lw) = (dfn::TRACKING_LIMIT * s[0], dfn::TRACKING_LIMIT * s[1]);
+    // The corrections, integrated independently from the roots the character reports.
+    let (mut cv, mut cw) = ([0.0f32; 2], 0.0f32);
+    let mut prev = c.current_root();
+    let mut moved = 0;
+    for t in 0..200 {
+        c.tick();
+        let cur = c.current_root();
+        let (a, aw) = achieved_motion(prev, cur, dt);
+        let k = dfn::TRACKING_GAIN * dt;
+        for i in 0..2 {
+            cv[i] = (cv[i] + k * (v[i] - a[i])).clamp(-lv, lv);
+        }
+        cw = (cw + k * (w - aw)).clamp(-lw, lw);
+        prev = cur;
+        let mut want = vec![0.0; spec.len()];
+        write(
+            &spec,
+            WALK.style,
+            Some([v[0] + cv[0], v[1] + cv[1]]),
+            Some(w + cw),
+            &mut want,
+        );
+        assert_close(c.control_vector(), &want, &format!("tick {t}"));
+        moved += (cv != [0.0; 2]) as usize;
+    }
+    assert!(moved > 150, "the corrections move: {moved}");
+    // A snapshot carries the corrections: the restored copy continues bit for bit.
+    let snap = state(&c);
+    let mut d = Character::new(m.clone(), &seeded(0, 0)).unwrap();
+    d.restore(&snap).unwrap();
+    assert_eq!(d.control_vector(), c.control_vector());
+    for _ in 0..50 {
+        c.tick();
+        d.tick();
+        assert_eq!(bits(&c), bits(&d));
+    }
+    // Off: the corrections are cleared and the command reaches the model as given.
+    c.set_command_tracking(false);
+    assert!(!c.is_command_tracking_on());
+    let mut plain = vec![0.0; spec.len()];
+    encode(&spec, WALK.style, WALK.velocity, WALK.turn, &mut plain);
+    assert_eq!(c.control_vector(), &plain[..]);
+    c.tick();
+    assert_eq!(c.control_vector(), &plain[..]);
+    // A new style starts from no correction.
+    c.set_command_tracking(true);
+    for _ in 0..10 {
+        c.tick();
+    }
+    assert_ne!(c.control_vector(), &plain[..]);
+    c.set_style_by_name("idle").unwrap();
+    let mut idle = vec![0.0; spec.len()];
+    encode(&spec, Some(0), WALK.velocity, WALK.turn, &mut idle);
+    assert_eq!(c.control_vector(), &idle[..]);
+}
+
+#[test]
+fn tracking_off_in_the_options_streams_the_plain_commands() {
+    let m = controllable();
+    let o = CharacterOptions {
+        control: WALK,
+        command_tracking: false,
+        ..seeded(1, 5)
+    };
+    let mut a = Character::new(m.clone(), &o).unwrap();
+    let mut b = Character::new(
+        m,
+        &CharacterOptions {
+            control: WALK,
+            ..seeded(1, 5)
+        },
+    )
+    .unwrap();
+    assert!(!a.is_command_tracking_on());
+    let first = a.control_vector().to_vec();
+    let mut differ = false;
+    for _ in 0..60 {
+        a.tick();
+        b.tick();
+        assert_eq!(a.control_vector(), &first[..]);
+        differ |= bits(&a) != bits(&b);
+    }
+    assert!(differ, "tracking changes the stream");
 }

@@ -137,6 +137,7 @@ fn options_give_the_stream_of_configuring_then_restarting() {
                 foot_lock,
                 max_ticks_per_advance: cap,
                 control: dfn::Control::NONE,
+                command_tracking: true,
             };
             let mut a = Character::new(m.clone(), &options).unwrap();
             let mut b = Character::new(m.clone(), &seeded(0, 31)).unwrap();

@@ -40,6 +40,10 @@ pub struct EvalArgs {
     /// model with foot contacts).
     #[arg(long)]
     pub no_foot_lock: bool,
+    /// Measure how the model alone follows commands: turn off the runtime's command tracking
+    /// (on by default, `docs/control.md`).
+    #[arg(long)]
+    pub no_tracking: bool,
     /// Exit with an error when any target fails.
     #[arg(long)]
     pub strict: bool,
@@ -74,6 +78,7 @@ pub fn run(a: EvalArgs) -> Result<(), String> {
     opts.temperature = a.temperature;
     opts.sampling = a.sampling;
     opts.foot_lock = !a.no_foot_lock;
+    opts.command_tracking = !a.no_tracking;
     if let Some(n) = a.threads {
         opts.threads = n.clamp(1, 64);
     }

@@ -42,6 +42,10 @@ pub struct GenerateArgs {
     /// output, feet free to slide.
     #[arg(long)]
     no_foot_lock: bool,
+    /// Turn off command tracking (on by default, docs/control.md): the velocity and turn
+    /// commands reach the model as given instead of being corrected by what the root achieves.
+    #[arg(long)]
+    no_tracking: bool,
     /// Retarget onto this glTF rig (.glb or .gltf; humanoid, see docs/retarget.md); the output
     /// must then be .glb: the rig with the motion added as its first animation.
     #[arg(long)]
@@ -159,6 +163,7 @@ pub fn generate(a: GenerateArgs) -> Result<(), String> {
         temperature: a.temperature,
         foot_lock: !a.no_foot_lock,
         control: steer.control,
+        command_tracking: !a.no_tracking,
         ..Default::default()
     };
     let mut c = Character::new(m.clone(), &options).map_err(|e| match (e, start) {

@@ -1,4 +1,5 @@
-//! `dfn train --config FILE.ron [--resume]`: run the three training stages and export a model.
+//! `dfn train --config FILE.ron [--seed N] [--resume]`: run the three training stages and export
+//! a model.
 
 use std::path::PathBuf;
 
@@ -12,6 +13,11 @@ pub struct TrainArgs {
     /// stage in progress restarts at its last checkpoint with fresh optimiser state).
     #[arg(long)]
     pub resume: bool,
+    /// Train with this RNG seed instead of the config's (weights, window draws, noise): the
+    /// same recipe from another seed. The work directory and the model file get the suffix
+    /// `-seedN` (`out/train/x-seed7`, `assets/models/x-seed7.dfn`), so runs do not mix.
+    #[arg(long)]
+    pub seed: Option<u64>,
 }
 
 /// Run `dfn train` (this binary was built without the trainer: say how to get it).
@@ -27,10 +33,19 @@ pub fn run(a: TrainArgs) -> Result<(), String> {
 /// Run `dfn train`.
 #[cfg(feature = "train")]
 pub fn run(a: TrainArgs) -> Result<(), String> {
-    let c = dfn_train::config::TrainConfig::load(&a.config)?;
+    let mut c = dfn_train::config::TrainConfig::load(&a.config)?;
+    if let Some(seed) = a.seed {
+        c.seed = seed;
+        c.work_dir = format!("{}-seed{seed}", c.work_dir);
+        c.out = match c.out.strip_suffix(".dfn") {
+            Some(stem) => format!("{stem}-seed{seed}.dfn"),
+            None => format!("{}-seed{seed}", c.out),
+        };
+    }
     let command = format!(
-        "dfn train --config {}{}",
+        "dfn train --config {}{}{}",
         a.config.display(),
+        a.seed.map_or(String::new(), |s| format!(" --seed {s}")),
         if a.resume { " --resume" } else { "" }
     );
     let out = dfn_train::trainer::train(&c, &command, a.resume)?;

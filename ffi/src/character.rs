@@ -132,6 +132,11 @@ pub struct dfn_character_options {
     /// accepts; a model without control accepts only that). Can be changed later with
     /// `dfn_character_set_control`.
     pub control: dfn_control,
+    /// Non-zero (default 1): command tracking, which corrects the velocity and turn commands by
+    /// what the root achieves so that a steady command is met (docs/control.md). 0: the
+    /// commands reach the model as given. Can be changed later with
+    /// `dfn_character_set_command_tracking`.
+    pub command_tracking: i32,
 }
 
 impl Default for dfn_character_options {
@@ -148,12 +153,14 @@ impl Default for dfn_character_options {
             foot_lock: d.foot_lock as i32,
             max_ticks_per_advance: d.max_ticks_per_advance,
             control: d.control.into(),
+            command_tracking: d.command_tracking as i32,
         }
     }
 }
 
 /// Fill `*options` with the defaults: seed state 0, RNG seed 0, temperature 1, foot lock on,
-/// 30 ticks per advance, no name, no prefix, no control. Overwrites every field.
+/// 30 ticks per advance, no name, no prefix, no control, command tracking on. Overwrites every
+/// field.
 ///
 /// Errors: `DFN_ERR_NULL`.
 ///
@@ -246,6 +253,7 @@ pub unsafe extern "C" fn dfn_character_new(
             foot_lock: o.foot_lock != 0,
             max_ticks_per_advance: o.max_ticks_per_advance,
             control: control_from_c(&o.control, &m.inner, "options.control")?,
+            command_tracking: o.command_tracking != 0,
         };
         let c = Character::new(m.inner.clone(), &options).map_err(|e| match (e, start) {
             (Error::UnknownSeedState, Start::SeedStateName(name)) => {

@@ -479,3 +479,48 @@ pub unsafe extern "C" fn dfn_character_steering(
         Ok(())
     })
 }
+
+/// Store whether command tracking runs in `*enabled` (1 = on, the default; 0 = off). Command
+/// tracking corrects the velocity and turn commands by what the root achieves, so that a
+/// steady command is met (docs/control.md).
+///
+/// # Safety
+/// `character` must be a live character handle; `enabled` valid for a write.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn dfn_character_command_tracking(
+    character: *const dfn_character,
+    enabled: *mut i32,
+) -> dfn_status {
+    run("dfn_character_command_tracking", || {
+        // SAFETY: the caller's contract above.
+        let (c, e) = unsafe {
+            (
+                &arg(character, "character")?.inner,
+                out(enabled, "enabled")?,
+            )
+        };
+        e.write(c.is_command_tracking_on() as i32);
+        Ok(())
+    })
+}
+
+/// Turn command tracking on (`enabled` != 0) or off (0), from the next tick; turning it off
+/// clears its corrections. Any model accepts it (a model without control has no commands to
+/// track). Allocation-free.
+///
+/// Errors: `DFN_ERR_NULL`.
+///
+/// # Safety
+/// `character` must be a live character handle not in use by another thread.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn dfn_character_set_command_tracking(
+    character: *mut dfn_character,
+    enabled: i32,
+) -> dfn_status {
+    run("dfn_character_set_command_tracking", || {
+        // SAFETY: the caller's contract above.
+        let c = unsafe { &mut arg_mut(character, "character")?.inner };
+        c.set_command_tracking(enabled != 0);
+        Ok(())
+    })
+}

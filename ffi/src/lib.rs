@@ -50,14 +50,14 @@ use std::ffi::c_char;
 /// Major version of the library (the workspace version in Cargo.toml).
 pub const DFN_VERSION_MAJOR: u32 = 0;
 /// Minor version of the library.
-pub const DFN_VERSION_MINOR: u32 = 1;
+pub const DFN_VERSION_MINOR: u32 = 2;
 /// Patch version of the library.
 pub const DFN_VERSION_PATCH: u32 = 0;
 /// The version as one number, `MAJOR * 1000000 + MINOR * 1000 + PATCH`; `dfn_abi_version()`
 /// returns the library's value. A program built with header version H runs with library
 /// version L when, while the major version is 0, H and L have the same major and minor version
 /// (`H / 1000 == L / 1000`); from 1.0 on, the same major version and L's minor version >= H's.
-pub const DFN_ABI_VERSION: u32 = 1_000;
+pub const DFN_ABI_VERSION: u32 = 2_000;
 
 /// Parse a decimal version component at compile time.
 const fn parse_u32(s: &str) -> u32 {
@@ -94,7 +94,7 @@ pub extern "C" fn dfn_abi_version() -> u32 {
     DFN_ABI_VERSION
 }
 
-/// The library's version as a static NUL-terminated string, e.g. `"0.1.0"`. Never free it.
+/// The library's version as a static NUL-terminated string, e.g. `"0.2.0"`. Never free it.
 #[unsafe(no_mangle)]
 pub extern "C" fn dfn_version() -> *const c_char {
     VERSION_STRING.as_ptr().cast()

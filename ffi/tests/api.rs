@@ -477,11 +477,11 @@ fn options_set_up_the_stream_like_the_rust_api() {
     let (rot, hips) = prefix(9);
     let rot4: Vec<[f32; 4]> = rot.chunks(4).map(|q| [q[0], q[1], q[2], q[3]]).collect();
     let hips3: Vec<[f32; 3]> = hips.chunks(3).map(|p| [p[0], p[1], p[2]]).collect();
-    for (start, temperature, foot_lock, cap) in [
-        (0, 0.5, 0, 3),
-        (1, 1.0, 1, 30),
-        (2, 2.5, 1, 7),
-        (0, 0.0, 1, 1),
+    for (start, temperature, foot_lock, cap, tracking) in [
+        (0, 0.5, 0, 3, 1),
+        (1, 1.0, 1, 30, 0),
+        (2, 2.5, 1, 7, 1),
+        (0, 0.0, 1, 1, 0),
     ] {
         let mut o = options(1, 11);
         let rust_start = match start {
@@ -503,6 +503,7 @@ fn options_set_up_the_stream_like_the_rust_api() {
         o.temperature = temperature;
         o.foot_lock = foot_lock;
         o.max_ticks_per_advance = cap;
+        o.command_tracking = tracking;
         let c = character_with(m, &o);
         let ro = dfn_rt::CharacterOptions {
             start: rust_start,
@@ -511,13 +512,19 @@ fn options_set_up_the_stream_like_the_rust_api() {
             foot_lock: foot_lock != 0,
             max_ticks_per_advance: cap,
             control: dfn_rt::Control::NONE,
+            command_tracking: tracking != 0,
         };
         let mut r = Character::new(model.clone(), &ro).unwrap();
         // SAFETY: a live character, valid out pointers; freed once.
         unsafe {
-            let (mut t, mut on, mut n) = (-1.0f32, -1i32, 0u32);
+            let (mut t, mut on, mut n, mut tr) = (-1.0f32, -1i32, 0u32, -1i32);
             assert_eq!(dfn_character_temperature(c, &mut t), dfn_status::DFN_OK);
             assert_eq!(dfn_character_foot_lock(c, &mut on), dfn_status::DFN_OK);
+            assert_eq!(
+                dfn_character_command_tracking(c, &mut tr),
+                dfn_status::DFN_OK
+            );
+            assert_eq!(tr, tracking);
             assert_eq!(
                 dfn_character_max_ticks_per_advance(c, &mut n),
                 dfn_status::DFN_OK

@@ -1144,6 +1144,24 @@ fn null_for_every_pointer_argument_of_the_control_functions() {
         let fname = "dfn_character_steering";
         null_arg(dfn_character_steering(null(), &mut so), fname, "character");
         null_arg(dfn_character_steering(c, null_mut()), fname, "steering");
+        null_arg(
+            dfn_character_set_command_tracking(null_mut(), 1),
+            "dfn_character_set_command_tracking",
+            "character",
+        );
+        let fname = "dfn_character_command_tracking";
+        let mut tr = 42;
+        null_arg(
+            dfn_character_command_tracking(null(), &mut tr),
+            fname,
+            "character",
+        );
+        null_arg(
+            dfn_character_command_tracking(c, null_mut()),
+            fname,
+            "enabled",
+        );
+        assert_eq!(tr, 42);
         // Misaligned pointers.
         let words = [0u64; 8];
         let bad = words.as_ptr().cast::<u8>().add(1).cast::<dfn_control>();

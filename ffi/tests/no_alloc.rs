@@ -155,6 +155,9 @@ fn per_tick_surface_allocates_nothing() {
             assert_eq!(dfn_character_foot_lock(c, &mut lock), DFN_OK);
             assert_eq!(dfn_character_set_foot_lock(c, 0), DFN_OK);
             assert_eq!(dfn_character_set_foot_lock(c, 1), DFN_OK);
+            assert_eq!(dfn_character_command_tracking(c, &mut lock), DFN_OK);
+            assert_eq!(dfn_character_set_command_tracking(c, 0), DFN_OK);
+            assert_eq!(dfn_character_set_command_tracking(c, 1), DFN_OK);
             assert_eq!(dfn_character_max_ticks_per_advance(c, &mut q), DFN_OK);
             assert_eq!(dfn_character_set_max_ticks_per_advance(c, 5), DFN_OK);
             assert_eq!(dfn_character_snapshot_size(c, &mut z), DFN_OK);

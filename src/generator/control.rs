@@ -55,10 +55,46 @@ pub fn has_locomotion(spec: &ControlSpec, style: Option<usize>) -> bool {
     ranges(spec, style).0[1] >= MIN_LOCOMOTION_SPEED
 }
 
+/// The commands the control vector encodes: `velocity` scaled down to the style's speed range
+/// (dropped for a style without locomotion), `turn` clamped to its turn range.
+pub fn clamped(
+    spec: &ControlSpec,
+    style: Option<usize>,
+    velocity: Option<[f32; 2]>,
+    turn: Option<f32>,
+) -> (Option<[f32; 2]>, Option<f32>) {
+    (
+        velocity
+            .filter(|_| has_locomotion(spec, style))
+            .map(|v| clamp_velocity(spec, style, v)),
+        turn.map(|w| clamp_turn(spec, style, w)),
+    )
+}
+
+/// The style's top speed (m/s) and its widest turn rate (rad/s, by magnitude): the scales of
+/// the runtime's command tracking (`docs/control.md`).
+pub fn range_scales(spec: &ControlSpec, style: Option<usize>) -> [f32; 2] {
+    let (speed, turn) = ranges(spec, style);
+    [speed[1], turn[0].abs().max(turn[1].abs())]
+}
+
 /// Write the control vector for the given groups into `out` (length `spec.len()`). Values
 /// must be finite and `style < spec.styles.len()` (the caller validates); commands are
-/// clamped to the data's ranges. Allocation-free.
+/// clamped to the data's ranges ([`clamped`]). Allocation-free.
 pub fn encode(
+    spec: &ControlSpec,
+    style: Option<usize>,
+    velocity: Option<[f32; 2]>,
+    turn: Option<f32>,
+    out: &mut [f32],
+) {
+    let (velocity, turn) = clamped(spec, style, velocity, turn);
+    write(spec, style, velocity, turn, out);
+}
+
+/// Write the control vector for commands taken as they are (no clamping: [`encode`] clamps
+/// first). Values must be finite and `style < spec.styles.len()`. Allocation-free.
+pub fn write(
     spec: &ControlSpec,
     style: Option<usize>,
     velocity: Option<[f32; 2]>,
@@ -71,14 +107,13 @@ pub fn encode(
         out[i] = 1.0;
         out[k] = 1.0;
     }
-    if let Some(v) = velocity.filter(|_| has_locomotion(spec, style)) {
-        let v = clamp_velocity(spec, style, v);
+    if let Some(v) = velocity {
         out[k + 1] = v[0] / spec.velocity_scale;
         out[k + 2] = v[1] / spec.velocity_scale;
         out[k + 3] = 1.0;
     }
     if let Some(w) = turn {
-        out[k + 4] = clamp_turn(spec, style, w) / spec.turn_scale;
+        out[k + 4] = w / spec.turn_scale;
         out[k + 5] = 1.0;
     }
 }

@@ -90,6 +90,11 @@ pub struct Character {
     pub(super) control: super::Control,
     /// The game's steering goal.
     pub(super) steering: super::Steering,
+    /// The clamped commands the control vector encodes (before tracking's corrections).
+    pub(super) command: (Option<[f32; 2]>, Option<f32>),
+    /// Whether command tracking runs, and its corrections (`docs/control.md`).
+    pub(super) track: bool,
+    pub(super) tracking: super::tracking::Tracking,
     pub(super) lock: FootLock,
 }
 
@@ -112,6 +117,7 @@ impl Character {
         c.temperature = options.temperature;
         c.max_ticks = options.max_ticks_per_advance;
         c.lock.enabled = options.foot_lock && c.model.manifest().contacts.is_some();
+        c.track = options.command_tracking;
         c.set_control(options.control)?;
         let seed = options.rng_seed;
         match options.start {
@@ -163,6 +169,9 @@ impl Character {
             control_vec: vec![0.0; d.control],
             control: super::Control::NONE,
             steering: super::Steering::Off,
+            command: (None, None),
+            track: true,
+            tracking: Default::default(),
             lock: FootLock::new(model.manifest().contacts.is_some()),
             model,
         }
@@ -194,6 +203,7 @@ impl Character {
         self.ticks = 0;
         self.faults = 0;
         self.lock.clear();
+        self.tracking = Default::default();
         // The root moved: a steering's command with it.
         self.encode_control();
     }
@@ -340,7 +350,13 @@ impl Character {
         self.root = self.cur_root;
         self.root.integrate(r[0], r[1], r[2]);
         self.ticks += 1;
-        if self.steering != super::Steering::Off {
+        // (The first tick after a restart starts where the previous one stood: nothing to measure.)
+        let tracked =
+            self.track && self.ticks > 1 && (self.command.0.is_some() || self.command.1.is_some());
+        if tracked {
+            self.track_commands();
+        }
+        if tracked || self.steering != super::Steering::Off {
             // Steering is evaluated from the root the next tick starts at.
             self.encode_control();
         }

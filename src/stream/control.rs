@@ -3,8 +3,9 @@
 //! velocity and turn commands every tick.
 
 use super::character::Character;
+use super::tracking::{TRACKING_LIMIT, achieved};
 use crate::Error;
-use crate::generator::control::encode;
+use crate::generator::control::{clamped, range_scales, write};
 use crate::model::ControlSpec;
 use crate::skeleton::RootMotion;
 
@@ -226,6 +227,10 @@ impl Character {
     /// [`Error::NonFinite`] for a NaN or infinite velocity or turn.
     pub fn set_control(&mut self, control: Control) -> Result<(), Error> {
         check_control(self.model.control(), &control)?;
+        if control.style != self.control.style {
+            // The corrections belong to a style's motion.
+            self.tracking = Default::default();
+        }
         self.control = control;
         self.encode_control();
         Ok(())
@@ -264,6 +269,23 @@ impl Character {
         Ok(())
     }
 
+    /// Whether command tracking runs (`docs/control.md`; set by
+    /// [`CharacterOptions::command_tracking`](super::CharacterOptions::command_tracking), on by
+    /// default).
+    pub fn is_command_tracking_on(&self) -> bool {
+        self.track
+    }
+
+    /// Turn command tracking on or off from the next tick (turning it off clears its
+    /// corrections; the commands then reach the model as given). Allocation-free.
+    pub fn set_command_tracking(&mut self, on: bool) {
+        self.track = on;
+        if !on {
+            self.tracking = Default::default();
+        }
+        self.encode_control();
+    }
+
     /// The control vector the next tick's future prior takes (`docs/control.md`; empty for a
     /// model without control; feature `internals`).
     #[cfg(feature = "internals")]
@@ -284,7 +306,28 @@ impl Character {
             Some((v, w)) => (Some(v), Some(w)),
             None => (c.velocity, c.turn),
         };
-        encode(spec, c.style, velocity, turn, &mut self.control_vec);
+        self.command = clamped(spec, c.style, velocity, turn);
+        let (mut velocity, mut turn) = self.command;
+        if self.track {
+            let t = self.tracking;
+            velocity = velocity.map(|v| [v[0] + t.velocity[0], v[1] + t.velocity[1]]);
+            turn = turn.map(|w| w + t.turn);
+        }
+        write(spec, c.style, velocity, turn, &mut self.control_vec);
+    }
+
+    /// Command tracking, once per tick: integrate the error between the commands of the tick
+    /// that just ran and the root motion it achieved (`docs/control.md`).
+    pub(super) fn track_commands(&mut self) {
+        let Some(spec) = self.model.control() else {
+            return;
+        };
+        let dt = self.tick_seconds() as f32;
+        let got = achieved(&self.prev_root, &self.cur_root, dt);
+        let scales = range_scales(spec, self.control.style);
+        let limits = [TRACKING_LIMIT * scales[0], TRACKING_LIMIT * scales[1]];
+        let (v, w) = self.command;
+        self.tracking.update(v, w, got, dt, limits);
     }
 }
 

@@ -8,8 +8,10 @@ pub mod foot_lock;
 mod options;
 mod pose;
 mod snapshot;
+mod tracking;
 
 pub use character::{Character, DEFAULT_MAX_TICKS_PER_ADVANCE};
 pub use control::{Control, Steering};
 pub use options::{CharacterOptions, MAX_PREFIX_FRAMES, Start};
 pub use pose::Transform;
+pub use tracking::{TRACKING_GAIN, TRACKING_LIMIT};

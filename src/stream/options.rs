@@ -55,8 +55,8 @@ pub const MAX_PREFIX_FRAMES: usize = 1 << 16;
 ///
 /// The default is the model's first seed state, RNG seed 0, temperature 1 (the model's own
 /// [`sampling`](crate::Model::sampling)), foot lock on (for a model with foot contacts),
-/// [`DEFAULT_MAX_TICKS_PER_ADVANCE`] ticks per [`advance`](super::Character::advance) and no
-/// control ([`Control::NONE`]).
+/// [`DEFAULT_MAX_TICKS_PER_ADVANCE`] ticks per [`advance`](super::Character::advance), no
+/// control ([`Control::NONE`]) and command tracking on.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CharacterOptions<'a> {
     /// Where the stream starts (default: seed state 0).
@@ -81,6 +81,12 @@ pub struct CharacterOptions<'a> {
     /// checks it: a model without control accepts only the default. Can be changed later with
     /// `set_control`, `set_style_by_name` and `set_steering`.
     pub control: Control,
+    /// Command tracking (default `true`; `docs/control.md`): integral feedback that corrects
+    /// the velocity and turn commands by what the root achieves, so a steady command is met
+    /// where the model alone would fall short of it. `false` feeds the commands to the model as
+    /// given. Can be changed later with
+    /// [`Character::set_command_tracking`](super::Character::set_command_tracking).
+    pub command_tracking: bool,
 }
 
 impl Default for CharacterOptions<'_> {
@@ -92,6 +98,7 @@ impl Default for CharacterOptions<'_> {
             foot_lock: true,
             max_ticks_per_advance: DEFAULT_MAX_TICKS_PER_ADVANCE,
             control: Control::NONE,
+            command_tracking: true,
         }
     }
 }

@@ -10,22 +10,25 @@
 //! locked flag, toe target x/z, toe offset x/z, as `f32`), the control (`docs/control.md`:
 //! style as `u32`, `u32::MAX` for none; velocity flag `u32` and x, z `f32`; turn flag `u32` and
 //! turn `f32`; steering kind `u32`, 0 off, 1 toward, 2 along, its x, z and speed `f32`; values
-//! of absent groups are 0), then an FNV-1a 64 checksum of everything before it. Restoring checks
+//! of absent groups are 0; command tracking: on flag `u32`, the velocity x, z and turn
+//! corrections `f32`), then an FNV-1a 64 checksum of everything before it. Restoring checks
 //! all of it (the control and steering as [`Character::set_control`] and
-//! [`Character::set_steering`] do) before changing the character. `DFNSNAP2` (before the
-//! control) and `DFNSNAP1` (before the foot lock) snapshots are rejected.
+//! [`Character::set_steering`] do, the corrections against the tracking limits) before changing
+//! the character. `DFNSNAP3` (before command tracking), `DFNSNAP2` (before the control) and
+//! `DFNSNAP1` (before the foot lock) snapshots are rejected.
 
 use super::character::Character;
 use super::control::{Control, Steering, check_control, check_steering};
 use super::foot_lock::{FootLock, Hold, POINTS};
 use super::pose::Transform;
+use super::tracking::{TRACKING_LIMIT, Tracking};
 use crate::Error;
 use crate::model::MAX_FEET;
 use crate::skeleton::RootMotion;
 use glam::{Vec2, Vec3};
 use rand_pcg::Pcg32;
 
-const MAGIC: [u8; 8] = *b"DFNSNAP3";
+const MAGIC: [u8; 8] = *b"DFNSNAP4";
 const FIXED: usize = 8 + 8 + 4 + 4 + 8 + 8 + 8 + 8 + 8 + 4 + 4 + 3 * 16;
 /// Foot-lock floats: step, previous contact points, pins.
 const LOCK_F32S: usize = 3 + MAX_FEET * POINTS * 3 + MAX_FEET * PIN_F32S;
@@ -34,8 +37,8 @@ const PIN_F32S: usize = 10;
 /// Foot-lock bytes: two `u32` flags and the floats.
 const LOCK: usize = 8 + 4 * LOCK_F32S;
 /// Control bytes: style, velocity flag and 2 floats, turn flag and 1 float, steering kind and
-/// 3 floats.
-const CONTROL: usize = 4 + 4 + 8 + 4 + 4 + 4 + 12;
+/// 3 floats, tracking flag and 3 floats.
+const CONTROL: usize = 4 + 4 + 8 + 4 + 4 + 4 + 12 + 4 + 12;
 /// The style `u32` of "no style".
 const NO_STYLE: u32 = u32::MAX;
 
@@ -61,7 +64,7 @@ impl Writer<'_> {
     fn u32(&mut self, v: u32) {
         self.put(&v.to_le_bytes());
     }
-    fn control(&mut self, c: &Control, s: &Steering) {
+    fn control(&mut self, c: &Control, s: &Steering, track: bool, t: &Tracking) {
         // A style index is below MAX_STYLES (checked by set_control).
         self.u32(c.style.map_or(NO_STYLE, |i| i as u32));
         self.u32(c.velocity.is_some() as u32);
@@ -75,6 +78,8 @@ impl Writer<'_> {
         };
         self.u32(kind);
         self.f32s(&[v[0], v[1], speed]);
+        self.u32(track as u32);
+        self.f32s(&[t.velocity[0], t.velocity[1], t.turn]);
     }
 }
 
@@ -134,9 +139,9 @@ impl Reader<'_> {
         }
         Some(l)
     }
-    /// The control and steering, or `None` when a flag or kind is out of range or a value is
-    /// not finite (whether the model takes them is checked by the caller).
-    fn control(&mut self) -> Option<(Control, Steering)> {
+    /// The control, steering and command tracking, or `None` when a flag or kind is out of
+    /// range or a value is not finite (whether the model takes them is checked by the caller).
+    fn control(&mut self) -> Option<(Control, Steering, bool, Tracking)> {
         let flag = |v: u32| (v <= 1).then_some(v == 1);
         let style = match self.u32() {
             NO_STYLE => None,
@@ -148,9 +153,24 @@ impl Reader<'_> {
         let turn = self.f32();
         let kind = self.u32();
         let (x, z, speed) = (self.f32(), self.f32(), self.f32());
-        if ![v[0], v[1], turn, x, z, speed]
-            .iter()
-            .all(|f| f.is_finite())
+        let track = flag(self.u32())?;
+        let t = Tracking {
+            velocity: [self.f32(), self.f32()],
+            turn: self.f32(),
+        };
+        if ![
+            v[0],
+            v[1],
+            turn,
+            x,
+            z,
+            speed,
+            t.velocity[0],
+            t.velocity[1],
+            t.turn,
+        ]
+        .iter()
+        .all(|f| f.is_finite())
         {
             return None;
         }
@@ -171,7 +191,7 @@ impl Reader<'_> {
             velocity: has_velocity.then_some(v),
             turn: has_turn.then_some(turn),
         };
-        Some((control, steering))
+        Some((control, steering, track, t))
     }
     fn pose(&mut self, out: &mut [Transform]) {
         for t in out {
@@ -233,7 +253,7 @@ impl Character {
             w.f32s(&[h.locked as u32 as f32, h.target.x, h.target.y]);
             w.f32s(&[h.offset.x, h.offset.y]);
         }
-        w.control(&self.control, &self.steering);
+        w.control(&self.control, &self.steering, self.track, &self.tracking);
         let c = crate::model::checksum(&w.buf[..w.at]);
         w.put(&c.to_le_bytes());
         Ok(n)
@@ -298,7 +318,7 @@ impl Character {
         if lock.enabled && self.model.manifest().contacts.is_none() {
             return Err(Error::Snapshot("foot lock on for a model without contacts"));
         }
-        let (control, steering) = Reader {
+        let (control, steering, track, tracking) = Reader {
             buf: bytes,
             at: control_at,
         }
@@ -309,6 +329,17 @@ impl Character {
             return Err(Error::Snapshot(
                 "a control or steering this model does not take",
             ));
+        }
+        let limits = spec.map_or([0.0; 2], |spec| {
+            let s = crate::generator::control::range_scales(spec, control.style);
+            [TRACKING_LIMIT * s[0], TRACKING_LIMIT * s[1]]
+        });
+        let within = |x: f32, l: f32| x.abs() <= l;
+        if !(within(tracking.velocity[0], limits[0])
+            && within(tracking.velocity[1], limits[0])
+            && within(tracking.turn, limits[1]))
+        {
+            return Err(Error::Snapshot("command-tracking corrections out of range"));
         }
         self.rng = Pcg32::from_state(state, stream);
         self.ticks = ticks;
@@ -328,6 +359,8 @@ impl Character {
         self.lock = lock;
         self.control = control;
         self.steering = steering;
+        self.track = track;
+        self.tracking = tracking;
         self.encode_control();
         Ok(())
     }

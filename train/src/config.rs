@@ -47,7 +47,8 @@ pub struct DynamicsConfig {
     /// random frame t0, the runtime's generation path runs `steps` ticks on its own samples
     /// (f, s from the priors, the GRU fed with them) and
     /// `weight * sum_k -log p(z_{t0+k} | rollout)` (z likelihood scale) is added, averaged over
-    /// the steps. It trains the priors to continue a state primed on data the way the data
+    /// the steps. The rollout draws its noise at the config's `sampling` scales (the plain
+    /// prior when absent): the path the exported model streams. It trains the priors to continue a state primed on data the way the data
     /// continues. `None`: off.
     #[serde(default)]
     pub prior_rollout: Option<(f32, usize)>,

@@ -83,7 +83,7 @@ fn trainer_and_runtime_agree_over_100_ticks() {
             &h,
             tensor2(eps[..d.f].to_vec(), [1, d.f], &device),
             tensor2(eps[d.f..].to_vec(), [1, d.s], &device),
-            1.0,
+            [1.0, 1.0],
             c.log_sigma_clamp,
             None,
         );
@@ -190,7 +190,7 @@ fn conditioned_generation_agrees_over_100_ticks() {
                 &h,
                 tensor2(eps[..d.f].to_vec(), [1, d.f], &device),
                 tensor2(eps[d.f..].to_vec(), [1, d.s], &device),
-                1.0,
+                [1.0, 1.0],
                 c.log_sigma_clamp,
                 Some(&ct),
             );

@@ -103,6 +103,9 @@ pub struct EvalOptions {
     /// Run the characters' foot lock (when the model has foot contacts; the runtime default).
     /// Off measures the model's raw output.
     pub foot_lock: bool,
+    /// Run the characters' command tracking (the runtime default; `docs/control.md`). Off
+    /// measures how the model alone follows commands.
+    pub command_tracking: bool,
     /// Sizes of the control evaluation (run when the model has control).
     pub control: control::ControlSizes,
 }
@@ -126,6 +129,7 @@ impl EvalOptions {
             temperature: 1.0,
             sampling: None,
             foot_lock: true,
+            command_tracking: true,
             control: control::ControlSizes::full(),
         }
     }

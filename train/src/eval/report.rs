@@ -98,6 +98,8 @@ pub struct OptionsInfo {
     pub sampling: Option<dfn::model::Sampling>,
     /// Whether the characters' foot lock was asked for (it runs when the model has contacts).
     pub foot_lock: bool,
+    /// Whether the characters' command tracking ran (`docs/control.md`).
+    pub command_tracking: bool,
 }
 
 impl From<&EvalOptions> for OptionsInfo {
@@ -114,6 +116,7 @@ impl From<&EvalOptions> for OptionsInfo {
             temperature: o.temperature,
             sampling: o.sampling,
             foot_lock: o.foot_lock,
+            command_tracking: o.command_tracking,
         }
     }
 }

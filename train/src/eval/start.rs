@@ -64,6 +64,7 @@ impl Start {
             temperature: opts.temperature,
             foot_lock: opts.foot_lock,
             control,
+            command_tracking: opts.command_tracking,
             ..Default::default()
         };
         let mut c = Character::new(model.clone(), &options)

@@ -117,20 +117,21 @@ impl Dynamics {
 
 impl Dynamics {
     /// One generation step exactly as the runtime runs it (docs/dfn-model.md §4.1): returns the
-    /// new GRU state, f, s and z. `eps_f`, `eps_s` are the standard normals; `temperature` scales
-    /// them; `control` is the control vector (`None` for a model without control).
+    /// new GRU state, f, s and z. `eps_f`, `eps_s` are the standard normals; `scale` =
+    /// `[future, current]` scales them (the runtime's `Sampling` times its temperature);
+    /// `control` is the control vector (`None` for a model without control).
     pub fn generate_step(
         &self,
         h: &[Tensor<2>],
         eps_f: Tensor<2>,
         eps_s: Tensor<2>,
-        temperature: f32,
+        scale: [f32; 2],
         clamp: [f32; 2],
         control: Option<&Tensor<2>>,
     ) -> (Vec<Tensor<2>>, Tensor<2>, Tensor<2>, Tensor<2>) {
         let ht = h[h.len() - 1].clone();
         let (mf, lf) = gaussian(self.prior_f_stats(ht.clone(), control), clamp);
-        let f = mf + lf.exp() * eps_f * temperature;
+        let f = mf + lf.exp() * eps_f * scale[0];
         let m = self
             .m_net
             .forward(Tensor::cat(vec![f.clone(), ht.clone()], 1));
@@ -138,7 +139,7 @@ impl Dynamics {
             self.prior_s.forward(Tensor::cat(vec![ht.clone(), m], 1)),
             clamp,
         );
-        let s = ms + ls.exp() * eps_s * temperature;
+        let s = ms + ls.exp() * eps_s * scale[1];
         let z = self.z_net.forward(Tensor::cat(vec![s.clone(), ht], 1));
         let h2 = self.step_gru(h, Tensor::cat(vec![s.clone(), f.clone()], 1));
         (h2, f, s, z)

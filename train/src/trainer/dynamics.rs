@@ -228,11 +228,14 @@ pub(super) fn stage(
         // Prior rollout from the state at t0: the generation path on its own samples.
         let mut nll_r = Tensor::<1>::zeros([1], ad);
         if let (Some((_, k, t0)), Some(mut hr)) = (rollout, h_t0) {
+            // At the noise scales the model will stream with (the plain prior if none is set).
+            let sm = c.sampling.unwrap_or(dfn::model::Sampling::PRIOR);
+            let scale = [sm.future, sm.current];
             for step_k in 0..k {
                 let ef = tensor2(normals(rng, b * d.f), [b, d.f], ad);
                 let es = tensor2(normals(rng, b * d.s), [b, d.s], ad);
                 let cr = control_at(t0 + step_k);
-                let (h2, _, _, zr) = model.generate_step(&hr, ef, es, 1.0, clamp, cr.as_ref());
+                let (h2, _, _, zr) = model.generate_step(&hr, ef, es, scale, clamp, cr.as_ref());
                 nll_r = nll_r
                     + weighted_sq(zr - gather(z_all, zd, t0 + step_k), &zw) * (0.5 / k as f32);
                 hr = h2;

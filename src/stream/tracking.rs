@@ -49,10 +49,10 @@ impl Tracking {
         let bound = |x: f32, l: f32| x.max(-l).min(l);
         match velocity {
             Some(v) => {
-                for i in 0..2 {
-                    let e = v[i] - achieved.0[i];
+                for ((c, v), a) in self.velocity.iter_mut().zip(v).zip(achieved.0) {
+                    let e = v - a;
                     if e.is_finite() {
-                        self.velocity[i] = bound(self.velocity[i] + k * e, limits[0]);
+                        *c = bound(*c + k * e, limits[0]);
                     }
                 }
             }

@@ -737,7 +737,7 @@ fn command_tracking_integrates_the_error_of_the_achieved_motion() {
     let (v, w) = clamped(&spec, WALK.style, WALK.velocity, WALK.turn);
     let (v, w) = (v.unwrap(), w.unwrap());
     let s = range_scales(&spec, WALK.style);
-    let (lv, lw) = (dfn::TRACKING_LIMIT * s[0], dfn::TRACKING_LIMIT * s[1]);
+    let (lv, lw) = (dfn::TRACKING_LIMIT[0] * s[0], dfn::TRACKING_LIMIT[1] * s[1]);
     // The corrections, integrated independently from the roots the character reports.
     let (mut cv, mut cw) = ([0.0f32; 2], 0.0f32);
     let mut prev = c.current_root();

@@ -3,9 +3,9 @@
 //! velocity and turn commands every tick.
 
 use super::character::Character;
-use super::tracking::{TRACKING_LIMIT, achieved};
+use super::tracking::{achieved, limits};
 use crate::Error;
-use crate::generator::control::{clamped, range_scales, write};
+use crate::generator::control::{clamped, write};
 use crate::model::ControlSpec;
 use crate::skeleton::RootMotion;
 
@@ -324,9 +324,11 @@ impl Character {
         };
         let dt = self.tick_seconds() as f32;
         let got = achieved(&self.prev_root, &self.cur_root, dt);
-        let scales = range_scales(spec, self.control.style);
-        let limits = [TRACKING_LIMIT * scales[0], TRACKING_LIMIT * scales[1]];
+        let limits = limits(spec, self.control.style);
         let (v, w) = self.command;
+        // A steering's turn command is already feedback on the heading error: integrating
+        // its rate error too would overshoot, so under steering only the velocity is tracked.
+        let w = w.filter(|_| self.steering == super::Steering::Off);
         self.tracking.update(v, w, got, dt, limits);
     }
 }

@@ -21,7 +21,7 @@ use super::character::Character;
 use super::control::{Control, Steering, check_control, check_steering};
 use super::foot_lock::{FootLock, Hold, POINTS};
 use super::pose::Transform;
-use super::tracking::{TRACKING_LIMIT, Tracking};
+use super::tracking::{Tracking, limits};
 use crate::Error;
 use crate::model::MAX_FEET;
 use crate::skeleton::RootMotion;
@@ -330,10 +330,7 @@ impl Character {
                 "a control or steering this model does not take",
             ));
         }
-        let limits = spec.map_or([0.0; 2], |spec| {
-            let s = crate::generator::control::range_scales(spec, control.style);
-            [TRACKING_LIMIT * s[0], TRACKING_LIMIT * s[1]]
-        });
+        let limits = spec.map_or([0.0; 2], |spec| limits(spec, control.style));
         let within = |x: f32, l: f32| x.abs() <= l;
         if !(within(tracking.velocity[0], limits[0])
             && within(tracking.velocity[1], limits[0])

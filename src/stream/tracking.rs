@@ -1,17 +1,27 @@
-//! Command tracking (`docs/control.md`, "Tracking"): integral feedback from the root motion a
+//! Command tracking (`docs/control.md`, "Runtime"): integral feedback from the root motion a
 //! character achieves to the velocity and turn commands its future prior takes, so that a
 //! steady command is met even where the model, left to itself, moves slower, faster or turns
 //! less than asked.
 
+use crate::generator::control::range_scales;
+use crate::model::ControlSpec;
 use crate::skeleton::{RootMotion, wrap_angle};
 
 /// Integral gain (1/s): each second of an error of 1 m/s (or 1 rad/s) between the command
 /// and the achieved root motion adds this much to the correction.
 pub const TRACKING_GAIN: f32 = 1.5;
 
-/// Largest correction, as a fraction of the style's top speed (velocity) or of its widest turn
-/// rate (turn): the corrected command stays within `1 + TRACKING_LIMIT` times the data's range.
-pub const TRACKING_LIMIT: f32 = 1.0;
+/// Largest corrections `[velocity, turn]`, as fractions of the style's top speed and of its
+/// widest turn rate: the corrected speed stays within 1.5 times the data's top speed, the
+/// corrected turn rate within twice its widest (measured best in `docs/models.md`: a larger
+/// speed margin overshoots, a smaller turn margin leaves the turns short).
+pub const TRACKING_LIMIT: [f32; 2] = [0.5, 1.0];
+
+/// The absolute bounds `[velocity (m/s), turn (rad/s)]` of the corrections for `style`.
+pub(crate) fn limits(spec: &ControlSpec, style: Option<usize>) -> [f32; 2] {
+    let s = range_scales(spec, style);
+    [TRACKING_LIMIT[0] * s[0], TRACKING_LIMIT[1] * s[1]]
+}
 
 /// The integral state of one character: what is added to its commands.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]

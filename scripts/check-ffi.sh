@@ -17,9 +17,9 @@
 # 6. examples/c/rig.c builds the same way and drives the project's assets/mannequin.glb: binds
 #    it, streams 5 s, retargets every frame; the same skeleton described from arrays
 #    (dfn_rig_new) gives the same local transforms.
-# 7. examples/c/steer.c builds the same way and steers a character of a controllable fixture
-#    model (written by `cargo run -p dfn-ffi --example write_control_fixture`; the bundled model
-#    takes no control) around a square of waypoints, printing the root positions it reaches.
+# 7. examples/c/steer.c builds the same way and steers a character of the bundled controllable
+#    model (assets/models/dfn-control.dfn) around a square of waypoints, printing the root
+#    positions it reaches: every corner must be reached (within 0.5 m, in at most 8 s each).
 # 8. All three examples run again under valgrind: 0 errors, 0 bytes definitely/indirectly/
 #    possibly lost, and the same output.
 # 9. The header compiles as C++17 (examples/c/header_check.cpp) and as C99/C11/C17.
@@ -126,14 +126,13 @@ grep -q '^array rig (dfn_rig_new): local transforms equal' "$work/rig.out" ||
   { echo "the array rig of the rig example differs from the glTF rig" >&2; exit 1; }
 
 # ---------------------------------------------------------------------------------------------
-step "build and run examples/c/steer.c on a controllable fixture model"
-cargo run -q --release -p dfn-ffi --example write_control_fixture -- "$work/control.dfn"
+step "build and run examples/c/steer.c on the bundled controllable model"
 # shellcheck disable=SC2086 # $native is a list of flags
 cc -std=c99 -Wall -Wextra -Werror -pedantic -O2 -Iinclude examples/c/steer.c "$lib" $native \
   -o "$work/steer"
-"$work/steer" "$work/control.dfn" | tee "$work/steer.out"
-grep -q '^corner 3 ' "$work/steer.out" ||
-  { echo "the steer example did not visit every corner" >&2; exit 1; }
+"$work/steer" assets/models/dfn-control.dfn | tee "$work/steer.out"
+[ "$(grep -c '^corner [0-3] .*: reached after' "$work/steer.out")" = 4 ] ||
+  { echo "the steer example did not reach every corner" >&2; exit 1; }
 grep -q '^snapshot with steering: .*: yes$' "$work/steer.out" ||
   { echo "the steer example's snapshot did not reproduce the stream" >&2; exit 1; }
 grep -q '^steer: done' "$work/steer.out" ||
@@ -190,7 +189,7 @@ cmp -s "$work/rig.out" "$work/valgrind-rig.out" ||
   { echo "the rig example's output differs under valgrind" >&2; exit 1; }
 valgrind --leak-check=full --show-leak-kinds=definite,indirect,possible \
   --errors-for-leak-kinds=definite,indirect,possible --error-exitcode=1 \
-  "$work/steer" "$work/control.dfn" >"$work/valgrind-steer.out" 2>"$work/valgrind-steer.log" ||
+  "$work/steer" assets/models/dfn-control.dfn >"$work/valgrind-steer.out" 2>"$work/valgrind-steer.log" ||
   { cat "$work/valgrind-steer.log" >&2; echo "valgrind found errors or leaks in steer.c" >&2; exit 1; }
 grep -E "ERROR SUMMARY|definitely lost|indirectly lost|possibly lost|in use at exit" \
   "$work/valgrind-steer.log" | sed 's/^==[0-9]*== */valgrind (steer): /'

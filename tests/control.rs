@@ -822,3 +822,45 @@ fn tracking_off_in_the_options_streams_the_plain_commands() {
     }
     assert!(differ, "tracking changes the stream");
 }
+
+/// Mean ground speed (m/s) of `c` over `ticks` ticks.
+fn speed_over(c: &mut Character, ticks: usize) -> f32 {
+    let a = c.current_root().position;
+    for _ in 0..ticks {
+        c.tick();
+    }
+    let b = c.current_root().position;
+    (b[0] - a[0]).hypot(b[2] - a[2]) / (ticks as f32 * c.tick_seconds() as f32)
+}
+
+#[test]
+fn the_shipped_model_walks_at_the_commanded_speed() {
+    // The bundled controllable model (docs/models.md), as the README's example drives it.
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/models/dfn-control.dfn");
+    let m = Arc::new(dfn::Model::load(path).unwrap());
+    let walk = m.style_index("walk").unwrap();
+    let control = Control {
+        style: Some(walk),
+        velocity: Some([0.0, 1.2]),
+        turn: None,
+    };
+    let mut got = Vec::new();
+    for tracking in [true, false] {
+        let o = CharacterOptions {
+            start: Start::SeedStateName("walk"),
+            control,
+            command_tracking: tracking,
+            ..seeded(0, 11)
+        };
+        let mut c = Character::new(m.clone(), &o).unwrap();
+        speed_over(&mut c, 60); // settle
+        got.push(speed_over(&mut c, 180));
+        assert_eq!(c.fault_ticks(), 0);
+    }
+    eprintln!(
+        "walk at 1.2 m/s: {:.3} m/s tracked, {:.3} m/s untracked",
+        got[0], got[1]
+    );
+    assert!((got[0] - 1.2).abs() < 0.15, "tracked: {got:?}");
+    assert!(got[1] < got[0], "tracking speeds the walk up: {got:?}");
+}

@@ -5,10 +5,10 @@ use dfn::Model;
 use std::path::Path;
 
 /// Where the embedded bytes come from in the source tree (shown by `dfn inspect`).
-pub const SOURCE: &str = "assets/models/cmu-mixed.dfn";
+pub const SOURCE: &str = "assets/models/dfn-control.dfn";
 
 /// The embedded model file.
-const BYTES: &[u8] = include_bytes!("../../assets/models/cmu-mixed.dfn");
+const BYTES: &[u8] = include_bytes!("../../assets/models/dfn-control.dfn");
 
 /// Load `path`, or the embedded model when `path` is `None`; also returns how to name it.
 pub fn load(path: Option<&Path>) -> Result<(Model, String), String> {

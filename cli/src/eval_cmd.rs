@@ -13,7 +13,7 @@ use std::time::Instant;
 #[derive(Args, Debug)]
 pub struct EvalArgs {
     /// Model file (.dfn). Default: the model built into this binary (a copy of
-    /// assets/models/cmu-mixed.dfn made at compile time).
+    /// assets/models/dfn-control.dfn made at compile time).
     pub model: Option<PathBuf>,
     /// Output directory for eval.json and the PNG figures.
     #[arg(long, default_value = "out/eval")]

@@ -14,10 +14,11 @@ use std::sync::Arc;
 #[derive(clap::Args)]
 pub struct GenerateArgs {
     /// Model file (.dfn). Default: the model built into this binary (a copy of
-    /// assets/models/cmu-mixed.dfn made at compile time), so `dfn` works from any directory.
+    /// assets/models/dfn-control.dfn made at compile time), so `dfn` works from any directory.
     #[arg(long)]
     model: Option<PathBuf>,
-    /// Seed state name (default: the model's first).
+    /// Seed state name (default: the --style's seed state when the model has one of that name,
+    /// else the model's first).
     #[arg(long)]
     seed_state: Option<String>,
     /// Prime from this BVH instead of a seed state: any skeleton family the data pipeline
@@ -155,7 +156,21 @@ pub fn generate(a: GenerateArgs) -> Result<(), String> {
             hips: &p.hips,
         },
         (Some(name), None) => Start::SeedStateName(name),
-        (None, None) => Start::SeedState(0),
+        (None, None) => match steer
+            .control
+            .style
+            .map(|i| m.style_name(i).unwrap_or_default())
+        {
+            // A style with a seed state of its name starts there: `--style walk` walks from
+            // the first tick instead of turning into a walk from the model's first seed state.
+            Some(name) if m.seed_state_index(name).is_some() => {
+                println!(
+                    "starting from the seed state {name:?} (the style's; --seed-state picks another)"
+                );
+                Start::SeedStateName(name)
+            }
+            _ => Start::SeedState(0),
+        },
     };
     let options = CharacterOptions {
         start,

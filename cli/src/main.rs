@@ -37,7 +37,7 @@ enum Command {
     /// control styles with their speed and turn ranges, foot contacts.
     Inspect {
         /// Model file (.dfn). Default: the model built into this binary (a copy of
-        /// assets/models/cmu-mixed.dfn made at compile time).
+        /// assets/models/dfn-control.dfn made at compile time).
         model: Option<PathBuf>,
     },
     /// Stream motion from a model (free, or directed by a controllable model's style,

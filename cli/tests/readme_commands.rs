@@ -53,13 +53,54 @@ fn generate_with_the_bundled_model_writes_bvh_into_a_new_directory() {
 }
 
 #[test]
+fn the_built_in_model_walks_when_asked() {
+    // `dfn generate --style walk` from outside the repository: the embedded controllable
+    // model starts from its walk seed state and moves.
+    let dir = std::env::temp_dir().join(format!("dfn-walk-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let st = dfn()
+        .current_dir(&dir)
+        .args([
+            "generate",
+            "--style",
+            "walk",
+            "--seconds",
+            "5",
+            "--out",
+            "walk.bvh",
+        ])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&st.stdout);
+    assert!(
+        st.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+    assert!(text.contains("seed state \"walk\""), "{text}");
+    // "root travelled D m (S m/s), R m from the start"
+    let from_start: f64 = text
+        .lines()
+        .find_map(|l| l.strip_prefix("root travelled "))
+        .and_then(|l| l.split(", ").nth(1))
+        .and_then(|l| l.split(' ').next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no travel line in {text}"));
+    assert!(
+        from_start > 1.0,
+        "walked {from_start} m from the start in 5 s"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn inspect_and_bad_arguments() {
     let st = dfn()
         .args([
             "inspect",
             concat!(
                 env!("CARGO_MANIFEST_DIR"),
-                "/../assets/models/cmu-mixed.dfn"
+                "/../assets/models/dfn-control.dfn"
             ),
         ])
         .output()
@@ -68,6 +109,11 @@ fn inspect_and_bad_arguments() {
     let text = String::from_utf8_lossy(&st.stdout);
     assert!(
         text.contains("flops/tick") && text.contains("walk"),
+        "{text}"
+    );
+    // The bundled model takes control: its styles with the ranges its data supports.
+    assert!(
+        text.contains("control      7 styles") && text.contains("speed 0.09..1.73 m/s"),
         "{text}"
     );
     // The bundled model carries foot contacts, so its foot lock is available.
@@ -98,7 +144,7 @@ fn inspect_into_a_closed_pipe_exits_cleanly() {
             "inspect",
             concat!(
                 env!("CARGO_MANIFEST_DIR"),
-                "/../assets/models/cmu-mixed.dfn"
+                "/../assets/models/dfn-control.dfn"
             ),
         ])
         .stdout(std::process::Stdio::piped())

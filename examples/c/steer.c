@@ -5,11 +5,11 @@
  *
  *   steer MODEL.dfn
  *
- * The model must take control (dfn_model_style_count > 0). The bundled model does not; a test
- * model with random weights (styles idle and walk) is written by
+ * The model must take control (dfn_model_style_count > 0), as the bundled
+ * assets/models/dfn-control.dfn does (docs/models.md). A test model with random weights
+ * (styles idle and walk; its motion is not natural and does not obey) is written by
  *   cargo run -p dfn-ffi --example write_control_fixture -- control.dfn
- * (its motion is not natural and it does not obey well: the program shows the calls and what
- * they report, not a trained model's tracking). The output is deterministic: no timing.
+ * The output is deterministic: no timing.
  *
  * Build (Linux, static library; see docs/c-api.md):
  *   cargo build -p dfn-ffi --release
@@ -106,8 +106,12 @@ int main(int argc, char **argv) {
     CHECK(dfn_character_options_default(&o));
     o.rng_seed = 7;
     o.control.style = (int32_t)walk; /* from the first tick on */
+    o.seed_state_name = "walk";      /* start walking (the bundled model has this seed state) */
     dfn_character *c = NULL;
-    CHECK(dfn_character_new(model, &o, &c));
+    if (dfn_character_new(model, &o, &c) != DFN_OK) {
+        o.seed_state_name = NULL; /* no such seed state: the model's first */
+        CHECK(dfn_character_new(model, &o, &c));
+    }
     dfn_model_free(model); /* the character keeps it alive */
 
     size_t joints = 0;

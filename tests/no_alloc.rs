@@ -146,6 +146,10 @@ fn control_and_steering_allocate_nothing() {
                 })
                 .unwrap();
             }
+            if t % 600 == 300 {
+                // Command tracking off for a while, then on again.
+                c.set_command_tracking(!c.is_command_tracking_on());
+            }
             k += c.advance(0.02).unwrap() as usize;
             c.interpolated_pose(c.alpha(), &mut pose).unwrap();
             let _ = (c.control(), c.steering(), c.control_vector());

@@ -295,6 +295,7 @@ pub fn control_spec() -> ControlSpec {
         velocity_scale: 2.0,
         turn_scale: 1.0,
         dropout: 0.25,
+        style_guidance: 0.0,
     }
 }
 

@@ -841,21 +841,33 @@ fn the_shipped_model_walks_at_the_commanded_speed() {
     let walk = m.style_index("walk").unwrap();
     let control = Control {
         style: Some(walk),
-        velocity: Some([0.0, 1.2]),
-        turn: None,
+        ..Control::NONE
     };
+    // Mean over four RNG seeds of the speed over 6 s after a 2-s settle, with and without
+    // command tracking.
     let mut got = Vec::new();
     for tracking in [true, false] {
-        let o = CharacterOptions {
-            start: Start::SeedStateName("walk"),
-            control,
-            command_tracking: tracking,
-            ..seeded(0, 11)
-        };
-        let mut c = Character::new(m.clone(), &o).unwrap();
-        speed_over(&mut c, 60); // settle
-        got.push(speed_over(&mut c, 180));
-        assert_eq!(c.fault_ticks(), 0);
+        let mut sum = 0.0;
+        for seed in 0..4 {
+            let o = CharacterOptions {
+                start: Start::SeedStateName("walk"),
+                control,
+                command_tracking: tracking,
+                ..seeded(0, 300 + seed)
+            };
+            let mut c = Character::new(m.clone(), &o).unwrap();
+            // Along a world direction (the steering keeps the heading; a facing-frame
+            // velocity alone lets the heading wander, and the net displacement with it).
+            c.set_steering(Steering::Along {
+                direction: [0.0, 1.0],
+                speed: 1.2,
+            })
+            .unwrap();
+            speed_over(&mut c, 60);
+            sum += speed_over(&mut c, 180) / 4.0;
+            assert_eq!(c.fault_ticks(), 0);
+        }
+        got.push(sum);
     }
     eprintln!(
         "walk at 1.2 m/s: {:.3} m/s tracked, {:.3} m/s untracked",
@@ -863,4 +875,40 @@ fn the_shipped_model_walks_at_the_commanded_speed() {
     );
     assert!((got[0] - 1.2).abs() < 0.15, "tracked: {got:?}");
     assert!(got[1] < got[0], "tracking speeds the walk up: {got:?}");
+    assert!(got[1] < got[0], "tracking speeds the walk up: {got:?}");
+}
+
+#[test]
+fn style_guidance_moves_only_styled_streams() {
+    let m = controllable();
+    let guided = Arc::new(m.with_style_guidance(2.0).unwrap());
+    assert_eq!(guided.control().unwrap().style_guidance, 2.0);
+    for bad in [-0.5, 10.5, f32::NAN, f32::INFINITY] {
+        assert!(m.with_style_guidance(bad).is_err(), "{bad}");
+    }
+    assert!(
+        Arc::new(fixture::tiny_model())
+            .with_style_guidance(1.0)
+            .is_err(),
+        "a model without control has no style to guide"
+    );
+    let stream = |model: &Arc<dfn::Model>, control: Control| {
+        let o = CharacterOptions {
+            control,
+            ..seeded(1, 21)
+        };
+        let mut c = Character::new(model.clone(), &o).unwrap();
+        run(&mut c, 60, &|_, _| {})
+    };
+    // No style given: guidance does not apply, the streams are the same bit for bit.
+    let free = Control {
+        style: None,
+        ..WALK
+    };
+    assert_eq!(stream(&m, free), stream(&guided, free));
+    // A style given: guidance changes the stream, deterministically.
+    let a = stream(&guided, WALK);
+    assert_ne!(stream(&m, WALK), a);
+    assert_eq!(stream(&guided, WALK), a);
+    assert!(a.iter().flatten().all(|&x| f32::from_bits(x).is_finite()));
 }

@@ -36,6 +36,10 @@ pub struct EvalArgs {
     /// temperature 1 (e.g. `1,1`: the plain prior; default: the model's own, `dfn inspect`).
     #[arg(long, value_parser = crate::parse_sampling)]
     pub sampling: Option<dfn::model::Sampling>,
+    /// Replace the model's style guidance (docs/control.md; `0..=10`, 0 = off; default: the
+    /// model's own, `dfn inspect`). Controllable models only.
+    #[arg(long)]
+    pub style_guidance: Option<f32>,
     /// Measure the model's raw output: turn off the runtime's foot lock (on by default for a
     /// model with foot contacts).
     #[arg(long)]
@@ -77,6 +81,7 @@ pub fn run(a: EvalArgs) -> Result<(), String> {
     }
     opts.temperature = a.temperature;
     opts.sampling = a.sampling;
+    opts.style_guidance = a.style_guidance;
     opts.foot_lock = !a.no_foot_lock;
     opts.command_tracking = !a.no_tracking;
     if let Some(n) = a.threads {

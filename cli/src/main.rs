@@ -112,11 +112,13 @@ fn inspect(path: Option<&std::path::Path>) -> Result<String, String> {
         Some(c) => {
             _ = writeln!(
                 o,
-                "control      {} styles (velocity scale {} m/s, turn scale {} rad/s, dropout {})",
+                "control      {} styles (velocity scale {} m/s, turn scale {} rad/s, dropout {}, \
+                 style guidance {})",
                 c.styles.len(),
                 c.velocity_scale,
                 c.turn_scale,
-                c.dropout
+                c.dropout,
+                c.style_guidance
             );
             for s in &c.styles {
                 let loco = s.speed[1] >= dfn::generator::control::MIN_LOCOMOTION_SPEED;

@@ -127,10 +127,16 @@ fn control_flags_on_a_controllable_fixture() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
+/// The earlier shipped model, which takes no control.
+const NO_CONTROL: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../assets/models/cmu-mixed.dfn"
+);
+
 #[test]
 fn control_flags_need_a_controllable_model() {
     let d = tmp("nocontrol");
-    let text = ok(dfn().arg("inspect"));
+    let text = ok(dfn().args(["inspect", NO_CONTROL]));
     assert!(text.contains("control      none"), "{text}");
     for flags in [
         &["--style", "walk"][..],
@@ -140,7 +146,7 @@ fn control_flags_need_a_controllable_model() {
     ] {
         let e = fails(
             dfn()
-                .args(["generate", "--seconds", "1", "--out"])
+                .args(["generate", "--model", NO_CONTROL, "--seconds", "1", "--out"])
                 .arg(d.join("x.bvh"))
                 .args(flags),
         );
@@ -149,7 +155,7 @@ fn control_flags_need_a_controllable_model() {
     // The top view alone works without control (the achieved trajectory).
     let tv = d.join("free.png");
     let s = ok(dfn()
-        .args(["generate", "--seconds", "1", "--out"])
+        .args(["generate", "--model", NO_CONTROL, "--seconds", "1", "--out"])
         .arg(d.join("x.bvh"))
         .arg("--top-view")
         .arg(&tv));

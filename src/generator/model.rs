@@ -157,6 +157,20 @@ impl Model {
         Self::from_bytes(&self.file.to_bytes_with(&m))
     }
 
+    /// A copy of this model with another style guidance
+    /// ([`ControlSpec::style_guidance`](crate::model::ControlSpec), `0..=10`). Errors for a
+    /// model without control or a value out of range.
+    pub fn with_style_guidance(&self, g: f32) -> Result<Model, ModelError> {
+        let mut m = self.file.manifest.clone();
+        let Some(c) = m.control.as_mut() else {
+            return Err(ModelError::Invalid(
+                "style guidance needs a model with control".into(),
+            ));
+        };
+        c.style_guidance = g;
+        Self::from_bytes(&self.file.to_bytes_with(&m))
+    }
+
     /// The manifest (dims, skeleton, provenance, tensor table...).
     pub fn manifest(&self) -> &Manifest {
         &self.file.manifest
@@ -276,6 +290,12 @@ fn check_control(c: Option<&ControlSpec>, len: usize) -> Result<(), ModelError> 
         return Err(ModelError::Invalid(format!(
             "control scales velocity {} / turn {} must be finite and in (0, 1000)",
             c.velocity_scale, c.turn_scale
+        )));
+    }
+    if !(0.0..=10.0).contains(&c.style_guidance) {
+        return Err(ModelError::Invalid(format!(
+            "control style guidance {} is outside [0, 10]",
+            c.style_guidance
         )));
     }
     if !(0.0..=1.0).contains(&c.dropout) {

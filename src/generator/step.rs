@@ -32,6 +32,9 @@ pub struct StepScratch {
     /// `[h, c]` (prior) or `[h, m, c]` (posterior) for a model with control.
     in_f: Vec<f32>,
     stats_f: Vec<f32>,
+    /// Style guidance: the future prior's input and statistics without the style group.
+    in_g: Vec<f32>,
+    stats_g: Vec<f32>,
     f: Vec<f32>,
     in_m: Vec<f32>,
     m: Vec<f32>,
@@ -76,6 +79,8 @@ impl StepScratch {
             eps: vec![0.0; d.f + d.s],
             in_f: vec![0.0; d.h + d.m + d.control],
             stats_f: vec![0.0; 2 * d.f],
+            in_g: vec![0.0; if d.control > 0 { d.h + d.control } else { 0 }],
+            stats_g: vec![0.0; if d.control > 0 { 2 * d.f } else { 0 }],
             f: vec![0.0; d.f],
             in_m: vec![0.0; d.f + d.h],
             m: vec![0.0; d.m],
@@ -205,6 +210,7 @@ pub fn generate(
             cat(&mut sc.in_f[..n], ht, control);
             net.prior_f
                 .forward(p, &sc.in_f[..n], &mut sc.stats_f, &mut sc.mlp);
+            guide_style(model, sc, control);
         }
         sample(&sc.stats_f, &sc.eps[..d.f], scale.future, clamp, &mut sc.f);
         cat(&mut sc.in_m, &sc.f, ht);
@@ -219,6 +225,31 @@ pub fn generate(
     decode(model, sc);
     cat(&mut sc.gru_in, &sc.s, &sc.f);
     gru_update(model, h, sc);
+}
+
+/// Style guidance (`docs/control.md`): when the control gives a style and the model states a
+/// guidance `g`, move the future prior's mean (in `sc.stats_f`, computed from
+/// `sc.in_f = [h, c]`) to `mu(h, c) + g (mu(h, c) - mu(h, c'))`, `c'` being `c` with its style
+/// group zeroed. The log-sigma half is the conditioned prior's. Allocation-free.
+fn guide_style(model: &Model, sc: &mut StepScratch, control: &[f32]) {
+    let Some(spec) = model.control() else {
+        return;
+    };
+    let (g, k) = (spec.style_guidance, spec.styles.len());
+    let d = *model.dims();
+    if g == 0.0 || control.get(k) != Some(&1.0) {
+        return;
+    }
+    let n = d.h + d.control;
+    sc.in_g.copy_from_slice(&sc.in_f[..n]);
+    sc.in_g[d.h..d.h + k + 1].fill(0.0);
+    model
+        .net
+        .prior_f
+        .forward(&model.file.data, &sc.in_g, &mut sc.stats_g, &mut sc.mlp);
+    for (mu, free) in sc.stats_f[..d.f].iter_mut().zip(&sc.stats_g[..d.f]) {
+        *mu += g * (*mu - free);
+    }
 }
 
 /// Encode one normalised frame feature vector into `z_out` with PoseEnc.

@@ -198,6 +198,17 @@ pub struct ControlSpec {
     pub turn_scale: f32,
     /// Probability with which each control group was dropped in training (information).
     pub dropout: f32,
+    /// Style guidance `g` (`docs/control.md`, classifier-free guidance on the style): when a
+    /// style is given, the future prior's mean becomes `mu(h, c) + g (mu(h, c) - mu(h, c'))`,
+    /// with `c'` the same control vector without its style group (a case the training dropout
+    /// covers). 0 (the default, also when absent): off. Within `0..=10`; chosen by evaluating
+    /// the trained model (`dfn eval --style-guidance`).
+    #[serde(default, skip_serializing_if = "is_zero_f32")]
+    pub style_guidance: f32,
+}
+
+fn is_zero_f32(v: &f32) -> bool {
+    *v == 0.0
 }
 
 impl ControlSpec {

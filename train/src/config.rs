@@ -144,6 +144,10 @@ pub struct ControlConfig {
     pub velocity_scale: f32,
     /// Turn rates enter the control vector divided by this (rad/s).
     pub turn_scale: f32,
+    /// Style guidance written into the model (`ControlSpec::style_guidance`, inference only;
+    /// chosen by `dfn eval --style-guidance`; absent: 0, off).
+    #[serde(default)]
+    pub style_guidance: Option<f32>,
 }
 
 /// A training run.

@@ -100,6 +100,9 @@ pub struct EvalOptions {
     pub temperature: f32,
     /// Replace the model's sampling scales (`None`: the model's own, as a game gets them).
     pub sampling: Option<Sampling>,
+    /// Replace the model's style guidance (`ControlSpec::style_guidance`; `None`: the model's
+    /// own).
+    pub style_guidance: Option<f32>,
     /// Run the characters' foot lock (when the model has foot contacts; the runtime default).
     /// Off measures the model's raw output.
     pub foot_lock: bool,
@@ -128,6 +131,7 @@ impl EvalOptions {
             plots: true,
             temperature: 1.0,
             sampling: None,
+            style_guidance: None,
             foot_lock: true,
             command_tracking: true,
             control: control::ControlSizes::full(),
@@ -168,6 +172,14 @@ pub fn run(
             model
                 .with_sampling(s)
                 .map_err(|e| format!("sampling {s:?}: {e}"))?,
+        ),
+        None => model,
+    };
+    let model = match opts.style_guidance {
+        Some(g) => Arc::new(
+            model
+                .with_style_guidance(g)
+                .map_err(|e| format!("style guidance {g}: {e}"))?,
         ),
         None => model,
     };

@@ -96,6 +96,8 @@ pub struct OptionsInfo {
     pub temperature: f32,
     /// Sampling scales that replaced the model's (`None`: the model's own, `model.sampling`).
     pub sampling: Option<dfn::model::Sampling>,
+    /// Style guidance that replaced the model's (`None`: the model's own).
+    pub style_guidance: Option<f32>,
     /// Whether the characters' foot lock was asked for (it runs when the model has contacts).
     pub foot_lock: bool,
     /// Whether the characters' command tracking ran (`docs/control.md`).
@@ -115,6 +117,7 @@ impl From<&EvalOptions> for OptionsInfo {
             latent_rollouts: o.latent_rollouts,
             temperature: o.temperature,
             sampling: o.sampling,
+            style_guidance: o.style_guidance,
             foot_lock: o.foot_lock,
             command_tracking: o.command_tracking,
         }

@@ -119,6 +119,7 @@ impl ControlData {
                 velocity_scale: cfg.velocity_scale,
                 turn_scale: cfg.turn_scale,
                 dropout: cfg.dropout,
+                style_guidance: cfg.style_guidance.unwrap_or(0.0),
             },
             style,
             future,

@@ -102,8 +102,13 @@ fn tick_path_allocates_nothing() {
 
 #[test]
 fn control_and_steering_allocate_nothing() {
-    // A controllable model at the real DFN sizes.
-    let model = Arc::new(fixture::dfn_sized_control_model());
+    // A controllable model at the real DFN sizes, with style guidance (a second future-prior
+    // evaluation per tick while a style is given).
+    let model = Arc::new(
+        fixture::dfn_sized_control_model()
+            .with_style_guidance(1.0)
+            .unwrap(),
+    );
     let walk = Control {
         style: Some(1),
         velocity: Some([0.0, 1.0]),

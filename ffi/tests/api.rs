@@ -867,7 +867,8 @@ fn control_layouts_match_the_header() {
         "    uint32_t kind;",
         "    float xz[2];",
         "    float speed;\n} dfn_steering;",
-        "    struct dfn_control control;\n} dfn_character_options;",
+        "    struct dfn_control control;",
+        "    int32_t command_tracking;\n} dfn_character_options;",
     ] {
         assert!(HEADER.contains(line), "header lacks {line:?}");
     }

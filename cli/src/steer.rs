@@ -3,7 +3,7 @@
 //! pure-pursuit follower (`dfn_train::eval::paths`), and the top-view PNG of the commanded
 //! path or direction against the achieved root trajectory.
 
-use dfn::generator::control::{clamp_turn, clamp_velocity, has_locomotion};
+use dfn::generator::control::{clamped, has_locomotion};
 use dfn::{Character, Control, Model};
 use dfn_train::eval::paths::{Follower, PathSpec, WALK_SPEED, walk_style, walking_speed};
 use dfn_train::plot::{Track, palette, top_view};
@@ -133,13 +133,7 @@ impl SteerArgs {
             velocity: self.velocity,
             turn: self.turn,
         };
-        let loco = has_locomotion(spec, style);
-        steer.clamped = (
-            self.velocity
-                .filter(|_| loco)
-                .map(|v| clamp_velocity(spec, style, v)),
-            self.turn.map(|w| clamp_turn(spec, style, w)),
-        );
+        steer.clamped = clamped(spec, style, self.velocity, self.turn);
         if let Some(p) = &self.path {
             let speed = match self.speed {
                 Some(s) if s.is_finite() && (0.0..=dfn::Steering::MAX_SPEED).contains(&s) => s,

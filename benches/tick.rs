@@ -41,20 +41,35 @@ fn bench_tick(c: &mut Criterion) {
     // A controllable model of the same sizes (its prior takes the control vector), steering
     // toward a point: the steering is evaluated after every tick.
     let controlled = Arc::new(fixture::dfn_sized_control_model());
-    let mut steered = Character::new(controlled, &seeded(1, 1)).unwrap();
-    steered.set_style_by_name("walk").unwrap();
-    steered
-        .set_steering(dfn::Steering::Toward {
+    let steer = |model: &Arc<dfn::Model>| {
+        let mut c = Character::new(model.clone(), &seeded(1, 1)).unwrap();
+        c.set_style_by_name("walk").unwrap();
+        c.set_steering(dfn::Steering::Toward {
             target: [5.0, 3.0],
             speed: 1.2,
         })
         .unwrap();
+        c
+    };
+    let mut steered = steer(&controlled);
     c.bench_function("tick/1 character (DFN sizes, control, steering)", |b| {
         b.iter(|| {
             steered.tick();
             black_box(steered.pose());
         })
     });
+    // The same with style guidance (the bundled model's 1): the future prior runs twice.
+    let guided = Arc::new(controlled.with_style_guidance(1.0).unwrap());
+    let mut steered_guided = steer(&guided);
+    c.bench_function(
+        "tick/1 character (DFN sizes, control, steering, style guidance)",
+        |b| {
+            b.iter(|| {
+                steered_guided.tick();
+                black_box(steered_guided.pose());
+            })
+        },
+    );
     let mut pose = vec![Transform::IDENTITY; model.joint_count()];
     c.bench_function("interpolated_pose (24 joints)", |b| {
         b.iter(|| black_box(ch.interpolated_pose(black_box(0.5), &mut pose).unwrap()))

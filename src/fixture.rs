@@ -296,6 +296,7 @@ pub fn control_spec() -> ControlSpec {
         turn_scale: 1.0,
         dropout: 0.25,
         style_guidance: 0.0,
+        free_sampling: None,
     }
 }
 

@@ -912,3 +912,97 @@ fn style_guidance_moves_only_styled_streams() {
     assert_eq!(stream(&guided, WALK), a);
     assert!(a.iter().flatten().all(|&x| f32::from_bits(x).is_finite()));
 }
+
+#[test]
+fn undirected_characters_sample_with_the_free_scales() {
+    use dfn::model::Sampling;
+    let m = controllable();
+    let mean = Sampling {
+        future: 0.0,
+        current: 0.0,
+    };
+    let two = Arc::new(m.with_free_sampling(Some(mean)).unwrap());
+    assert_eq!(
+        m.free_sampling(),
+        m.sampling(),
+        "absent: the model's sampling"
+    );
+    assert_eq!(two.free_sampling(), mean);
+    assert_eq!(two.sampling(), m.sampling());
+    for bad in [-0.5, 10.5, f32::NAN] {
+        let s = Sampling {
+            future: bad,
+            current: 0.0,
+        };
+        assert!(m.with_free_sampling(Some(s)).is_err(), "{bad}");
+    }
+    assert!(
+        fixture::tiny_model()
+            .with_free_sampling(Some(mean))
+            .is_err(),
+        "a model without control is never directed"
+    );
+    let character = |control: Control, seed: u64| {
+        let o = CharacterOptions {
+            control,
+            rng_seed: seed,
+            ..seeded(1, 21)
+        };
+        Character::new(two.clone(), &o).unwrap()
+    };
+    // Which commands direct: velocity or turn (after clamping), or a steering; a style alone
+    // and a velocity the style drops do not.
+    let idle_walking = Control {
+        style: Some(0),
+        velocity: Some([0.0, 1.0]),
+        turn: None,
+    };
+    let styled = Control {
+        style: Some(1),
+        ..Control::NONE
+    };
+    for (control, directed) in [
+        (Control::NONE, false),
+        (styled, false),
+        (idle_walking, false),
+        (WALK, true),
+        (
+            Control {
+                turn: Some(0.0),
+                ..Control::NONE
+            },
+            true,
+        ),
+    ] {
+        let c = character(control, 1);
+        assert_eq!(c.is_directed(), directed, "{control:?}");
+        let want = if directed { two.sampling() } else { mean };
+        assert_eq!(c.sampling(), want, "{control:?}");
+    }
+    let mut c = character(Control::NONE, 1);
+    c.set_steering(Steering::Along {
+        direction: [1.0, 0.0],
+        speed: 1.0,
+    })
+    .unwrap();
+    assert!(c.is_directed());
+    c.set_steering(Steering::Off).unwrap();
+    assert!(!c.is_directed());
+    // The streams: undirected at scale 0 the RNG seed does not matter (the mean path);
+    // directed it does, and the same seed gives the same stream.
+    let stream = |control: Control, seed: u64| run(&mut character(control, seed), 40, &|_, _| {});
+    assert_eq!(stream(styled, 1), stream(styled, 2));
+    assert_ne!(stream(WALK, 1), stream(WALK, 2));
+    assert_eq!(stream(WALK, 1), stream(WALK, 1));
+    // A switch mid-stream takes effect from the next tick.
+    let switched = |seed: u64| {
+        run(&mut character(styled, seed), 40, &|t, c| {
+            if t == 20 {
+                c.set_control(WALK).unwrap();
+            }
+        })
+    };
+    let (a, b) = (switched(1), switched(2));
+    assert_eq!(a[..20], b[..20]);
+    assert_ne!(a[20..], b[20..]);
+}

@@ -36,6 +36,11 @@ pub struct EvalArgs {
     /// temperature 1 (e.g. `1,1`: the plain prior; default: the model's own, `dfn inspect`).
     #[arg(long, value_parser = crate::parse_sampling)]
     pub sampling: Option<dfn::model::Sampling>,
+    /// Replace the model's sampling of undirected characters (no velocity or turn command;
+    /// docs/control.md), as FUTURE,CURRENT (default: the model's own, `dfn inspect`).
+    /// Controllable models only.
+    #[arg(long, value_parser = crate::parse_sampling)]
+    pub free_sampling: Option<dfn::model::Sampling>,
     /// Replace the model's style guidance (docs/control.md; `0..=10`, 0 = off; default: the
     /// model's own, `dfn inspect`). Controllable models only.
     #[arg(long)]
@@ -81,6 +86,7 @@ pub fn run(a: EvalArgs) -> Result<(), String> {
     }
     opts.temperature = a.temperature;
     opts.sampling = a.sampling;
+    opts.free_sampling = a.free_sampling;
     opts.style_guidance = a.style_guidance;
     opts.foot_lock = !a.no_foot_lock;
     opts.command_tracking = !a.no_tracking;

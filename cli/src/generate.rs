@@ -39,6 +39,11 @@ pub struct GenerateArgs {
     /// temperature 1 (e.g. `1,1`: the plain prior; default: the model's own, `dfn inspect`).
     #[arg(long, value_parser = crate::parse_sampling)]
     sampling: Option<dfn::model::Sampling>,
+    /// Replace the model's sampling of undirected characters (no velocity, turn or path
+    /// command; docs/control.md), as FUTURE,CURRENT (default: the model's own, `dfn inspect`).
+    /// Controllable models only.
+    #[arg(long, value_parser = crate::parse_sampling)]
+    free_sampling: Option<dfn::model::Sampling>,
     /// Turn off the foot lock (on by default for a model with foot contacts): the model's raw
     /// output, feet free to slide.
     #[arg(long)]
@@ -121,6 +126,9 @@ pub fn generate(a: GenerateArgs) -> Result<(), String> {
     let (mut m, model_name) = crate::bundled::load(a.model.as_deref())?;
     if let Some(s) = a.sampling {
         m = m.with_sampling(s).map_err(|e| e.to_string())?;
+    }
+    if let Some(s) = a.free_sampling {
+        m = m.with_free_sampling(Some(s)).map_err(|e| e.to_string())?;
     }
     let m = Arc::new(m);
     let mut steer = a.steer.resolve(&m, &model_name)?;

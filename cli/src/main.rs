@@ -175,6 +175,13 @@ fn inspect(path: Option<&std::path::Path>) -> Result<String, String> {
             ""
         }
     );
+    if let Some(f) = man.control.as_ref().and_then(|c| c.free_sampling) {
+        _ = writeln!(
+            o,
+            "             future {} current {} when not directed (no velocity or turn command)",
+            f.future, f.current
+        );
+    }
     let p = &man.provenance;
     _ = writeln!(o, "command      {}", p.command);
     _ = writeln!(o, "date         {}", p.date);

@@ -636,6 +636,35 @@ pub unsafe extern "C" fn dfn_character_temperature(
     })
 }
 
+/// Store the noise scales the character's next tick samples with in `*future` and
+/// `*current`: the model's `dfn_model_sampling` while a velocity or turn command or a
+/// steering directs it, else its `dfn_model_free_sampling`; times the temperature
+/// (docs/control.md, "Sampling by mode").
+///
+/// # Safety
+/// `character` must be a live character handle; `future` and `current` valid for a write.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn dfn_character_sampling(
+    character: *const dfn_character,
+    future: *mut f32,
+    current: *mut f32,
+) -> dfn_status {
+    run("dfn_character_sampling", || {
+        // SAFETY: the caller's contract above.
+        let (c, f, cur) = unsafe {
+            (
+                &arg(character, "character")?.inner,
+                out(future, "future")?,
+                out(current, "current")?,
+            )
+        };
+        let s = c.sampling();
+        f.write(s.future);
+        cur.write(s.current);
+        Ok(())
+    })
+}
+
 /// Set the noise temperature; it must be finite and within `0..=10`.
 ///
 /// Errors: `DFN_ERR_NULL`, `DFN_ERR_INVALID_ARG` (nothing changes).

@@ -303,6 +303,25 @@ pub unsafe extern "C" fn dfn_model_style_ranges(
     })
 }
 
+/// Store the model's style guidance in `*guidance` (docs/control.md: with a style given, the
+/// future prior is pushed away from its style-free prediction by this factor; 0 = off, also
+/// for a model without control). A property of the model file.
+///
+/// # Safety
+/// `model` must be a live model handle; `guidance` valid for a write.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn dfn_model_style_guidance(
+    model: *const dfn_model,
+    guidance: *mut f32,
+) -> dfn_status {
+    run("dfn_model_style_guidance", || {
+        // SAFETY: the caller's contract above.
+        let (m, g) = unsafe { (arg(model, "model")?, out(guidance, "guidance")?) };
+        g.write(m.inner.control().map_or(0.0, |c| c.style_guidance));
+        Ok(())
+    })
+}
+
 /// Ask for `*control` from the next tick on (see `dfn_control`; it is set at creation by
 /// `dfn_character_options.control`). While steering, the steering's velocity and turn replace
 /// the control's; the style is the control's. Allocation-free.

@@ -450,3 +450,32 @@ pub unsafe extern "C" fn dfn_model_sampling(
         Ok(())
     })
 }
+
+/// Store the model's sampling scales for a character that is not directed (no velocity or
+/// turn command and no steering reach it; docs/control.md, "Sampling by mode") in `*future`
+/// and `*current`. The same as `dfn_model_sampling` for a file that states none, or a model
+/// without control.
+///
+/// # Safety
+/// `model` must be a live model handle; `future` and `current` valid for a write.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn dfn_model_free_sampling(
+    model: *const dfn_model,
+    future: *mut f32,
+    current: *mut f32,
+) -> dfn_status {
+    run("dfn_model_free_sampling", || {
+        // SAFETY: the caller's contract above.
+        let (m, f, c) = unsafe {
+            (
+                arg(model, "model")?,
+                out(future, "future")?,
+                out(current, "current")?,
+            )
+        };
+        let s = m.inner.free_sampling();
+        f.write(s.future);
+        c.write(s.current);
+        Ok(())
+    })
+}

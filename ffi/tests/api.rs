@@ -903,6 +903,18 @@ fn style_queries_match_the_rust_model() {
             assert_eq!(&turn[..2], &style.turn);
             assert_eq!((speed[2], turn[2]), (9.0, 9.0), "two floats each");
         }
+        let guided = Model::from_bytes(&bytes)
+            .unwrap()
+            .with_style_guidance(1.5)
+            .unwrap();
+        let g_bytes = guided.file().to_bytes_with(&guided.file().manifest);
+        let gm = load(&g_bytes);
+        for (model, want) in [(m, 0.0), (gm, 1.5), (plain, 0.0)] {
+            let mut g = -1.0f32;
+            assert_eq!(dfn_model_style_guidance(model, &mut g), dfn_status::DFN_OK);
+            assert_eq!(g, want);
+        }
+        dfn_model_free(gm);
         assert_eq!(dfn_model_style_count(plain, &mut n), dfn_status::DFN_OK);
         assert_eq!(n, 0, "a model without control has no styles");
         dfn_model_free(m);
@@ -1119,5 +1131,60 @@ fn control_getters_report_what_was_set() {
         dfn_character_free(other);
         dfn_character_free(c);
         dfn_model_free(m);
+    }
+}
+
+#[test]
+fn sampling_by_mode_matches_the_rust_api() {
+    use dfn_rt::model::Sampling;
+    let free = Sampling {
+        future: 0.5,
+        current: 0.25,
+    };
+    let rust = Model::from_bytes(&control_bytes())
+        .unwrap()
+        .with_free_sampling(Some(free))
+        .unwrap();
+    let bytes = rust.file().to_bytes_with(&rust.file().manifest);
+    let m = load(&bytes);
+    let plain = load(&tiny_bytes());
+    let get = |f: unsafe extern "C" fn(*const dfn_model, *mut f32, *mut f32) -> dfn_status,
+               m: *const dfn_model| {
+        let (mut a, mut b) = (-1.0f32, -1.0f32);
+        // SAFETY: live model, valid out pointers.
+        assert_eq!(unsafe { f(m, &mut a, &mut b) }, dfn_status::DFN_OK);
+        (a, b)
+    };
+    assert_eq!(get(dfn_model_free_sampling, m), (free.future, free.current));
+    let s = rust.sampling();
+    assert_eq!(get(dfn_model_sampling, m), (s.future, s.current));
+    assert_eq!(
+        get(dfn_model_free_sampling, plain),
+        get(dfn_model_sampling, plain),
+        "a model without control: one sampling"
+    );
+    let c = character_with(m, &options(1, 21));
+    let of = |c: *const dfn_character| {
+        let (mut a, mut b) = (-1.0f32, -1.0f32);
+        // SAFETY: live character, valid out pointers.
+        assert_eq!(
+            unsafe { dfn_character_sampling(c, &mut a, &mut b) },
+            dfn_status::DFN_OK
+        );
+        (a, b)
+    };
+    // SAFETY: live handles; freed once.
+    unsafe {
+        assert_eq!(of(c), (free.future, free.current), "undirected");
+        assert_eq!(dfn_character_set_temperature(c, 2.0), dfn_status::DFN_OK);
+        assert_eq!(of(c), (2.0 * free.future, 2.0 * free.current));
+        assert_eq!(
+            dfn_character_steer_along(c, 1.0, 0.0, 1.0),
+            dfn_status::DFN_OK
+        );
+        assert_eq!(of(c), (2.0 * s.future, 2.0 * s.current), "steered");
+        dfn_character_free(c);
+        dfn_model_free(m);
+        dfn_model_free(plain);
     }
 }

@@ -228,6 +228,25 @@ fn null_for_every_pointer_argument_of_every_function() {
             fname,
             "current",
         );
+        let fname = "dfn_model_style_guidance";
+        null_arg(dfn_model_style_guidance(null(), &mut f32_), fname, "model");
+        null_arg(dfn_model_style_guidance(m, null_mut()), fname, "guidance");
+        let fname = "dfn_model_free_sampling";
+        null_arg(
+            dfn_model_free_sampling(null(), &mut f32_, &mut f32b),
+            fname,
+            "model",
+        );
+        null_arg(
+            dfn_model_free_sampling(m, null_mut(), &mut f32b),
+            fname,
+            "future",
+        );
+        null_arg(
+            dfn_model_free_sampling(m, &mut f32_, null_mut()),
+            fname,
+            "current",
+        );
         // Character creation.
         let fname = "dfn_character_options_default";
         null_arg(dfn_character_options_default(null_mut()), fname, "options");
@@ -360,6 +379,23 @@ fn null_for_every_pointer_argument_of_every_function() {
             dfn_character_temperature(c, null_mut()),
             fname,
             "temperature",
+        );
+        let fname = "dfn_character_sampling";
+        let mut f32b = 0.0f32;
+        null_arg(
+            dfn_character_sampling(null(), &mut f32_, &mut f32b),
+            fname,
+            "character",
+        );
+        null_arg(
+            dfn_character_sampling(c, null_mut(), &mut f32b),
+            fname,
+            "future",
+        );
+        null_arg(
+            dfn_character_sampling(c, &mut f32_, null_mut()),
+            fname,
+            "current",
         );
         let fname = "dfn_character_set_temperature";
         null_arg(

@@ -147,6 +147,15 @@ impl Model {
         self.file.manifest.sampling.unwrap_or_default()
     }
 
+    /// The noise scales at temperature 1 of a character that is not directed (no velocity or
+    /// turn command: [`ControlSpec::free_sampling`](crate::model::ControlSpec)); the same as
+    /// [`sampling`](Self::sampling) when the file states none or takes no control.
+    pub fn free_sampling(&self) -> Sampling {
+        self.control()
+            .and_then(|c| c.free_sampling)
+            .unwrap_or_else(|| self.sampling())
+    }
+
     /// A copy of this model sampling with `sampling` instead (same networks and seed states; a
     /// different model: its file bytes, hence its [`fingerprint`](Self::fingerprint), change,
     /// so snapshots of one do not restore into the other). Fails with [`ModelError::Invalid`]
@@ -154,6 +163,20 @@ impl Model {
     pub fn with_sampling(&self, sampling: Sampling) -> Result<Model, ModelError> {
         let mut m = self.file.manifest.clone();
         m.sampling = Some(sampling);
+        Self::from_bytes(&self.file.to_bytes_with(&m))
+    }
+
+    /// A copy of this model whose undirected characters sample with `sampling`
+    /// ([`free_sampling`](Self::free_sampling); `None`: as directed ones). Errors for a model
+    /// without control or scales out of range.
+    pub fn with_free_sampling(&self, sampling: Option<Sampling>) -> Result<Model, ModelError> {
+        let mut m = self.file.manifest.clone();
+        let Some(c) = m.control.as_mut() else {
+            return Err(ModelError::Invalid(
+                "free sampling needs a model with control".into(),
+            ));
+        };
+        c.free_sampling = sampling;
         Self::from_bytes(&self.file.to_bytes_with(&m))
     }
 
@@ -296,6 +319,14 @@ fn check_control(c: Option<&ControlSpec>, len: usize) -> Result<(), ModelError> 
         return Err(ModelError::Invalid(format!(
             "control style guidance {} is outside [0, 10]",
             c.style_guidance
+        )));
+    }
+    if let Some(s) = c.free_sampling
+        && !s.is_valid()
+    {
+        return Err(ModelError::Invalid(format!(
+            "control free sampling {s:?}: both scales must be finite and within 0..={}",
+            Sampling::MAX
         )));
     }
     if !(0.0..=1.0).contains(&c.dropout) {

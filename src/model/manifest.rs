@@ -205,6 +205,12 @@ pub struct ControlSpec {
     /// the trained model (`dfn eval --style-guidance`).
     #[serde(default, skip_serializing_if = "is_zero_f32")]
     pub style_guidance: f32,
+    /// Noise scales of a character that is not directed: no velocity or turn command reaches
+    /// its control vector (no locomotion command, no steering; a style alone is free motion of
+    /// that style). Absent: [`Manifest::sampling`] in every case. A directed character samples
+    /// with [`Manifest::sampling`] (`docs/control.md`, "Sampling by mode").
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub free_sampling: Option<Sampling>,
 }
 
 fn is_zero_f32(v: &f32) -> bool {

@@ -219,10 +219,15 @@ impl Character {
         self.temperature
     }
 
-    /// The noise scales this character samples with: [`Model::sampling`] times the
-    /// [`temperature`](Self::temperature).
+    /// The noise scales this character's next tick samples with: [`Model::sampling`] while it
+    /// is directed (a velocity or turn command, or a steering, reaches its control vector),
+    /// else [`Model::free_sampling`]; times the [`temperature`](Self::temperature).
     pub fn sampling(&self) -> Sampling {
-        let s = self.model.sampling();
+        let s = if self.is_directed() {
+            self.model.sampling()
+        } else {
+            self.model.free_sampling()
+        };
         Sampling {
             future: s.future * self.temperature,
             current: s.current * self.temperature,
@@ -351,8 +356,7 @@ impl Character {
         self.root.integrate(r[0], r[1], r[2]);
         self.ticks += 1;
         // (The first tick after a restart starts where the previous one stood: nothing to measure.)
-        let tracked =
-            self.track && self.ticks > 1 && (self.command.0.is_some() || self.command.1.is_some());
+        let tracked = self.track && self.ticks > 1 && self.is_directed();
         if tracked {
             self.track_commands();
         }

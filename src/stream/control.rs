@@ -217,6 +217,14 @@ impl Character {
         self.steering
     }
 
+    /// Whether the character is directed: a velocity or turn command (its own, or a
+    /// steering's) reaches its control vector after clamping (a style without locomotion
+    /// drops velocity). A style alone is not directing: it is free motion of that style. The
+    /// mode chooses the noise scales ([`Character::sampling`]).
+    pub fn is_directed(&self) -> bool {
+        self.command.0.is_some() || self.command.1.is_some()
+    }
+
     /// Ask for `control` from the next tick on (it is set at creation by
     /// [`CharacterOptions::control`](super::CharacterOptions::control)). While a
     /// [`Steering`] is on, its velocity and turn replace the control's; the style is the

@@ -148,6 +148,11 @@ pub struct ControlConfig {
     /// chosen by `dfn eval --style-guidance`; absent: 0, off).
     #[serde(default)]
     pub style_guidance: Option<f32>,
+    /// Noise scales of undirected characters written into the model
+    /// (`ControlSpec::free_sampling`, inference only; chosen by `dfn eval --free-sampling`;
+    /// absent: the model's `sampling` in every case).
+    #[serde(default)]
+    pub free_sampling: Option<dfn::model::Sampling>,
 }
 
 /// A training run.

@@ -32,3 +32,22 @@ fn bundled_config_states_the_bundled_sampling() {
     assert_eq!(c.sampling, model.manifest().sampling);
     assert!(c.sampling.is_some());
 }
+
+#[test]
+fn controllable_config_states_the_shipped_inference_settings() {
+    let c = TrainConfig::load(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/configs/dfn-control.ron"
+    )))
+    .unwrap();
+    let model = dfn::Model::load(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../assets/models/dfn-control.dfn"
+    ))
+    .unwrap();
+    assert_eq!(c.sampling, model.manifest().sampling);
+    let (cc, mc) = (c.control.unwrap(), model.control().unwrap());
+    assert_eq!(cc.style_guidance.unwrap_or(0.0), mc.style_guidance);
+    assert_eq!(cc.free_sampling, mc.free_sampling);
+    assert!(mc.free_sampling.is_some());
+}

@@ -100,6 +100,9 @@ pub struct EvalOptions {
     pub temperature: f32,
     /// Replace the model's sampling scales (`None`: the model's own, as a game gets them).
     pub sampling: Option<Sampling>,
+    /// Replace the model's sampling of undirected characters (`ControlSpec::free_sampling`;
+    /// `None`: the model's own). Controllable models only.
+    pub free_sampling: Option<Sampling>,
     /// Replace the model's style guidance (`ControlSpec::style_guidance`; `None`: the model's
     /// own).
     pub style_guidance: Option<f32>,
@@ -131,6 +134,7 @@ impl EvalOptions {
             plots: true,
             temperature: 1.0,
             sampling: None,
+            free_sampling: None,
             style_guidance: None,
             foot_lock: true,
             command_tracking: true,
@@ -172,6 +176,14 @@ pub fn run(
             model
                 .with_sampling(s)
                 .map_err(|e| format!("sampling {s:?}: {e}"))?,
+        ),
+        None => model,
+    };
+    let model = match opts.free_sampling {
+        Some(s) => Arc::new(
+            model
+                .with_free_sampling(Some(s))
+                .map_err(|e| format!("free sampling {s:?}: {e}"))?,
         ),
         None => model,
     };
@@ -287,6 +299,7 @@ pub fn run(
             fingerprint: format!("{:016x}", file_model.fingerprint()),
             foot_contacts: man.contacts.is_some(),
             sampling: file_model.sampling(),
+            free_sampling: file_model.free_sampling(),
             rate_hz: rate,
             parameters: model.parameter_count(),
             seed_states: man

@@ -56,6 +56,9 @@ pub struct ModelInfo {
     pub foot_contacts: bool,
     /// The file's sampling scales at temperature 1.
     pub sampling: dfn::model::Sampling,
+    /// The file's sampling of undirected characters (`ControlSpec::free_sampling`; the
+    /// `sampling` when it states none).
+    pub free_sampling: dfn::model::Sampling,
     /// Ticks per second.
     pub rate_hz: f64,
     /// Parameters.
@@ -96,6 +99,8 @@ pub struct OptionsInfo {
     pub temperature: f32,
     /// Sampling scales that replaced the model's (`None`: the model's own, `model.sampling`).
     pub sampling: Option<dfn::model::Sampling>,
+    /// Undirected characters' sampling that replaced the model's (`None`: the model's own).
+    pub free_sampling: Option<dfn::model::Sampling>,
     /// Style guidance that replaced the model's (`None`: the model's own).
     pub style_guidance: Option<f32>,
     /// Whether the characters' foot lock was asked for (it runs when the model has contacts).
@@ -117,6 +122,7 @@ impl From<&EvalOptions> for OptionsInfo {
             latent_rollouts: o.latent_rollouts,
             temperature: o.temperature,
             sampling: o.sampling,
+            free_sampling: o.free_sampling,
             style_guidance: o.style_guidance,
             foot_lock: o.foot_lock,
             command_tracking: o.command_tracking,

@@ -120,6 +120,7 @@ impl ControlData {
                 turn_scale: cfg.turn_scale,
                 dropout: cfg.dropout,
                 style_guidance: cfg.style_guidance.unwrap_or(0.0),
+                free_sampling: cfg.free_sampling,
             },
             style,
             future,

@@ -207,6 +207,15 @@ pub struct RigSpec {
     pub z_up_armature: bool,
     /// An extra root joint on the ground above the hips (as the Unreal mannequin has).
     pub root_joint: bool,
+    /// Move the hips joint up by this much (metres at scale 1; negative: down) while every
+    /// other joint stays where it is: `-0.06` puts the thighs level with the pelvis joint,
+    /// `-0.12` above it (as on the Unreal mannequin), `0.16` puts the pelvis joint above the
+    /// first spine joint (its bone to the spine points down).
+    pub hips_raise: f32,
+    /// Canonical joints moved onto their parent joint, making zero-length bones (their
+    /// children stay), e.g. `"LowerBack"` as in the CMU skeleton, or `"LeftShoulder"` for a
+    /// clavicle at the chest joint.
+    pub coincident: Vec<String>,
 }
 
 impl Default for RigSpec {
@@ -222,6 +231,8 @@ impl Default for RigSpec {
             bone_frames: true,
             z_up_armature: false,
             root_joint: false,
+            hips_raise: 0.0,
+            coincident: Vec::new(),
         }
     }
 }
@@ -276,6 +287,17 @@ pub fn humanoid_rig_glb(spec: &RigSpec) -> Result<Vec<u8>, ExportError> {
         })
         .collect();
     let idx = |js: &[PJoint], r: &str| js.iter().position(|j| j.role == r);
+    if !spec.hips_raise.is_finite() {
+        return Err(ExportError("hips raise must be finite".into()));
+    }
+    js[0].pos.y += spec.hips_raise * sc;
+    for role in &spec.coincident {
+        let k =
+            idx(&js, role).ok_or_else(|| ExportError(format!("no canonical joint {role:?}")))?;
+        if let Some(p) = js[k].parent {
+            js[k].pos = js[p].pos;
+        }
+    }
     // Lower the arms about the upper arm joint.
     let a = spec.arm_down_deg.to_radians();
     for (side, sign) in [("Left", -1.0f32), ("Right", 1.0)] {
@@ -655,5 +677,38 @@ mod tests {
             dfn::retarget::match_humanoid(&names, &parents, None, None)
                 .unwrap_or_else(|e| panic!("{spec:?}: {e}"));
         }
+    }
+
+    #[test]
+    fn hips_raise_and_coincident_joints_move_only_those_joints() {
+        let y = |spec: &RigSpec, name: &str| {
+            let bytes = humanoid_rig_glb(spec).unwrap();
+            let a = GltfAsset::from_slice(&bytes, None).unwrap();
+            let rig = a.rig(SkinSelect::First).unwrap().into_rig();
+            let j = rig.names().iter().position(|n| n == name).unwrap();
+            Vec3::from_array(rig.rest_position(j).unwrap())
+        };
+        let base = RigSpec::default();
+        let spec = RigSpec {
+            hips_raise: -0.12,
+            coincident: vec!["LowerBack".into(), "LeftShoulder".into()],
+            ..RigSpec::default()
+        };
+        // The pelvis joint 12 cm lower, now below its thighs; the spine joint on it.
+        assert!((y(&spec, "Hips") - y(&base, "Hips") - Vec3::new(0.0, -0.12, 0.0)).length() < 1e-5);
+        assert!(y(&spec, "LeftUpLeg").y > y(&spec, "Hips").y + 0.05);
+        assert!((y(&spec, "LowerBack") - y(&spec, "Hips")).length() < 1e-5);
+        assert!((y(&spec, "LeftShoulder") - y(&spec, "Spine1")).length() < 1e-5);
+        for other in ["LeftUpLeg", "Spine", "Spine1", "LeftArm", "Head"] {
+            assert!(
+                (y(&spec, other) - y(&base, other)).length() < 1e-5,
+                "{other}"
+            );
+        }
+        let bad = RigSpec {
+            coincident: vec!["Tail".into()],
+            ..RigSpec::default()
+        };
+        assert!(humanoid_rig_glb(&bad).is_err());
     }
 }

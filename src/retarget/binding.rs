@@ -1,6 +1,7 @@
 //! [`RigBinding`]: a [`Rig`] bound to the model's canonical skeleton, driven per tick.
 
 use super::BindError;
+use super::align::AlignFrame;
 use super::humanoid::{BoneMapFile, HumanBone, HumanoidMap, match_humanoid};
 use super::rig::{Rig, Trs};
 use super::transfer::{Retarget, RetargetScratch};
@@ -60,13 +61,96 @@ impl BindingScratch {
     }
 }
 
+/// The rest-alignment frames of a humanoid rig's hips subtree (retarget indices; the hips are
+/// joint 0), `docs/retarget.md`, "Corrections":
+///
+/// * the hips: up towards the neck (else the head, upper chest, chest, spine: the farthest
+///   first, since the first spine joint may sit at, above or below the pelvis joint), across
+///   from the right to the left upper leg, kept exactly;
+/// * the joint carrying both arms (the nearest mapped joint above the shoulders, or the upper
+///   arms when there are no shoulders), unless it is the hips: up along its own bone, towards
+///   the next mapped joint up the chain (upper chest, neck, head: the nearest first), kept
+///   exactly, across from the shoulders, else the upper arms.
+fn humanoid_frames(
+    map: &HumanoidMap,
+    sub_of: &[Option<usize>],
+    tgt: &Skeleton,
+    rmap: &[Option<usize>],
+) -> Vec<AlignFrame> {
+    let joint = |b: HumanBone| {
+        map.get(b)
+            .and_then(|j| sub_of.get(j).copied().flatten())
+            .filter(|&k| rmap[k].is_some())
+    };
+    let list = |bones: &[HumanBone]| bones.iter().filter_map(|&b| joint(b)).collect::<Vec<_>>();
+    let pair = |l: HumanBone, r: HumanBone| joint(l).zip(joint(r));
+    let mut frames = vec![AlignFrame {
+        joint: 0,
+        up: list(&[
+            HumanBone::Neck,
+            HumanBone::Head,
+            HumanBone::UpperChest,
+            HumanBone::Chest,
+            HumanBone::Spine,
+        ]),
+        across: pair(HumanBone::LeftUpperLeg, HumanBone::RightUpperLeg)
+            .into_iter()
+            .collect(),
+        up_is_bone: false,
+    }];
+    // Nearest mapped proper ancestor, and whether `a` is a proper ancestor of `d`.
+    let mapped_parent = |mut k: usize| loop {
+        let p = usize::try_from(tgt.parents[k]).ok()?;
+        if rmap[p].is_some() {
+            return Some(p);
+        }
+        k = p;
+    };
+    let above = |a: usize, mut d: usize| loop {
+        match usize::try_from(tgt.parents[d]) {
+            Ok(p) if p == a => return true,
+            Ok(p) => d = p,
+            Err(_) => return false,
+        }
+    };
+    let side = |shoulder, upper_arm| joint(shoulder).or(joint(upper_arm));
+    let carrier = side(HumanBone::LeftShoulder, HumanBone::LeftUpperArm)
+        .and_then(mapped_parent)
+        .filter(|&c| {
+            c != 0
+                && side(HumanBone::RightShoulder, HumanBone::RightUpperArm).and_then(mapped_parent)
+                    == Some(c)
+        });
+    if let Some(c) = carrier {
+        let up: Vec<usize> = list(&[HumanBone::UpperChest, HumanBone::Neck, HumanBone::Head])
+            .into_iter()
+            .filter(|&k| above(c, k))
+            .collect();
+        let across = [
+            pair(HumanBone::LeftShoulder, HumanBone::RightShoulder),
+            pair(HumanBone::LeftUpperArm, HumanBone::RightUpperArm),
+        ]
+        .into_iter()
+        .flatten()
+        .collect();
+        frames.push(AlignFrame {
+            joint: c,
+            up,
+            across,
+            up_is_bone: true,
+        });
+    }
+    frames
+}
+
 impl RigBinding {
     /// Bind `rig` to `source` (the model's skeleton, canonical joint names): match humanoid
     /// bones by the rig's joint names and hierarchy (see [`match_humanoid`]; `bone_map`
     /// overrides), map every humanoid bone to the source's canonical joint, and precompute the
-    /// corrections with rest alignment (`Retarget::new(source, rig, map, align_rest = true,
-    /// None)`). The root (hips) translation is scaled by the ratio of the rig's to the
-    /// source's hip height.
+    /// corrections with the robust rest alignment ([`Retarget::with_frames`]: the hips and the
+    /// joint carrying the arms aligned by frames, up along the spine and across from left to
+    /// right; zero-length bones looked through). The root (hips) translation is scaled by the
+    /// ratio of the rig's to the source's hip height.
     ///
     /// For a glTF rig use `GltfRig::bind` (feature `gltf`), which also passes the file's VRM
     /// humanoid bones.
@@ -168,7 +252,8 @@ impl RigBinding {
                     .and_then(|b| source.joint_index(b.canonical_joint()))
             })
             .collect();
-        let retarget = Retarget::new(source, &tgt, &rmap, true, None)?;
+        let frames = humanoid_frames(&map, &sub_of, &tgt, &rmap);
+        let retarget = Retarget::with_frames(source, &tgt, &rmap, &frames, None)?;
         Ok(RigBinding {
             rig: rig.clone(),
             map,

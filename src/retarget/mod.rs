@@ -10,7 +10,9 @@
 //! Where the two rest poses differ in shape (an A-pose source and a T-pose target, or a BVH
 //! whose rest frames are all world-aligned), `B` is first *aligned*: every mapped target joint is
 //! turned so its bone points at its nearest mapped descendant like the source's rest bone
-//! (several descendants: the least-squares rotation of all those directions).
+//! (several descendants: the least-squares rotation of all those directions). For rigs the
+//! hips and the joint carrying the arms are aligned by a frame instead (up along the spine,
+//! across from left to right, [`AlignFrame`]), and zero-length bones are looked through.
 //!
 //! A target rig is a [`Rig`] (joint names, parents, rest local transforms, inverse bind
 //! matrices), filled by an engine from its own skeleton or read from a glTF skin
@@ -19,6 +21,7 @@
 //! and [`RigBinding::apply`] writes local TRS and skinning matrices in the rig's joint order
 //! per tick without allocating. See `docs/retarget.md`.
 
+mod align;
 mod binding;
 #[cfg(feature = "gltf")]
 mod gltf;
@@ -26,6 +29,7 @@ pub mod humanoid;
 mod rig;
 mod transfer;
 
+pub use align::AlignFrame;
 pub use binding::{BindingScratch, RigBinding};
 #[cfg(feature = "gltf")]
 pub use gltf::{GltfAsset, GltfRig, SkinSelect};

@@ -1,5 +1,6 @@
 //! The retarget math: precomputed per-joint corrections and the allocation-free `apply`.
 
+use super::align::{AlignFrame, Alignment, aligned_rest, world_rest};
 use crate::skeleton::{Skeleton, forward_kinematics};
 use glam::{Quat, Vec3};
 
@@ -42,150 +43,6 @@ pub struct RetargetScratch {
     tgt_world: Vec<Quat>,
 }
 
-fn world_rest(s: &Skeleton) -> (Vec<Vec3>, Vec<Quat>) {
-    let n = s.len();
-    let local: Vec<Quat> = s
-        .rest_rotations
-        .iter()
-        .map(|q| Quat::from_array(*q))
-        .collect();
-    let mut p = vec![Vec3::ZERO; n];
-    let mut r = vec![Quat::IDENTITY; n];
-    forward_kinematics(s, &local, Vec3::ZERO, &mut p, &mut r);
-    (p, r)
-}
-
-/// Nearest mapped descendants of target joint `j`: mapped joints below `j` with no mapped joint
-/// between them and `j`.
-fn mapped_descendants(target: &Skeleton, map: &[Option<usize>], j: usize) -> Vec<usize> {
-    (j + 1..target.len())
-        .filter(|&k| {
-            if map[k].is_none() {
-                return false;
-            }
-            let mut p = target.parents[k];
-            while p >= 0 {
-                let pu = p as usize;
-                if pu == j {
-                    return true;
-                }
-                if map[pu].is_some() {
-                    return false;
-                }
-                p = target.parents[pu];
-            }
-            false
-        })
-        .collect()
-}
-
-/// The child of `s` on the path down to `d` (`None` if `d` is not a proper descendant of `s`).
-fn child_towards(source: &Skeleton, s: usize, d: usize) -> Option<usize> {
-    let mut k = d;
-    while k > 0 {
-        let p = source.parents[k];
-        if p < 0 {
-            return None;
-        }
-        if p as usize == s {
-            return Some(k);
-        }
-        k = p as usize;
-    }
-    None
-}
-
-/// The rotation that best turns each `from` unit vector onto its `to` unit vector (least
-/// squares; Horn's quaternion method). One pair, or pairs whose vectors are all parallel, give
-/// the shortest arc of the (summed) direction. `None` for no pairs.
-pub(crate) fn fit_rotation(pairs: &[(Vec3, Vec3)]) -> Option<Quat> {
-    let (a0, b0) = *pairs.first()?;
-    let spread = |f: fn(&(Vec3, Vec3)) -> Vec3| {
-        let v0 = f(&pairs[0]);
-        pairs.iter().any(|p| f(p).cross(v0).length() > 1e-3)
-    };
-    if pairs.len() == 1 || !(spread(|p| p.0) && spread(|p| p.1)) {
-        let a: Vec3 = pairs.iter().map(|p| p.0).sum();
-        let b: Vec3 = pairs.iter().map(|p| p.1).sum();
-        let (a, b) = (
-            a.try_normalize().unwrap_or(a0),
-            b.try_normalize().unwrap_or(b0),
-        );
-        return Some(Quat::from_rotation_arc(a, b));
-    }
-    // S = sum a b^T; the best rotation is the eigenvector of Horn's N(S) with the largest
-    // eigenvalue.
-    let mut s = [[0.0f64; 3]; 3];
-    for (a, b) in pairs {
-        let (a, b) = (a.as_dvec3().to_array(), b.as_dvec3().to_array());
-        for (r, ar) in s.iter_mut().zip(a) {
-            for (c, bc) in r.iter_mut().zip(b) {
-                *c += ar * bc;
-            }
-        }
-    }
-    let [[sxx, sxy, sxz], [syx, syy, syz], [szx, szy, szz]] = s;
-    let n = [
-        [sxx + syy + szz, syz - szy, szx - sxz, sxy - syx],
-        [syz - szy, sxx - syy - szz, sxy + syx, szx + sxz],
-        [szx - sxz, sxy + syx, -sxx + syy - szz, syz + szy],
-        [sxy - syx, szx + sxz, syz + szy, -sxx - syy + szz],
-    ];
-    let (vals, vecs) = jacobi_eigen4(n);
-    let best = (0..4).max_by(|&i, &k| vals[i].total_cmp(&vals[k]))?;
-    let v = [vecs[0][best], vecs[1][best], vecs[2][best], vecs[3][best]];
-    // Horn's quaternion is (w, x, y, z).
-    let q = Quat::from_xyzw(v[1] as f32, v[2] as f32, v[3] as f32, v[0] as f32);
-    let len = q.length();
-    (len.is_finite() && len > 1e-6).then(|| q / len)
-}
-
-/// Eigen decomposition of a symmetric 4x4 matrix by cyclic Jacobi rotations: eigenvalues and
-/// the eigenvectors as the columns of the second result.
-fn jacobi_eigen4(mut a: [[f64; 4]; 4]) -> ([f64; 4], [[f64; 4]; 4]) {
-    let mut v = [[0.0f64; 4]; 4];
-    for (i, r) in v.iter_mut().enumerate() {
-        r[i] = 1.0;
-    }
-    for _sweep in 0..50 {
-        let off: f64 = (0..4)
-            .flat_map(|p| (p + 1..4).map(move |q| (p, q)))
-            .map(|(p, q)| a[p][q] * a[p][q])
-            .sum();
-        if off < 1e-24 {
-            break;
-        }
-        for p in 0..4 {
-            for q in p + 1..4 {
-                if a[p][q].abs() < 1e-300 {
-                    continue;
-                }
-                let theta = (a[q][q] - a[p][p]) / (2.0 * a[p][q]);
-                let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
-                let t = if theta == 0.0 { 1.0 } else { t };
-                let c = 1.0 / (t * t + 1.0).sqrt();
-                let s = t * c;
-                for row in a.iter_mut() {
-                    let (akp, akq) = (row[p], row[q]);
-                    row[p] = c * akp - s * akq;
-                    row[q] = s * akp + c * akq;
-                }
-                let (rp, rq) = (a[p], a[q]);
-                for k in 0..4 {
-                    a[p][k] = c * rp[k] - s * rq[k];
-                    a[q][k] = s * rp[k] + c * rq[k];
-                }
-                for r in v.iter_mut() {
-                    let (vp, vq) = (r[p], r[q]);
-                    r[p] = c * vp - s * vq;
-                    r[q] = s * vp + c * vq;
-                }
-            }
-        }
-    }
-    ([a[0][0], a[1][1], a[2][2], a[3][3]], v)
-}
-
 impl Retarget {
     /// Build a retarget. `map[j]` names the source joint driving target joint `j` (`None`:
     /// keeps its rest local rotation). The target root must be mapped and no source joint may
@@ -194,7 +51,9 @@ impl Retarget {
     /// in shape): a mapped joint is turned by the shortest arc that points it at its nearest
     /// mapped descendant (through unmapped intermediates) like its source joint's bone, and a
     /// joint with several mapped descendants (hips, upper chest) by the least-squares rotation
-    /// of all those directions. `root_scale` overrides the hip-height ratio.
+    /// of all those directions; a direction with a zero-length side is dropped. `root_scale`
+    /// overrides the hip-height ratio. A joint whose children sit level with or on the other
+    /// side of it (a rig's hips) is better aligned by [`with_frames`](Self::with_frames).
     pub fn new(
         source: &Skeleton,
         target: &Skeleton,
@@ -209,13 +68,65 @@ impl Retarget {
     /// whose rest frames share one world orientation (every BVH: rest frames are world-aligned)
     /// must not align the root: a root whose children sit on the other side of it (the Daz
     /// `hip` lies *below* its thighs, the canonical hips above theirs) would be turned upside
-    /// down by the direction fit.
+    /// down by the direction fit. This is the original direction fit, kept bit for bit for the
+    /// training data pipeline: a direction pair with a zero-length side is dropped. Rigs use
+    /// [`with_frames`](Self::with_frames).
     pub fn with_root_alignment(
         source: &Skeleton,
         target: &Skeleton,
         map: &[Option<usize>],
         align_rest: bool,
         align_root: bool,
+        root_scale: Option<f32>,
+    ) -> Result<Retarget, RetargetError> {
+        let how = Alignment {
+            root: align_root,
+            robust: false,
+            frames: &[],
+        };
+        Self::build(source, target, map, align_rest.then_some(how), root_scale)
+    }
+
+    /// Build a retarget with the rest alignment made robust (the rig path,
+    /// `docs/retarget.md`, "Corrections"): every mapped joint, the root included, is aligned;
+    /// a joint named by one of `frames` is aligned by mapping its target frame (up and across
+    /// axes from the frame's joints) onto the same frame of the source; the others by the
+    /// direction fit of [`new`](Self::new), where a zero-length bone (a joint on its parent, in
+    /// either skeleton) is looked through to the next joint at a non-zero distance instead of
+    /// being dropped. A frame none of whose candidates is usable falls back to the direction
+    /// fit. `root_scale` overrides the hip-height ratio. [`apply`](Self::apply) is the same.
+    pub fn with_frames(
+        source: &Skeleton,
+        target: &Skeleton,
+        map: &[Option<usize>],
+        frames: &[AlignFrame],
+        root_scale: Option<f32>,
+    ) -> Result<Retarget, RetargetError> {
+        if let Some(f) = frames.iter().find(|f| {
+            std::iter::once(f.joint)
+                .chain(f.up.iter().copied())
+                .chain(f.across.iter().flat_map(|&(l, r)| [l, r]))
+                .any(|k| k >= target.len())
+        }) {
+            return Err(RetargetError(format!(
+                "alignment frame of joint {} names a joint out of range ({} target joints)",
+                f.joint,
+                target.len()
+            )));
+        }
+        let how = Alignment {
+            root: true,
+            robust: true,
+            frames,
+        };
+        Self::build(source, target, map, Some(how), root_scale)
+    }
+
+    fn build(
+        source: &Skeleton,
+        target: &Skeleton,
+        map: &[Option<usize>],
+        alignment: Option<Alignment<'_>>,
         root_scale: Option<f32>,
     ) -> Result<Retarget, RetargetError> {
         source
@@ -253,31 +164,11 @@ impl Retarget {
         }
         let (sp, sr) = world_rest(source);
         let (tp, tr) = world_rest(target);
-        // B: target rest world rotations, optionally aligned to the source's bone directions.
-        let mut b = tr.clone();
-        if align_rest {
-            for j in usize::from(!align_root)..n {
-                let Some(s) = map[j] else { continue };
-                // Pairs (target rest direction, source rest direction) to every nearest mapped
-                // descendant (unmapped intermediates such as twist or extra spine bones keep
-                // their rest local rotation, so the vector to that descendant is fixed in j's
-                // frame). The source direction is s's own bone: towards its child on the way
-                // to the descendant's source joint, because only s's world rotation drives j.
-                let pairs: Vec<(Vec3, Vec3)> = mapped_descendants(target, map, j)
-                    .into_iter()
-                    .filter_map(|k| {
-                        let sk = map[k]?;
-                        let c = child_towards(source, s, sk).unwrap_or(sk);
-                        let (dt, ds) = (tp[k] - tp[j], sp[c] - sp[s]);
-                        (dt.length() > 1e-6 && ds.length() > 1e-6)
-                            .then(|| (dt.normalize(), ds.normalize()))
-                    })
-                    .collect();
-                if let Some(q) = fit_rotation(&pairs) {
-                    b[j] = (q * tr[j]).normalize();
-                }
-            }
-        }
+        // B: target rest world rotations, optionally aligned to the source's rest pose.
+        let b = match &alignment {
+            Some(how) => aligned_rest(source, target, map, (&sp, &tp, &tr), how),
+            None => tr,
+        };
         let correction = (0..n)
             .map(|j| match map[j] {
                 Some(s) => (sr[s].inverse() * b[j]).normalize(),
@@ -512,21 +403,6 @@ mod tests {
                 .is_none()
         );
     }
-    #[test]
-    fn fit_rotation_recovers_a_rotation_from_two_directions() {
-        let q = Quat::from_euler(glam::EulerRot::YXZ, 0.7, -0.4, 1.9);
-        let from = [Vec3::Y, Vec3::new(1.0, -0.5, 0.2).normalize(), -Vec3::X];
-        let pairs: Vec<(Vec3, Vec3)> = from.iter().map(|&a| (a, q * a)).collect();
-        let fit = fit_rotation(&pairs).unwrap();
-        assert!(fit.dot(q).abs() > 0.99999, "{fit} vs {q}");
-        let fit2 = fit_rotation(&pairs[..2]).unwrap();
-        assert!(fit2.dot(q).abs() > 0.99999);
-        // One pair or parallel pairs: the shortest arc.
-        let one = fit_rotation(&[(Vec3::X, Vec3::Y), (Vec3::X, Vec3::Y)]).unwrap();
-        assert!((one * Vec3::X - Vec3::Y).length() < 1e-5);
-        assert!(fit_rotation(&[]).is_none());
-    }
-
     #[test]
     fn joint_with_several_children_is_aligned_by_all_of_them() {
         // A "hips" with an up child and two side children; the target's rest is the source's

@@ -472,6 +472,17 @@ dfn_status dfn_model_sampling(const struct dfn_model *model,
                               float *future,
                               float *current);
 
+// Store the model's sampling scales for a character that is not directed (no velocity or
+// turn command and no steering reach it; docs/control.md, "Sampling by mode") in `*future`
+// and `*current`. The same as `dfn_model_sampling` for a file that states none, or a model
+// without control.
+//
+// # Safety
+// `model` must be a live model handle; `future` and `current` valid for a write.
+dfn_status dfn_model_free_sampling(const struct dfn_model *model,
+                                   float *future,
+                                   float *current);
+
 // Fill `*options` with the defaults: seed state 0, RNG seed 0, temperature 1, foot lock on,
 // 30 ticks per advance, no name, no prefix, no control, command tracking on. Overwrites every
 // field.
@@ -668,6 +679,17 @@ dfn_status dfn_character_world_positions(const struct dfn_character *character,
 dfn_status dfn_character_temperature(const struct dfn_character *character,
                                      float *temperature);
 
+// Store the noise scales the character's next tick samples with in `*future` and
+// `*current`: the model's `dfn_model_sampling` while a velocity or turn command or a
+// steering directs it, else its `dfn_model_free_sampling`; times the temperature
+// (docs/control.md, "Sampling by mode").
+//
+// # Safety
+// `character` must be a live character handle; `future` and `current` valid for a write.
+dfn_status dfn_character_sampling(const struct dfn_character *character,
+                                  float *future,
+                                  float *current);
+
 // Set the noise temperature; it must be finite and within `0..=10`.
 //
 // Errors: `DFN_ERR_NULL`, `DFN_ERR_INVALID_ARG` (nothing changes).
@@ -808,6 +830,15 @@ dfn_status dfn_model_style_ranges(const struct dfn_model *model,
                                   size_t index,
                                   float *speed,
                                   float *turn);
+
+// Store the model's style guidance in `*guidance` (docs/control.md: with a style given, the
+// future prior is pushed away from its style-free prediction by this factor; 0 = off, also
+// for a model without control). A property of the model file.
+//
+// # Safety
+// `model` must be a live model handle; `guidance` valid for a write.
+dfn_status dfn_model_style_guidance(const struct dfn_model *model,
+                                    float *guidance);
 
 // Ask for `*control` from the next tick on (see `dfn_control`; it is set at creation by
 // `dfn_character_options.control`). While steering, the steering's velocity and turn replace

@@ -903,11 +903,12 @@ fn style_queries_match_the_rust_model() {
             assert_eq!(&turn[..2], &style.turn);
             assert_eq!((speed[2], turn[2]), (9.0, 9.0), "two floats each");
         }
-        let guided = Model::from_bytes(&bytes)
-            .unwrap()
-            .with_style_guidance(1.5)
-            .unwrap();
-        let g_bytes = guided.file().to_bytes_with(&guided.file().manifest);
+        let g_bytes = {
+            let f = dfn_rt::model::ModelFile::from_bytes(&bytes).unwrap();
+            let mut man = f.manifest.clone();
+            man.control.as_mut().unwrap().style_guidance = 1.5;
+            f.to_bytes_with(&man)
+        };
         let gm = load(&g_bytes);
         for (model, want) in [(m, 0.0), (gm, 1.5), (plain, 0.0)] {
             let mut g = -1.0f32;
@@ -1141,11 +1142,13 @@ fn sampling_by_mode_matches_the_rust_api() {
         future: 0.5,
         current: 0.25,
     };
-    let rust = Model::from_bytes(&control_bytes())
-        .unwrap()
-        .with_free_sampling(Some(free))
-        .unwrap();
-    let bytes = rust.file().to_bytes_with(&rust.file().manifest);
+    let bytes = {
+        let f = dfn_rt::model::ModelFile::from_bytes(&control_bytes()).unwrap();
+        let mut man = f.manifest.clone();
+        man.control.as_mut().unwrap().free_sampling = Some(free);
+        f.to_bytes_with(&man)
+    };
+    let rust = Model::from_bytes(&bytes).unwrap();
     let m = load(&bytes);
     let plain = load(&tiny_bytes());
     let get = |f: unsafe extern "C" fn(*const dfn_model, *mut f32, *mut f32) -> dfn_status,

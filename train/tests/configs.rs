@@ -17,34 +17,24 @@ fn every_config_parses() {
     assert!(n >= 3, "only {n} configs found in {dir}");
 }
 
+/// A committed config and the model file it made (both relative to this crate).
+fn config_and_model(config: &str, model: &str) -> (TrainConfig, dfn::Model) {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let c = TrainConfig::load(&dir.join("configs").join(config)).unwrap();
+    let m = dfn::Model::load(dir.join("../assets/models").join(model)).unwrap();
+    (c, m)
+}
+
 #[test]
 fn bundled_config_states_the_bundled_sampling() {
-    let c = TrainConfig::load(std::path::Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/configs/cmu-mixed.ron"
-    )))
-    .unwrap();
-    let model = dfn::Model::load(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../assets/models/cmu-mixed.dfn"
-    ))
-    .unwrap();
+    let (c, model) = config_and_model("cmu-mixed.ron", "cmu-mixed.dfn");
     assert_eq!(c.sampling, model.manifest().sampling);
     assert!(c.sampling.is_some());
 }
 
 #[test]
 fn controllable_config_states_the_shipped_inference_settings() {
-    let c = TrainConfig::load(std::path::Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/configs/dfn-control.ron"
-    )))
-    .unwrap();
-    let model = dfn::Model::load(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../assets/models/dfn-control.dfn"
-    ))
-    .unwrap();
+    let (c, model) = config_and_model("dfn-control.ron", "dfn-control.dfn");
     assert_eq!(c.sampling, model.manifest().sampling);
     let (cc, mc) = (c.control.unwrap(), model.control().unwrap());
     assert_eq!(cc.style_guidance.unwrap_or(0.0), mc.style_guidance);

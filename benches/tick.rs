@@ -116,6 +116,27 @@ fn bench_retarget(c: &mut Criterion) {
                 .unwrap()
         })
     });
+    // With foot contacts: hips from the legs, leg IK on both feet, one planted.
+    let contacts = model
+        .manifest()
+        .contacts
+        .clone()
+        .unwrap_or_else(|| dfn::model::FootContacts::canonical(|_| 0.05, 0.05));
+    let fb = b.clone().with_contacts(&contacts).unwrap();
+    let mut fsc = fb.scratch();
+    c.bench_function("retarget apply_planted (mannequin, feet, TRS)", |bn| {
+        bn.iter(|| {
+            fb.apply_planted(
+                &root,
+                black_box(&pose),
+                &[true, false],
+                &mut fsc,
+                &mut out,
+                None,
+            )
+            .unwrap()
+        })
+    });
 }
 
 criterion_group!(benches, bench_tick, bench_retarget);

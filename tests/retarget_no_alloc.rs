@@ -1,7 +1,8 @@
 //! Proof that [`RigBinding::apply`] allocates nothing: a counting global allocator wraps the
 //! system allocator; after the binding and its scratch are created, thousands of ticks of
 //! retargeting (local TRS and skinning matrices, current and interpolated poses) and the error
-//! paths must allocate zero times. Runs on a procedural rig with extra bones and a Z-up
+//! paths must allocate zero times, also with foot contacts (`apply_planted`: leg IK, plant
+//! blend). Runs on a procedural rig with extra bones and a Z-up
 //! armature (no shared assets needed), the same rig described from arrays, and, when present,
 //! on CesiumMan.
 
@@ -36,6 +37,11 @@ fn check_binding(b: &RigBinding, what: &str) {
     let mut pose = vec![Transform::IDENTITY; model.joint_count()];
     let mut bad = pose.clone();
     bad[3].rotation = [f32::NAN, 0.0, 0.0, 1.0];
+    // The fixture's skeleton is canonical, so the bundled contacts' joints fit it.
+    let contacts = dfn::model::FootContacts::canonical(|_| 0.05, 0.05);
+    let fb = b.clone().with_contacts(&contacts).unwrap();
+    let root0 = c.root_transform();
+    let mut fsc = fb.scratch();
 
     let ((), allocs) = counted(|| {
         for i in 0..3000 {
@@ -58,6 +64,30 @@ fn check_binding(b: &RigBinding, what: &str) {
             )
             .unwrap();
             let _ = sc.world_position(i % n);
+        }
+        // With the model's foot contacts: the feet pass (leg IK, plant blend, hips drop).
+        {
+            for i in 0..3000 {
+                c.advance(1.0 / 50.0).unwrap();
+                let planted = [i % 7 < 4, i % 5 < 2];
+                fb.apply_planted(
+                    &c.root_transform(),
+                    c.pose(),
+                    &planted,
+                    &mut fsc,
+                    &mut out,
+                    Some(&mut skin),
+                )
+                .unwrap();
+                let root = c.interpolated_pose(c.alpha(), &mut pose).unwrap();
+                fb.apply(&root, &pose, &mut fsc, &mut out, None).unwrap();
+                let _ = fsc.plant_weight(i % 2);
+            }
+            fsc.reset_feet();
+            assert!(
+                fb.apply_planted(&root0, &bad, &[true], &mut fsc, &mut out, None)
+                    .is_err()
+            );
         }
         // Error paths allocate nothing either.
         let root = c.root_transform();

@@ -216,9 +216,15 @@ pub fn generate(a: GenerateArgs) -> Result<(), String> {
                 Some(bm) => Some(BoneMapFile::load(bm).map_err(|e| e.to_string())?),
                 None => None,
             };
-            let b = r
+            let mut b = r
                 .bind(m.skeleton(), map.as_ref())
                 .map_err(|e| format!("{}: {e}", p.display()))?;
+            // Feet on the rig's ground (docs/retarget.md, "Feet") when the model has contacts.
+            if let Some(c) = &m.manifest().contacts {
+                b = b
+                    .with_contacts(c)
+                    .map_err(|e| format!("{}: {e}", p.display()))?;
+            }
             print_binding(p, &r, &b);
             Some((asset, r, b))
         }
@@ -302,7 +308,8 @@ pub fn generate(a: GenerateArgs) -> Result<(), String> {
             joints: c.pose().to_vec(),
         });
         if let (Some((_, _, b)), Some(sc)) = (&rig, &mut scratch) {
-            b.apply(&root, c.pose(), sc, &mut buf, None)
+            let planted = [0, 1, 2, 3].map(|f| c.is_foot_pinned(f));
+            b.apply_planted(&root, c.pose(), &planted, sc, &mut buf, None)
                 .map_err(|e| format!("retarget at tick {i}: {e}"))?;
             trs.extend_from_slice(&buf);
             if strip_at.contains(&i) {

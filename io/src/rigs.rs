@@ -216,6 +216,10 @@ pub struct RigSpec {
     /// children stay), e.g. `"LowerBack"` as in the CMU skeleton, or `"LeftShoulder"` for a
     /// clavicle at the chest joint.
     pub coincident: Vec<String>,
+    /// Length of the legs (knees, ankles and toes about the upper leg joints) relative to the
+    /// canonical proportions; the figure is moved so that it still stands with its lowest joint
+    /// 3 cm (at scale 1) above the ground.
+    pub leg_scale: f32,
 }
 
 impl Default for RigSpec {
@@ -233,6 +237,7 @@ impl Default for RigSpec {
             root_joint: false,
             hips_raise: 0.0,
             coincident: Vec::new(),
+            leg_scale: 1.0,
         }
     }
 }
@@ -289,6 +294,27 @@ pub fn humanoid_rig_glb(spec: &RigSpec) -> Result<Vec<u8>, ExportError> {
     let idx = |js: &[PJoint], r: &str| js.iter().position(|j| j.role == r);
     if !spec.hips_raise.is_finite() {
         return Err(ExportError("hips raise must be finite".into()));
+    }
+    if !(spec.leg_scale.is_finite() && spec.leg_scale > 0.0) {
+        return Err(ExportError("leg scale must be > 0".into()));
+    }
+    if spec.leg_scale != 1.0 {
+        for side in ["Left", "Right"] {
+            let Some(up) = idx(&js, &format!("{side}UpLeg")) else {
+                continue;
+            };
+            let pivot = js[up].pos;
+            for part in ["Leg", "Foot", "ToeBase"] {
+                if let Some(k) = idx(&js, &format!("{side}{part}")) {
+                    js[k].pos = pivot + (js[k].pos - pivot) * spec.leg_scale;
+                }
+            }
+        }
+        let low = js.iter().map(|j| j.pos.y).fold(f32::INFINITY, f32::min);
+        let dy = 0.03 * sc - low;
+        for j in &mut js {
+            j.pos.y += dy;
+        }
     }
     js[0].pos.y += spec.hips_raise * sc;
     for role in &spec.coincident {

@@ -6,9 +6,60 @@ use super::humanoid::{BoneMapFile, HumanBone, HumanoidMap, match_humanoid};
 use super::rig::{Rig, Trs};
 use super::transfer::{Retarget, RetargetScratch};
 use crate::Error;
+use crate::model::{FootContacts, MAX_FEET};
 use crate::skeleton::Skeleton;
 use crate::stream::Transform;
+use crate::stream::foot_lock::{RELEASE_BAND, two_bone_ik};
 use glam::{Mat4, Quat, Vec3};
+
+/// Rise (m, source heights) of a released source foot over which its target foot's plant
+/// fades out (`docs/retarget.md`, "Feet").
+pub const PLANT_FADE: f32 = 0.08;
+/// Fraction of a leg's length a planted goal is reached with before the hips come down.
+const REACH: f32 = 0.999;
+/// Farthest the hips come down for a planted foot, as a fraction of the leg's length.
+const MAX_DROP: f32 = 0.5;
+
+/// One leg of a binding with foot contacts ([`RigBinding::with_contacts`]).
+#[derive(Clone, Debug)]
+struct Leg {
+    /// Rig joints: upper leg, lower leg, foot (ankle), toes if mapped.
+    upper: usize,
+    lower: usize,
+    ankle: usize,
+    toe: Option<usize>,
+    /// Source joints: ankle and toe.
+    s_ankle: usize,
+    s_toe: usize,
+    /// Source ground heights of the ankle and the toe (the model's contacts).
+    s_ankle_ground: f32,
+    s_toe_ground: f32,
+    /// Target rest heights of the ankle and the toe above the rig's ground.
+    ankle_ground: f32,
+    toe_ground: f32,
+    /// Rig joints from the upper leg down, parents first (recomputed after the IK).
+    subtree: Vec<usize>,
+    /// Rest length of upper + lower leg (rig's space).
+    length: f32,
+}
+
+/// The feet of a binding with foot contacts: legs, leg-length ratio, the rig's ground and the
+/// pelvis point (`docs/retarget.md`, "Feet").
+#[derive(Clone, Debug)]
+struct Feet {
+    legs: Vec<Leg>,
+    /// Target leg length / source leg length.
+    scale: f32,
+    /// Contact threshold (m, source heights).
+    threshold: f32,
+    /// Height of the rig's ground in the rig's space.
+    ground: f32,
+    /// Source upper-leg joints (their midpoint is the pelvis point).
+    s_uppers: Vec<usize>,
+    /// The target's pelvis point (midpoint of the upper legs) relative to the hips, in the
+    /// hips' rest world frame.
+    pelvis: Vec3,
+}
 
 /// A [`Rig`] bound to a source skeleton (the model's canonical skeleton): the humanoid map,
 /// the retarget with its precomputed per-joint corrections, and the fixed transforms needed to
@@ -36,6 +87,8 @@ pub struct RigBinding {
     pre_rot_inv: Vec<Quat>,
     ibm: Vec<Mat4>,
     pre: Vec<Mat4>,
+    /// Foot contacts, when given ([`RigBinding::with_contacts`]).
+    feet: Option<Feet>,
 }
 
 /// Scratch for [`RigBinding::apply`], made by [`RigBinding::scratch`]; after `apply` it holds
@@ -46,6 +99,13 @@ pub struct BindingScratch {
     src_local: Vec<[f32; 4]>,
     tgt_local: Vec<[f32; 4]>,
     world: Vec<Mat4>,
+    /// Per foot: planted at the previous call.
+    was_planted: [bool; MAX_FEET],
+    /// Per foot: the source foot's height above its ground when it was released (NaN: not
+    /// fading out).
+    released_at: [f32; MAX_FEET],
+    /// Per foot: the plant weight of the last call.
+    plant: [f32; MAX_FEET],
 }
 
 impl BindingScratch {
@@ -59,6 +119,26 @@ impl BindingScratch {
     pub fn world_position(&self, j: usize) -> Option<[f32; 3]> {
         self.world.get(j).map(|m| m.w_axis.truncate().to_array())
     }
+
+    /// How firmly foot `foot` was planted by the last [`RigBinding::apply_planted`] (0: the
+    /// ankle follows the source's mapped ankle, 1: the foot stands on the rig's ground);
+    /// `None` when out of range. Always 0 for a binding without foot contacts.
+    pub fn plant_weight(&self, foot: usize) -> Option<f32> {
+        self.plant.get(foot).copied()
+    }
+
+    /// Forget the feet's plant history (a new stream; see [`RigBinding::apply_planted`]).
+    pub fn reset_feet(&mut self) {
+        self.was_planted = [false; MAX_FEET];
+        self.released_at = [f32::NAN; MAX_FEET];
+        self.plant = [0.0; MAX_FEET];
+    }
+}
+
+/// Rotation of a (uniformly scaled) transform.
+fn rotation_of(m: &Mat4) -> Quat {
+    let (_, r, _) = m.to_scale_rotation_translation();
+    r.normalize()
 }
 
 /// The rest-alignment frames of a humanoid rig's hips subtree (retarget indices; the hips are
@@ -269,7 +349,154 @@ impl RigBinding {
                 .map(|j| Mat4::from_cols_array(&j.inverse_bind))
                 .collect(),
             pre: joints.iter().map(|j| j.pre).collect(),
+            feet: None,
         })
+    }
+
+    /// Plant the feet (`docs/retarget.md`, "Feet"): `contacts` are the source model's foot
+    /// contacts ([`Manifest::contacts`](crate::model::Manifest): leg chains of the source
+    /// skeleton and the ankle and toe ground heights). With them the hips are placed from the
+    /// target's own legs (the midpoint of the upper legs goes where the source's goes, scaled
+    /// by the ratio of leg lengths, upper + lower leg + ankle height above the ground), and
+    /// every tick a two-bone IK on the rig's upper and lower legs puts each ankle at the
+    /// source's ankle mapped into the rig's proportions (horizontal scaled by the leg ratio,
+    /// the source's ground onto the rig's ground), the foot keeping its retargeted world
+    /// rotation; a planted foot ([`apply_planted`](Self::apply_planted)) is put on the ground.
+    /// [`root_scale`](Self::root_scale) becomes the leg ratio.
+    ///
+    /// Fails when a contact names a joint the source skeleton lacks or one the rig does not
+    /// map, when there are more than [`MAX_FEET`] feet, or when a ground height or leg length
+    /// is not usable.
+    pub fn with_contacts(mut self, contacts: &FootContacts) -> Result<RigBinding, BindError> {
+        let bad = |m: String| Err(BindError::BoneMap(format!("foot contacts: {m}")));
+        if contacts.feet.is_empty() || contacts.feet.len() > MAX_FEET {
+            return bad(format!(
+                "{} feet (1 to {MAX_FEET} are supported)",
+                contacts.feet.len()
+            ));
+        }
+        if !(contacts.threshold.is_finite() && contacts.threshold >= 0.0) {
+            return bad("the contact threshold must be finite and >= 0".into());
+        }
+        let source = self.retarget.source();
+        let ns = source.len();
+        // Source joint -> rig joint.
+        let rmap = self.retarget.source_map();
+        let rig_of = |s: usize, what: &str| -> Result<usize, BindError> {
+            if s >= ns {
+                return Err(BindError::BoneMap(format!(
+                    "foot contacts: {what} joint {s} is out of range ({ns} source joints)"
+                )));
+            }
+            rmap.iter()
+                .position(|&m| m == Some(s))
+                .map(|k| self.sub[k])
+                .ok_or_else(|| {
+                    BindError::BoneMap(format!(
+                        "foot contacts: the rig has no joint for the source's {what} {}",
+                        source.names[s]
+                    ))
+                })
+        };
+        let joints = self.rig.joints();
+        let world = |j: usize| {
+            Mat4::from_cols_array(&joints[j].rest_world)
+                .w_axis
+                .truncate()
+        };
+        // The rig's ground: the scene's y = 0 when the rest pose stands on it (the lowest
+        // driven joint at or above it, and no higher than the ankles are above that joint:
+        // a foot joint inside the foot), otherwise the lowest driven joint.
+        let lowest = self
+            .sub
+            .iter()
+            .map(|&j| world(j).y)
+            .fold(f32::INFINITY, f32::min);
+        let mut legs = Vec::with_capacity(contacts.feet.len());
+        let (mut len_s, mut len_t, mut ankle_above) = (0.0f32, 0.0f32, f32::INFINITY);
+        let mut s_uppers = Vec::with_capacity(contacts.feet.len());
+        for f in &contacts.feet {
+            let upper = rig_of(f.upper, "upper leg")?;
+            let lower = rig_of(f.lower, "lower leg")?;
+            let ankle = rig_of(f.ankle, "ankle")?;
+            let toe = rig_of(f.toe, "toe").ok();
+            if !(f.ankle_ground.is_finite() && f.toe_ground.is_finite()) {
+                return bad("ground heights must be finite".into());
+            }
+            ankle_above = ankle_above.min(world(ankle).y - lowest);
+            let below = |mut j: usize| loop {
+                if j == upper {
+                    return true;
+                }
+                match joints[j].parent {
+                    Some(p) => j = p,
+                    None => return false,
+                }
+            };
+            let subtree: Vec<usize> = self
+                .rig
+                .order()
+                .iter()
+                .copied()
+                .filter(|&j| below(j))
+                .collect();
+            len_s += Vec3::from_array(source.offsets[f.lower]).length()
+                + Vec3::from_array(source.offsets[f.ankle]).length()
+                + f.ankle_ground;
+            s_uppers.push(f.upper);
+            legs.push(Leg {
+                upper,
+                lower,
+                ankle,
+                toe,
+                s_ankle: f.ankle,
+                s_toe: f.toe,
+                s_ankle_ground: f.ankle_ground,
+                s_toe_ground: f.toe_ground,
+                ankle_ground: 0.0,
+                toe_ground: 0.0,
+                length: (world(lower) - world(upper)).length()
+                    + (world(ankle) - world(lower)).length(),
+                subtree,
+            });
+        }
+        let ground = if lowest >= 0.0 && lowest <= ankle_above {
+            0.0
+        } else {
+            lowest
+        };
+        let mut mid = Vec3::ZERO;
+        for leg in &mut legs {
+            leg.ankle_ground = world(leg.ankle).y - ground;
+            leg.toe_ground = leg.toe.map_or(leg.ankle_ground, |t| world(t).y - ground);
+            len_t += (world(leg.lower) - world(leg.upper)).length()
+                + (world(leg.ankle) - world(leg.lower)).length()
+                + leg.ankle_ground;
+            mid += world(leg.upper);
+        }
+        mid /= legs.len() as f32;
+        let scale = len_t / len_s;
+        if !(scale.is_finite() && scale > 1e-6 && len_s > 1e-6) {
+            return bad(format!(
+                "no usable leg length (source {len_s} m, rig {len_t} m)"
+            ));
+        }
+        let hips_rot = Quat::from_array(self.retarget.target().rest_rotations[0]);
+        let pelvis = hips_rot.inverse() * (mid - world(self.hips));
+        self.feet = Some(Feet {
+            legs,
+            scale,
+            threshold: contacts.threshold,
+            ground,
+            s_uppers,
+            pelvis,
+        });
+        Ok(self)
+    }
+
+    /// Whether the binding plants feet ([`with_contacts`](Self::with_contacts)).
+    pub fn has_contacts(&self) -> bool {
+        self.feet.is_some()
     }
 
     /// The bound rig.
@@ -302,9 +529,12 @@ impl RigBinding {
         &self.sub
     }
 
-    /// Root translation scale (rig hip height / source hip height).
+    /// Root translation scale: rig hip height / source hip height, or with foot contacts
+    /// ([`with_contacts`](Self::with_contacts)) rig leg length / source leg length.
     pub fn root_scale(&self) -> f32 {
-        self.retarget.root_scale()
+        self.feet
+            .as_ref()
+            .map_or(self.retarget.root_scale(), |f| f.scale)
     }
 
     /// Scratch buffers for [`apply`](Self::apply).
@@ -314,6 +544,9 @@ impl RigBinding {
             src_local: vec![[0.0, 0.0, 0.0, 1.0]; self.retarget.source().len()],
             tgt_local: vec![[0.0, 0.0, 0.0, 1.0]; self.sub.len()],
             world: vec![Mat4::IDENTITY; self.rig.joint_count()],
+            was_planted: [false; MAX_FEET],
+            released_at: [f32::NAN; MAX_FEET],
+            plant: [0.0; MAX_FEET],
         }
     }
 
@@ -330,12 +563,40 @@ impl RigBinding {
     /// applied, as glTF specifies) into `skin`. World transforms stay in `sc`
     /// ([`BindingScratch::world_position`]).
     ///
+    /// With foot contacts ([`with_contacts`](Self::with_contacts)) this is
+    /// [`apply_planted`](Self::apply_planted) with no foot planted by the source: the ankles
+    /// follow the source's mapped ankles, and a foot within the contact threshold of its
+    /// ground stands on the rig's ground.
+    ///
     /// Allocation-free; errors (short buffers, non-finite input, a scratch of another binding)
     /// leave the outputs unspecified.
     pub fn apply(
         &self,
         root: &Transform,
         joints: &[Transform],
+        sc: &mut BindingScratch,
+        out: &mut [Trs],
+        skin: Option<&mut [[f32; 16]]>,
+    ) -> Result<(), Error> {
+        self.apply_planted(root, joints, &[], sc, out, skin)
+    }
+
+    /// [`apply`](Self::apply), with `planted[f]` telling whether the source's foot `f` (an
+    /// index into the contacts' feet) is planted, e.g. [`Character::is_foot_pinned`](crate::Character::is_foot_pinned);
+    /// missing entries are `false`, and without foot contacts `planted` is ignored.
+    ///
+    /// A planted foot stands on the rig's ground (its ankle or toe, whichever is lower, at
+    /// its rest height above the ground) at the source's mapped position; a foot the source
+    /// lifts is let go as its source foot rises [`PLANT_FADE`] above where it was released,
+    /// and a foot coming down is planted as the source foot descends through the contact
+    /// band, so nothing pops. Feet never go below the ground. The plant history is kept in
+    /// `sc` (one scratch per character; [`BindingScratch::reset_feet`] for a new stream).
+    /// Allocation-free.
+    pub fn apply_planted(
+        &self,
+        root: &Transform,
+        joints: &[Transform],
+        planted: &[bool],
         sc: &mut BindingScratch,
         out: &mut [Trs],
         skin: Option<&mut [[f32; 16]]>,
@@ -400,16 +661,26 @@ impl RigBinding {
                 &mut sc.tgt_local,
             )
             .ok_or(Error::InvalidArgument("retarget buffers do not match"))?;
+        let hips_t = match &self.feet {
+            Some(f) => {
+                // The pelvis point (midpoint of the upper legs) maps like the feet.
+                let sp = sc.rt.source_positions();
+                let mut mid = Vec3::ZERO;
+                for &u in &f.s_uppers {
+                    mid += sp[u];
+                }
+                let p = f.map(hips + mid / f.s_uppers.len() as f32);
+                p - sc.rt.target_rotations()[0] * f.pelvis
+            }
+            None => Vec3::from_array(scaled),
+        };
         let rj = self.rig.joints();
         for &j in self.rig.order() {
             let mut trs = rj[j].rest;
             if let Some(k) = self.sub_of[j] {
                 let l = Quat::from_array(sc.tgt_local[k]);
                 let r = if k == 0 {
-                    trs.translation = self
-                        .hips_parent_inv
-                        .transform_point3(Vec3::from_array(scaled))
-                        .to_array();
+                    trs.translation = self.hips_parent_inv.transform_point3(hips_t).to_array();
                     self.hips_parent_rot_inv * l
                 } else {
                     self.pre_rot_inv[j] * l
@@ -423,11 +694,136 @@ impl RigBinding {
             sc.world[j] = parent * trs.matrix();
             out[j] = trs;
         }
+        if let Some(f) = &self.feet {
+            self.plant_feet(f, hips, planted, sc, out);
+        }
         if let Some(s) = skin {
             for ((d, w), b) in s.iter_mut().zip(&sc.world).zip(&self.ibm) {
                 *d = (*w * *b).to_cols_array();
             }
         }
         Ok(())
+    }
+
+    /// The rotation of joint `j`'s parent frame (parent world times parent offset).
+    fn parent_rotation(&self, sc: &BindingScratch, j: usize) -> Quat {
+        let m = match self.rig.joints()[j].parent {
+            Some(p) => sc.world[p] * self.pre[j],
+            None => self.pre[j],
+        };
+        rotation_of(&m)
+    }
+
+    /// The feet pass of [`apply_planted`](Self::apply_planted): goals, plant weights, leg IK,
+    /// and the legs' world transforms again. `hips` is the source hips' world position.
+    fn plant_feet(
+        &self,
+        f: &Feet,
+        hips: Vec3,
+        planted: &[bool],
+        sc: &mut BindingScratch,
+        out: &mut [Trs],
+    ) {
+        let forward = sc.rt.source_rotations()[0] * Vec3::Z;
+        let pos = |sc: &BindingScratch, j: usize| sc.world[j].w_axis.truncate();
+        let mut goals = [Vec3::ZERO; MAX_FEET];
+        let mut drop = 0.0f32;
+        for (i, leg) in f.legs.iter().enumerate() {
+            let sp = sc.rt.source_positions();
+            let (sa, st) = (hips + sp[leg.s_ankle], hips + sp[leg.s_toe]);
+            let depth = (sa.y - leg.s_ankle_ground).min(st.y - leg.s_toe_ground);
+            // Plant weight: 1 while planted; coming down, from 0 at the top of the contact
+            // band to 1 at the threshold; released, fading out as the source foot rises.
+            let approach = ((f.threshold + RELEASE_BAND - depth) / RELEASE_BAND).clamp(0.0, 1.0);
+            let w = if planted.get(i).copied().unwrap_or(false) {
+                sc.was_planted[i] = true;
+                sc.released_at[i] = f32::NAN;
+                1.0
+            } else {
+                if sc.was_planted[i] {
+                    sc.was_planted[i] = false;
+                    sc.released_at[i] = depth;
+                }
+                let fade = if sc.released_at[i].is_finite() {
+                    (1.0 - (depth - sc.released_at[i]) / PLANT_FADE).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                if fade <= 0.0 {
+                    sc.released_at[i] = f32::NAN;
+                }
+                approach.max(fade)
+            };
+            sc.plant[i] = w;
+            let (h, a) = (pos(sc, leg.upper), pos(sc, leg.ankle));
+            let toe_dy = leg.toe.map_or(0.0, |t| pos(sc, t).y - a.y);
+            let mut goal = f.map(sa);
+            goal.y = f.ground + leg.ankle_ground + (sa.y - leg.s_ankle_ground) * f.scale;
+            // The target foot's depth at the goal (the foot keeps its world rotation), planted
+            // by w, never below the ground.
+            let d = (goal.y - f.ground - leg.ankle_ground)
+                .min(goal.y + toe_dy - f.ground - leg.toe_ground);
+            goal.y += ((1.0 - w) * d).max(0.0) - d;
+            goals[i] = goal;
+            // How far the hips must come down for the leg to reach a planted goal.
+            let v = goal - h;
+            let reach = leg.length * REACH;
+            let side = v.x * v.x + v.z * v.z;
+            let need = if side < reach * reach {
+                -v.y - (reach * reach - side).sqrt()
+            } else {
+                -v.y
+            };
+            drop = drop.max(w * need.clamp(0.0, leg.length * MAX_DROP));
+        }
+        if drop > 0.0 && drop.is_finite() {
+            for &j in &self.sub {
+                sc.world[j].w_axis.y -= drop;
+            }
+            let t = self
+                .hips_parent_inv
+                .transform_vector3(Vec3::new(0.0, -drop, 0.0));
+            let o = &mut out[self.hips].translation;
+            *o = (Vec3::from_array(*o) + t).to_array();
+        }
+        for (i, leg) in f.legs.iter().enumerate() {
+            let goal = goals[i];
+            let (h, k, a) = (pos(sc, leg.upper), pos(sc, leg.lower), pos(sc, leg.ankle));
+            let Some((up, lo)) = two_bone_ik(h, k, a, goal, forward) else {
+                continue;
+            };
+            let pu = self.parent_rotation(sc, leg.upper);
+            let pk = self.parent_rotation(sc, leg.lower);
+            let pa = self.parent_rotation(sc, leg.ankle);
+            let turn = |j: usize, p: Quat, d: Quat, out: &mut [Trs]| {
+                let q = (p.inverse() * d * p * Quat::from_array(out[j].rotation)).normalize();
+                if q.is_finite() {
+                    out[j].rotation = q.to_array();
+                }
+            };
+            turn(leg.upper, pu, up, out);
+            turn(leg.lower, pk, lo, out);
+            turn(leg.ankle, pa, (up * lo).inverse(), out);
+            let rj = self.rig.joints();
+            for &j in &leg.subtree {
+                let parent = match rj[j].parent {
+                    Some(p) => sc.world[p] * self.pre[j],
+                    None => self.pre[j],
+                };
+                sc.world[j] = parent * out[j].matrix();
+            }
+        }
+    }
+}
+
+impl Feet {
+    /// A source world point in the rig's space: scaled by the leg ratio, the source's ground
+    /// (y = 0) onto the rig's.
+    fn map(&self, p: Vec3) -> Vec3 {
+        Vec3::new(
+            p.x * self.scale,
+            self.ground + p.y * self.scale,
+            p.z * self.scale,
+        )
     }
 }

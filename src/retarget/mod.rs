@@ -30,7 +30,7 @@ mod rig;
 mod transfer;
 
 pub use align::AlignFrame;
-pub use binding::{BindingScratch, RigBinding};
+pub use binding::{BindingScratch, PLANT_FADE, RigBinding};
 #[cfg(feature = "gltf")]
 pub use gltf::{GltfAsset, GltfRig, SkinSelect};
 pub use humanoid::{BoneMapFile, HumanBone, HumanoidMap, MatchKind, match_humanoid};

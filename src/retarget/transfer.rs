@@ -43,6 +43,24 @@ pub struct RetargetScratch {
     tgt_world: Vec<Quat>,
 }
 
+impl RetargetScratch {
+    /// Source joint positions of the last [`Retarget::apply`], relative to the source root,
+    /// in the root's parent frame (the world orientation).
+    pub(super) fn source_positions(&self) -> &[Vec3] {
+        &self.src_pos
+    }
+
+    /// Source joint world rotations of the last [`Retarget::apply`].
+    pub(super) fn source_rotations(&self) -> &[Quat] {
+        &self.src_world
+    }
+
+    /// Target joint world rotations of the last [`Retarget::apply`].
+    pub(super) fn target_rotations(&self) -> &[Quat] {
+        &self.tgt_world
+    }
+}
+
 impl Retarget {
     /// Build a retarget. `map[j]` names the source joint driving target joint `j` (`None`:
     /// keeps its rest local rotation). The target root must be mapped and no source joint may
@@ -218,6 +236,11 @@ impl Retarget {
     /// The target skeleton.
     pub fn target(&self) -> &Skeleton {
         &self.target
+    }
+
+    /// The source joint driving each target joint.
+    pub(super) fn source_map(&self) -> &[Option<usize>] {
+        &self.source_of
     }
 
     /// The source skeleton.

@@ -1162,7 +1162,10 @@ void dfn_rig_scratch_free(struct dfn_rig_scratch *scratch);
 //   hips also get the root motion (scaled by `dfn_rig_root_scale`) in their parent's frame;
 //   every joint keeps its rest translation and scale (except the hips' translation); joints
 //   not below the hips keep their rest transform. Set them as the joints' (glTF: nodes')
-//   local TRS.
+//   local TRS. For a model with foot contacts (the bundled models) the rig was bound with
+//   them: the hips are placed from the rig's own legs, each ankle follows the model's by a
+//   two-bone leg IK, and the feet the character's foot lock pins are put on the rig's ground
+//   (docs/retarget.md, "Feet").
 // - Skinning matrices: `joint world * inverse bind matrix`, column-major, in the rig's space
 //   (for a glTF rig the scene space of the file: a skinned mesh node's own transform is not
 //   applied, as glTF specifies), so the root motion is in them: upload them as the skin's

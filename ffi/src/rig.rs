@@ -9,6 +9,7 @@ use crate::model::{dfn_model, too_small};
 use crate::ptr::{self, arg, arg_mut, out};
 use crate::{copy_string_out, run};
 use dfn_rt::Transform;
+use dfn_rt::model::MAX_FEET;
 use dfn_rt::retarget::{
     BindError, BindingScratch, BoneMapFile, GltfAsset, Rig, RigBinding, SkinSelect, Trs,
 };
@@ -145,8 +146,17 @@ fn bind(asset: GltfAsset, a: LoadArgs<'_>) -> Result<(), Failure> {
     let b = rig
         .bind(a.model.inner.skeleton(), map.as_ref())
         .map_err(bind_failure)?;
-    store(a.out, b);
+    store(a.out, with_feet(b, a.model)?);
     Ok(())
+}
+
+/// The binding with the model's foot contacts, when it has them (docs/retarget.md, "Feet"):
+/// hips from the rig's own legs, ankles by two-bone IK, planted feet on the ground.
+fn with_feet(b: RigBinding, model: &dfn_model) -> Result<RigBinding, Failure> {
+    match &model.inner.manifest().contacts {
+        Some(c) => b.with_contacts(c).map_err(bind_failure),
+        None => Ok(b),
+    }
 }
 
 /// Load a glTF 2.0 rig (`.glb`, or `.gltf` with external buffers read relative to it or
@@ -405,7 +415,7 @@ pub unsafe extern "C" fn dfn_rig_new(
         let map = bone_map(a.bone_map)?;
         let b =
             RigBinding::new(&rig, a.model.inner.skeleton(), map.as_ref()).map_err(bind_failure)?;
-        store(a.out, b);
+        store(a.out, with_feet(b, a.model)?);
         Ok(())
     })
 }
@@ -664,7 +674,10 @@ pub unsafe extern "C" fn dfn_rig_scratch_free(scratch: *mut dfn_rig_scratch) {
 ///   hips also get the root motion (scaled by `dfn_rig_root_scale`) in their parent's frame;
 ///   every joint keeps its rest translation and scale (except the hips' translation); joints
 ///   not below the hips keep their rest transform. Set them as the joints' (glTF: nodes')
-///   local TRS.
+///   local TRS. For a model with foot contacts (the bundled models) the rig was bound with
+///   them: the hips are placed from the rig's own legs, each ankle follows the model's by a
+///   two-bone leg IK, and the feet the character's foot lock pins are put on the rig's ground
+///   (docs/retarget.md, "Feet").
 /// - Skinning matrices: `joint world * inverse bind matrix`, column-major, in the rig's space
 ///   (for a glTF rig the scene space of the file: a skinned mesh node's own transform is not
 ///   applied, as glTF specifies), so the root motion is in them: upload them as the skin's
@@ -744,7 +757,13 @@ pub unsafe extern "C" fn dfn_rig_apply(
         }
         let dfn_rig_scratch { sc, pose, .. } = s;
         let root = c.interpolated_pose(alpha, pose)?;
-        r.apply(&root, pose, sc, local, skin)?;
+        // The character's pinned feet are planted on the rig's ground (a binding without
+        // contacts ignores them).
+        let mut planted = [false; MAX_FEET];
+        for (i, p) in planted.iter_mut().enumerate() {
+            *p = c.is_foot_pinned(i);
+        }
+        r.apply_planted(&root, pose, &planted, sc, local, skin)?;
         Ok(())
     })
 }

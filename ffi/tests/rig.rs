@@ -124,6 +124,19 @@ fn bits_ctrs(t: &[dfn_trs]) -> Vec<u32> {
         .collect()
 }
 
+/// The Rust binding as the C ABI makes it: with the model's foot contacts when it has them.
+fn with_feet(b: RigBinding, model: &Model) -> RigBinding {
+    match &model.manifest().contacts {
+        Some(c) => b.with_contacts(c).unwrap(),
+        None => b,
+    }
+}
+
+/// The feet the character's foot lock pins, as `dfn_rig_apply` reads them.
+fn pinned(c: &Character) -> [bool; dfn_rt::model::MAX_FEET] {
+    std::array::from_fn(|i| c.is_foot_pinned(i))
+}
+
 fn bits(x: &[f32]) -> Vec<u32> {
     x.iter().map(|v| v.to_bits()).collect()
 }
@@ -180,11 +193,14 @@ fn compare_with_rust(path: &Path) {
     let bytes = tiny_bytes();
     let model = Arc::new(Model::from_bytes(&bytes).unwrap());
     let asset = GltfAsset::load(path).unwrap();
-    let bind = asset
-        .rig(SkinSelect::First)
-        .unwrap()
-        .bind(model.skeleton(), None)
-        .unwrap();
+    let bind = with_feet(
+        asset
+            .rig(SkinSelect::First)
+            .unwrap()
+            .bind(model.skeleton(), None)
+            .unwrap(),
+        &model,
+    );
     let mut sc = bind.scratch();
     let n = bind.joint_count();
     let mut rc = Character::new(model.clone(), &seeded(0, 5)).unwrap();
@@ -225,8 +241,15 @@ fn compare_with_rust(path: &Path) {
             let root = rc
                 .interpolated_pose(alpha.clamp(0.0, 1.0), &mut pose)
                 .unwrap();
-            bind.apply(&root, &pose, &mut sc, &mut want, Some(&mut want_skin))
-                .unwrap();
+            bind.apply_planted(
+                &root,
+                &pose,
+                &pinned(&rc),
+                &mut sc,
+                &mut want,
+                Some(&mut want_skin),
+            )
+            .unwrap();
             let want_skin: Vec<f32> = want_skin.iter().flatten().copied().collect();
             for (r, s) in [(from_file, s1), (from_bytes, s2)] {
                 // SAFETY: live handles; buffers of n + 2 transforms and matrices.
@@ -335,8 +358,8 @@ fn a_bone_map_file_is_used() {
     let map = BoneMapFile::load(&map_path).unwrap();
     let asset = GltfAsset::load(&mannequin()).unwrap();
     let rig = asset.rig(SkinSelect::First).unwrap();
-    let bind = rig.bind(model.skeleton(), Some(&map)).unwrap();
-    let auto = rig.bind(model.skeleton(), None).unwrap();
+    let bind = with_feet(rig.bind(model.skeleton(), Some(&map)).unwrap(), &model);
+    let auto = with_feet(rig.bind(model.skeleton(), None).unwrap(), &model);
     assert_ne!(bind.humanoid_map(), auto.humanoid_map());
     let m = load(&bytes);
     let r = rig_file(&mannequin(), m, Some(&map_path));
@@ -1004,7 +1027,10 @@ fn arrays_match_gltf(glb: &[u8], what: &str) {
         .unwrap()
     };
     assert_eq!(&rust_arrays, g.rig());
-    let bind = RigBinding::new(&rust_arrays, model.skeleton(), None).unwrap();
+    let bind = with_feet(
+        RigBinding::new(&rust_arrays, model.skeleton(), None).unwrap(),
+        &model,
+    );
 
     let m = load(&bytes);
     let from_gltf = rig_bytes(glb, m);
@@ -1032,8 +1058,15 @@ fn arrays_match_gltf(glb: &[u8], what: &str) {
                 "{what}: tick {t}, alpha {alpha}: the array rig differs"
             );
             let root = rc.interpolated_pose(alpha, &mut pose).unwrap();
-            bind.apply(&root, &pose, &mut sc, &mut want, Some(&mut want_skin))
-                .unwrap();
+            bind.apply_planted(
+                &root,
+                &pose,
+                &pinned(&rc),
+                &mut sc,
+                &mut want,
+                Some(&mut want_skin),
+            )
+            .unwrap();
             let mut w = bits_trs(&want);
             w.extend(bits(want_skin.as_flattened()));
             assert!(x == w, "{what}: tick {t}: C differs from Rust");

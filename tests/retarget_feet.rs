@@ -20,16 +20,14 @@
 //! and reports without failing. Shared rigs come from `$DFN_ASSETS_DIR` (default
 //! `../shared/assets`), skipped with a `SKIPPED:` line when absent.
 
+use dfn::Model;
 use dfn::model::FootContacts;
 use dfn::retarget::{GltfAsset, HumanBone, RigBinding, SkinSelect, Trs};
-use dfn::skeleton::Skeleton;
-use dfn::{Character, CharacterOptions, Model, Start, Transform};
 use dfn_io::rigs::{self, NameStyle, RigSpec};
-use glam::{Quat, Vec3};
-use std::sync::Arc;
+use glam::Vec3;
 
 mod shared_assets;
-use shared_assets::{assets_dir, repo_root};
+use shared_assets::{SourceTick, assets_dir, bundled_model, source_clips, source_world};
 
 /// Ticks per seed state (10 s at 30 Hz).
 const TICKS: usize = 300;
@@ -38,61 +36,6 @@ const PLANTED_MAX: f32 = 0.01;
 /// Floating (median lower-foot height above the source's) and sinking targets (m).
 const FLOAT_MAX: f32 = 0.01;
 const SINK_MAX: f32 = 0.01;
-
-/// One source tick: root, local joints, pinned feet.
-struct Tick {
-    root: Transform,
-    joints: Vec<Transform>,
-    pinned: [bool; 2],
-}
-
-fn bundled_model() -> Arc<Model> {
-    let p = repo_root().join("assets/models/dfn-control.dfn");
-    Arc::new(Model::load(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display())))
-}
-
-fn source_clips(model: &Arc<Model>) -> Vec<Vec<Tick>> {
-    (0..model.seed_state_count())
-        .map(|i| {
-            let mut c = Character::new(
-                model.clone(),
-                &CharacterOptions {
-                    start: Start::SeedState(i),
-                    rng_seed: 7,
-                    ..Default::default()
-                },
-            )
-            .unwrap();
-            assert!(c.is_foot_lock_on());
-            (0..TICKS)
-                .map(|_| {
-                    c.tick();
-                    Tick {
-                        root: c.root_transform(),
-                        joints: c.pose().to_vec(),
-                        pinned: [c.is_foot_pinned(0), c.is_foot_pinned(1)],
-                    }
-                })
-                .collect()
-        })
-        .collect()
-}
-
-fn source_positions(s: &Skeleton, t: &Tick) -> Vec<Vec3> {
-    let rr = Quat::from_array(t.root.rotation);
-    let mut local: Vec<Quat> = t
-        .joints
-        .iter()
-        .map(|j| Quat::from_array(j.rotation))
-        .collect();
-    local[0] = rr * local[0];
-    let hips =
-        Vec3::from_array(t.root.translation) + rr * Vec3::from_array(t.joints[0].translation);
-    let mut p = vec![Vec3::ZERO; s.len()];
-    let mut r = vec![Quat::IDENTITY; s.len()];
-    dfn::skeleton::forward_kinematics(s, &local, hips, &mut p, &mut r);
-    p
-}
 
 #[derive(Debug, Default)]
 struct Figures {
@@ -115,7 +58,7 @@ fn measure(
     model: &Model,
     contacts: &FootContacts,
     b: &RigBinding,
-    clips: &[Vec<Tick>],
+    clips: &[Vec<SourceTick>],
     with_feet: bool,
 ) -> Figures {
     let src = model.skeleton();
@@ -166,7 +109,7 @@ fn measure(
                 b.apply(&t.root, &t.joints, &mut sc, &mut out, None)
                     .unwrap();
             }
-            let sp = source_positions(src, t);
+            let sp = source_world(src, &t.root, &t.joints).0;
             let pos = |j: usize| Vec3::from_array(sc.world_position(j).unwrap());
             let (mut low, mut src_low) = (f32::INFINITY, f32::INFINITY);
             let mut ankles = [Vec3::ZERO; 2];
@@ -312,7 +255,7 @@ fn planted_feet_stand_on_the_ground_of_every_rig() {
     let baseline = std::env::var_os("DFN_FEET_BASELINE").is_some();
     let model = bundled_model();
     let contacts = model.manifest().contacts.clone().expect("foot contacts");
-    let clips = source_clips(&model);
+    let clips = source_clips(&model, TICKS);
     let mut failures = Vec::new();
     let mut table = vec![
         format!(

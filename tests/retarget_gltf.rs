@@ -8,14 +8,13 @@
 
 use dfn::fixture;
 use dfn::retarget::{BindError, BindingScratch, GltfAsset, HumanBone, RigBinding, SkinSelect, Trs};
-use dfn::skeleton::canonical;
 use dfn::{Character, Model, Transform};
 use dfn_io::rigs::{self, NameStyle, RigSpec};
 use glam::Vec3;
 use std::sync::Arc;
 
 mod shared_assets;
-use shared_assets::assets_dir;
+use shared_assets::{assets_dir, source_child_towards, source_world};
 
 mod common;
 use common::seeded;
@@ -73,18 +72,6 @@ fn bone_end(b: &RigBinding, j: usize) -> Option<(usize, HumanBone)> {
         }
     }
     best.map(|(_, k, bk)| (k, bk))
-}
-
-/// Source joint that is the end of source joint `s`'s bone towards source joint `d`.
-fn source_child_towards(s: usize, d: usize) -> usize {
-    let mut k = d;
-    while canonical::PARENTS[k] >= 0 {
-        if canonical::PARENTS[k] as usize == s {
-            return k;
-        }
-        k = canonical::PARENTS[k] as usize;
-    }
-    d
 }
 
 /// Foot-height tolerance: the rig's leg segments differ from the scaled source's, so its foot
@@ -165,7 +152,7 @@ fn run(model: Arc<Model>, b: &RigBinding, ticks: usize, seed: u64) -> Stats {
             (r, &pose)
         };
         // Source world positions of this (possibly interpolated) pose.
-        let src = source_world(&model, &root, joints);
+        let src = source_world(model.skeleton(), &root, joints).0;
         b.apply(&root, joints, &mut sc, &mut out, Some(&mut skin))
             .unwrap();
         let pos = |j: usize| Vec3::from_array(sc.world_position(j).unwrap());
@@ -175,7 +162,7 @@ fn run(model: Arc<Model>, b: &RigBinding, ticks: usize, seed: u64) -> Stats {
                 continue;
             };
             let s = src_idx(bone);
-            let sc_end = source_child_towards(s, src_idx(bk));
+            let sc_end = source_child_towards(model.skeleton(), s, src_idx(bk));
             let dt = pos(k) - pos(j);
             let ds = src[sc_end] - src[s];
             let a = dt.angle_between(ds).to_degrees();
@@ -208,21 +195,6 @@ fn run(model: Arc<Model>, b: &RigBinding, ticks: usize, seed: u64) -> Stats {
         st.ticks += 1;
     }
     st
-}
-
-fn source_world(model: &Model, root: &Transform, joints: &[Transform]) -> Vec<Vec3> {
-    let s = model.skeleton();
-    let rr = glam::Quat::from_array(root.rotation);
-    let mut local: Vec<glam::Quat> = joints
-        .iter()
-        .map(|t| glam::Quat::from_array(t.rotation))
-        .collect();
-    local[0] = rr * local[0];
-    let hips = Vec3::from_array(root.translation) + rr * Vec3::from_array(joints[0].translation);
-    let mut p = vec![Vec3::ZERO; s.len()];
-    let mut r = vec![glam::Quat::IDENTITY; s.len()];
-    dfn::skeleton::forward_kinematics(s, &local, hips, &mut p, &mut r);
-    p
 }
 
 fn tiny() -> Arc<Model> {

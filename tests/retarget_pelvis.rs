@@ -18,14 +18,14 @@
 //! joint above the first spine joint, and zero-length bones.
 
 use dfn::retarget::{BindError, GltfAsset, HumanBone, RigBinding, SkinSelect, Trs};
-use dfn::skeleton::Skeleton;
-use dfn::{Character, CharacterOptions, Model, Start, Transform};
+use dfn::{Model, Transform};
 use dfn_io::rigs::{self, NameStyle, RigSpec};
 use glam::{Mat3, Mat4, Quat, Vec3};
-use std::sync::Arc;
 
 mod shared_assets;
-use shared_assets::{assets_dir, repo_root};
+use shared_assets::{
+    SourceTick, assets_dir, bundled_model, source_child_towards, source_clips, source_world,
+};
 
 /// Ticks per seed state (10 s at 30 Hz).
 const TICKS: usize = 300;
@@ -34,52 +34,6 @@ const PELVIS_MAX_DEG: f32 = 5.0;
 /// Bone direction targets, degrees.
 const BONE_MEDIAN_DEG: f32 = 5.0;
 const BONE_P95_DEG: f32 = 15.0;
-
-/// One source frame: the root transform and the local joint transforms.
-type Frame = (Transform, Vec<Transform>);
-
-fn bundled_model() -> Arc<Model> {
-    let p = repo_root().join("assets/models/dfn-control.dfn");
-    Arc::new(Model::load(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display())))
-}
-
-/// 300 ticks from every seed state of the model (RNG seed 7).
-fn source_clips(model: &Arc<Model>) -> Vec<Vec<Frame>> {
-    (0..model.seed_state_count())
-        .map(|i| {
-            let mut c = Character::new(
-                model.clone(),
-                &CharacterOptions {
-                    start: Start::SeedState(i),
-                    rng_seed: 7,
-                    ..Default::default()
-                },
-            )
-            .unwrap();
-            (0..TICKS)
-                .map(|_| {
-                    c.tick();
-                    (c.root_transform(), c.pose().to_vec())
-                })
-                .collect()
-        })
-        .collect()
-}
-
-/// Source world positions and rotations of a frame.
-fn source_world(s: &Skeleton, (root, joints): &Frame) -> (Vec<Vec3>, Vec<Quat>) {
-    let rr = Quat::from_array(root.rotation);
-    let mut local: Vec<Quat> = joints
-        .iter()
-        .map(|t| Quat::from_array(t.rotation))
-        .collect();
-    local[0] = rr * local[0];
-    let hips = Vec3::from_array(root.translation) + rr * Vec3::from_array(joints[0].translation);
-    let mut p = vec![Vec3::ZERO; s.len()];
-    let mut r = vec![Quat::IDENTITY; s.len()];
-    dfn::skeleton::forward_kinematics(s, &local, hips, &mut p, &mut r);
-    (p, r)
-}
 
 /// An orthonormal frame (columns: across, up, forward) from an across and an up vector; the
 /// across axis is kept, up is made orthogonal to it.
@@ -145,18 +99,6 @@ fn bone_end(b: &RigBinding, j: usize) -> Option<(usize, HumanBone)> {
     best.map(|(_, k, bk)| (k, bk))
 }
 
-/// The child of source joint `from` on the way down to `d` (`d` itself when it is not below).
-fn source_child_towards(s: &Skeleton, from: usize, d: usize) -> usize {
-    let mut k = d;
-    while let Some(p) = s.parent(k) {
-        if p == from {
-            return k;
-        }
-        k = p;
-    }
-    d
-}
-
 #[derive(Debug, Default)]
 struct Figures {
     pelvis_max: f32,
@@ -178,7 +120,7 @@ fn percentile(sorted: &[f32], q: f32) -> f32 {
 }
 
 /// Drive `b` with every clip and measure the pelvis and bone figures.
-fn measure(model: &Model, b: &RigBinding, clips: &[Vec<Frame>]) -> Figures {
+fn measure(model: &Model, b: &RigBinding, clips: &[Vec<SourceTick>]) -> Figures {
     let src = model.skeleton();
     let sidx = |bone: HumanBone| src.joint_index(bone.canonical_joint()).unwrap();
     let map = b.humanoid_map();
@@ -208,7 +150,7 @@ fn measure(model: &Model, b: &RigBinding, clips: &[Vec<Frame>]) -> Figures {
             .iter()
             .map(|q| Transform { rotation: *q, ..id })
             .collect();
-        source_world(src, &(id, rest))
+        source_world(src, &id, &rest)
     };
     let s_frame =
         Mat3::from_quat(sr[s_hips].inverse()) * frame(sp[s_lu] - sp[s_ru], sp[s_up] - sp[s_hips]);
@@ -232,8 +174,9 @@ fn measure(model: &Model, b: &RigBinding, clips: &[Vec<Frame>]) -> Figures {
     let mut worst = (0.0f32, String::new());
     for (ci, clip) in clips.iter().enumerate() {
         for (t, f) in clip.iter().enumerate() {
-            let (p, r) = source_world(src, f);
-            b.apply(&f.0, &f.1, &mut sc, &mut out, None).unwrap();
+            let (p, r) = source_world(src, &f.root, &f.joints);
+            b.apply(&f.root, &f.joints, &mut sc, &mut out, None)
+                .unwrap();
             let pos = |j: usize| Vec3::from_array(sc.world_position(j).unwrap());
             let wrot = |j: usize| rotation_of(Mat4::from_cols_array(&sc.world_matrix(j).unwrap()));
             let ft = Mat3::from_quat(wrot(hips)) * t_frame;
@@ -380,7 +323,7 @@ fn rigs_under_test() -> Vec<(String, Result<GltfAsset, String>)> {
 #[test]
 fn pelvis_and_bones_follow_the_bundled_model_on_every_rig() {
     let model = bundled_model();
-    let clips = source_clips(&model);
+    let clips = source_clips(&model, TICKS);
     let mut failures = Vec::new();
     let mut table = vec![
         format!(

@@ -1,6 +1,12 @@
-//! Shared test support: where the third-party glTF test rigs are.
+//! Shared support of the retarget tests: where the third-party glTF test rigs are, the
+//! bundled model, its streams recorded per seed state, and their world pose.
+#![allow(dead_code)]
 
+use dfn::skeleton::Skeleton;
+use dfn::{Character, CharacterOptions, Model, Start, Transform};
+use glam::{Quat, Vec3};
 use std::path::PathBuf;
+use std::sync::Arc;
 
 /// The shared assets directory (`$DFN_ASSETS_DIR`, default `../shared/assets` beside the
 /// repository), or `None` with a SKIPPED message when its `gltf/` folder is absent.
@@ -23,5 +29,81 @@ pub fn assets_dir() -> Option<PathBuf> {
 pub fn repo_root() -> PathBuf {
     let mut d = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     while !d.join("Cargo.lock").is_file() && d.pop() {}
+    d
+}
+
+/// The bundled controllable model (`assets/models/dfn-control.dfn`).
+pub fn bundled_model() -> Arc<Model> {
+    let p = repo_root().join("assets/models/dfn-control.dfn");
+    Arc::new(Model::load(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display())))
+}
+
+/// One tick of a source stream: the root transform, the local joint transforms and which
+/// feet the foot lock pins.
+pub struct SourceTick {
+    pub root: Transform,
+    pub joints: Vec<Transform>,
+    pub pinned: [bool; 2],
+}
+
+/// `ticks` ticks from every seed state of `model` (RNG seed 7, the default options: foot lock
+/// on).
+pub fn source_clips(model: &Arc<Model>, ticks: usize) -> Vec<Vec<SourceTick>> {
+    (0..model.seed_state_count())
+        .map(|i| {
+            let mut c = Character::new(
+                model.clone(),
+                &CharacterOptions {
+                    start: Start::SeedState(i),
+                    rng_seed: 7,
+                    ..Default::default()
+                },
+            )
+            .unwrap();
+            assert!(c.is_foot_lock_on());
+            (0..ticks)
+                .map(|_| {
+                    c.tick();
+                    SourceTick {
+                        root: c.root_transform(),
+                        joints: c.pose().to_vec(),
+                        pinned: [c.is_foot_pinned(0), c.is_foot_pinned(1)],
+                    }
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// World positions and rotations of skeleton `s` in a pose (root transform and local joint
+/// transforms, as `Character::root_transform` and `pose` give them).
+pub fn source_world(
+    s: &Skeleton,
+    root: &Transform,
+    joints: &[Transform],
+) -> (Vec<Vec3>, Vec<Quat>) {
+    let rr = Quat::from_array(root.rotation);
+    let mut local: Vec<Quat> = joints
+        .iter()
+        .map(|t| Quat::from_array(t.rotation))
+        .collect();
+    local[0] = rr * local[0];
+    let hips = Vec3::from_array(root.translation) + rr * Vec3::from_array(joints[0].translation);
+    let mut p = vec![Vec3::ZERO; s.len()];
+    let mut r = vec![Quat::IDENTITY; s.len()];
+    dfn::skeleton::forward_kinematics(s, &local, hips, &mut p, &mut r);
+    (p, r)
+}
+
+/// The child of joint `from` of `s` on the way down to `d` (`d` itself when it is not below):
+/// the end of `from`'s bone towards `d`.
+pub fn source_child_towards(s: &Skeleton, from: usize, d: usize) -> usize {
+    let mut k = d;
+    while let Some(p) = s.parent(k) {
+        if p == from {
+            return k;
+        }
+        k = p;
+    }
     d
 }

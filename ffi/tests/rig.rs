@@ -11,7 +11,7 @@ mod common;
 
 use common::*;
 use dfn::*;
-use dfn_rt::retarget::{BoneMapFile, GltfAsset, Rig, RigBinding, SkinSelect, Trs};
+use dfn_rt::retarget::{BindingScratch, BoneMapFile, GltfAsset, Rig, RigBinding, SkinSelect, Trs};
 use dfn_rt::{Character, Model, Transform};
 use dfn_status::*;
 use std::ffi::{CString, c_char};
@@ -132,9 +132,21 @@ fn with_feet(b: RigBinding, model: &Model) -> RigBinding {
     }
 }
 
-/// The feet the character's foot lock pins, as `dfn_rig_apply` reads them.
-fn pinned(c: &Character) -> [bool; dfn_rt::model::MAX_FEET] {
-    std::array::from_fn(|i| c.is_foot_pinned(i))
+/// What `dfn_rig_apply` does, through the Rust API: the pose at `alpha` retargeted with the
+/// feet the character's foot lock pins.
+fn rust_apply(
+    bind: &RigBinding,
+    sc: &mut BindingScratch,
+    c: &Character,
+    alpha: f32,
+    pose: &mut [Transform],
+    out: &mut [Trs],
+    skin: &mut [[f32; 16]],
+) {
+    let root = c.interpolated_pose(alpha, pose).unwrap();
+    let pinned: [bool; dfn_rt::model::MAX_FEET] = std::array::from_fn(|i| c.is_foot_pinned(i));
+    bind.apply_planted(&root, pose, &pinned, sc, out, Some(skin))
+        .unwrap();
 }
 
 fn bits(x: &[f32]) -> Vec<u32> {
@@ -238,18 +250,15 @@ fn compare_with_rust(path: &Path) {
         assert_eq!(a.to_bits(), rc.alpha().to_bits());
         // Out-of-range alphas are clamped: -1 is the previous tick's pose, 2 the current one's.
         for alpha in [-1.0, a, 0.0, 1.0, 2.0] {
-            let root = rc
-                .interpolated_pose(alpha.clamp(0.0, 1.0), &mut pose)
-                .unwrap();
-            bind.apply_planted(
-                &root,
-                &pose,
-                &pinned(&rc),
+            rust_apply(
+                &bind,
                 &mut sc,
+                &rc,
+                alpha.clamp(0.0, 1.0),
+                &mut pose,
                 &mut want,
-                Some(&mut want_skin),
-            )
-            .unwrap();
+                &mut want_skin,
+            );
             let want_skin: Vec<f32> = want_skin.iter().flatten().copied().collect();
             for (r, s) in [(from_file, s1), (from_bytes, s2)] {
                 // SAFETY: live handles; buffers of n + 2 transforms and matrices.
@@ -1057,16 +1066,15 @@ fn arrays_match_gltf(glb: &[u8], what: &str) {
                 x == y,
                 "{what}: tick {t}, alpha {alpha}: the array rig differs"
             );
-            let root = rc.interpolated_pose(alpha, &mut pose).unwrap();
-            bind.apply_planted(
-                &root,
-                &pose,
-                &pinned(&rc),
+            rust_apply(
+                &bind,
                 &mut sc,
+                &rc,
+                alpha,
+                &mut pose,
                 &mut want,
-                Some(&mut want_skin),
-            )
-            .unwrap();
+                &mut want_skin,
+            );
             let mut w = bits_trs(&want);
             w.extend(bits(want_skin.as_flattened()));
             assert!(x == w, "{what}: tick {t}: C differs from Rust");

@@ -52,6 +52,13 @@ pub struct DynamicsConfig {
     /// continues. `None`: off.
     #[serde(default)]
     pub prior_rollout: Option<(f32, usize)>,
+    /// Draw each row's prior rollout at the noise scales of its mode, as the runtime streams
+    /// (docs/control.md, "Sampling by mode"): a row whose window keeps the velocity or turn
+    /// group is *directed* and rolls at `sampling`; every other row (all groups dropped, or
+    /// the style alone) rolls at `control.free_sampling`. Needs both set; `false` (the
+    /// default) rolls every row at `sampling`.
+    #[serde(default)]
+    pub rollout_by_mode: bool,
     /// Weight of the TD (temporal-difference) terms.
     pub td_weight: f32,
     /// Largest TD skip in frames.

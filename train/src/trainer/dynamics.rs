@@ -230,10 +230,28 @@ pub(super) fn stage(
         if let (Some((_, k, t0)), Some(mut hr)) = (rollout, h_t0) {
             // At the noise scales the model will stream with (the plain prior if none is set).
             let sm = c.sampling.unwrap_or(dfn::model::Sampling::PRIOR);
+            let free = c.control.as_ref().and_then(|k| k.free_sampling);
+            let by_mode = match free {
+                Some(fs) if dc.rollout_by_mode && !keeps.is_empty() => {
+                    Some(row_scales(&keeps, sm, fs))
+                }
+                _ => None,
+            };
             let scale = [sm.future, sm.current];
             for step_k in 0..k {
-                let ef = tensor2(normals(rng, b * d.f), [b, d.f], ad);
-                let es = tensor2(normals(rng, b * d.s), [b, d.s], ad);
+                let (ef, es, scale) = match &by_mode {
+                    // Each row's noise pre-scaled by its mode's scales.
+                    Some((rf, rs)) => (
+                        tensor2(scaled_normals(rng, rf, d.f), [b, d.f], ad),
+                        tensor2(scaled_normals(rng, rs, d.s), [b, d.s], ad),
+                        [1.0, 1.0],
+                    ),
+                    None => (
+                        tensor2(normals(rng, b * d.f), [b, d.f], ad),
+                        tensor2(normals(rng, b * d.s), [b, d.s], ad),
+                        scale,
+                    ),
+                };
                 let cr = control_at(t0 + step_k);
                 let (h2, _, _, zr) = model.generate_step(&hr, ef, es, scale, clamp, cr.as_ref());
                 nll_r = nll_r
@@ -322,4 +340,58 @@ fn td_term(
         .sum_dim(1)
         .mean();
     td_kl + td_nll
+}
+
+/// Per-row noise scales `(future, current)` of a rollout by mode: rows that keep the velocity
+/// or turn group (directed) at `directed`, the others at `free`.
+fn row_scales(
+    keeps: &[[bool; 3]],
+    directed: dfn::model::Sampling,
+    free: dfn::model::Sampling,
+) -> (Vec<f32>, Vec<f32>) {
+    keeps
+        .iter()
+        .map(|k| {
+            let sm = if k[1] || k[2] { directed } else { free };
+            (sm.future, sm.current)
+        })
+        .unzip()
+}
+
+/// `rows.len() * w` standard normals, row `i` multiplied by `rows[i]`.
+fn scaled_normals(rng: &mut Pcg32, rows: &[f32], w: usize) -> Vec<f32> {
+    let mut v = normals(rng, rows.len() * w);
+    for (chunk, &k) in v.chunks_mut(w).zip(rows) {
+        chunk.iter_mut().for_each(|x| *x *= k);
+    }
+    v
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use dfn::model::Sampling;
+
+    #[test]
+    fn rows_roll_at_their_mode_scales() {
+        let directed = Sampling {
+            future: 0.8,
+            current: 0.0,
+        };
+        let keeps = [
+            [true, true, false],
+            [true, false, false],
+            [false, false, true],
+            [false; 3],
+        ];
+        let (f, c) = row_scales(&keeps, directed, Sampling::PRIOR);
+        assert_eq!(f, [0.8, 1.0, 0.8, 1.0]);
+        assert_eq!(c, [0.0, 1.0, 0.0, 1.0]);
+        let mut a = Pcg32::new(1, 2);
+        let mut b = a.clone();
+        let v = scaled_normals(&mut a, &[2.0, 0.0], 3);
+        let n = normals(&mut b, 6);
+        assert_eq!(&v[..3], &[n[0] * 2.0, n[1] * 2.0, n[2] * 2.0]);
+        assert_eq!(&v[3..], &[0.0; 3]);
+    }
 }

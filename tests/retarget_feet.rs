@@ -16,6 +16,10 @@
 //! * **skating**: mean horizontal ankle speed of a target foot while the source foot stays
 //!   pinned, no worse than the source's times the root scale (+ 5 %, + 2 mm/s).
 //!
+//! Lengths are at human size: a rig drawn 100 times larger (a centimetre armature read as
+//! metres) gets 100 times the tolerances, i.e. every tolerance is multiplied by the root scale
+//! (the leg-length ratio). The table prints the rig's own units as centimetres.
+//!
 //! `DFN_FEET_BASELINE=1` measures the binding without foot contacts (the previous behaviour)
 //! and reports without failing. Shared rigs come from `$DFN_ASSETS_DIR` (default
 //! `../shared/assets`), skipped with a `SKIPPED:` line when absent.
@@ -27,7 +31,10 @@ use dfn_io::rigs::{self, NameStyle, RigSpec};
 use glam::Vec3;
 
 mod shared_assets;
-use shared_assets::{SourceTick, assets_dir, bundled_model, source_clips, source_world};
+use shared_assets::{
+    RigUnderTest, SourceTick, bundled_model, convention_rigs, procedural, shared_rigs,
+    source_clips, source_world,
+};
 
 /// Ticks per seed state (10 s at 30 Hz).
 const TICKS: usize = 300;
@@ -153,31 +160,9 @@ fn measure(
     f
 }
 
-fn procedural(label: &str, spec: RigSpec) -> (String, Result<GltfAsset, String>) {
-    let bytes = rigs::humanoid_rig_glb(&spec).unwrap();
-    (
-        label.to_string(),
-        GltfAsset::from_slice(&bytes, None).map_err(|e| e.to_string()),
-    )
-}
-
-fn rigs_under_test() -> Vec<(String, Result<GltfAsset, String>)> {
-    let mut v = Vec::new();
-    if let Some(d) = assets_dir() {
-        for (label, file) in [
-            ("CesiumMan", "gltf/CesiumMan/CesiumMan.glb"),
-            (
-                "Mesh2Motion human-male",
-                "gltf/Mesh2MotionHumanMale/human-male.glb",
-            ),
-        ] {
-            let p = d.join(file);
-            v.push((
-                label.to_string(),
-                GltfAsset::load(&p).map_err(|e| format!("{}: {e}", p.display())),
-            ));
-        }
-    }
+fn rigs_under_test() -> Vec<RigUnderTest> {
+    let mut v = shared_rigs();
+    v.extend(convention_rigs());
     let s = RigSpec::default;
     v.push(procedural("mannequin", s()));
     v.push(procedural(
@@ -272,7 +257,7 @@ fn planted_feet_stand_on_the_ground_of_every_rig() {
     ];
     for (label, asset) in rigs_under_test() {
         let bound = asset.and_then(|a| {
-            a.rig(SkinSelect::First)
+            a.rig(SkinSelect::Humanoid)
                 .and_then(|r| r.bind(model.skeleton(), None))
                 .map_err(|e| e.to_string())
         });
@@ -298,22 +283,24 @@ fn planted_feet_stand_on_the_ground_of_every_rig() {
             src_skate,
             f.scale
         ));
-        if f.planted_max > PLANTED_MAX {
+        // The targets hold at human size: in the rig's units, times the root scale.
+        let tol = f.scale;
+        if f.planted_max > PLANTED_MAX * tol {
             failures.push(format!(
                 "{label}: planted foot {:.2} cm",
                 f.planted_max * 100.0
             ));
         }
-        if f.float_median > src_float.max(0.0) + FLOAT_MAX {
+        if f.float_median > src_float.max(0.0) + FLOAT_MAX * tol {
             failures.push(format!(
                 "{label}: floating {:.2} cm",
                 f.float_median * 100.0
             ));
         }
-        if f.lowest < -SINK_MAX {
+        if f.lowest < -SINK_MAX * tol {
             failures.push(format!("{label}: sinking {:.2} cm", f.lowest * 100.0));
         }
-        if f.skate > src_skate * 1.05 + 0.002 {
+        if f.skate > src_skate * 1.05 + 0.002 * tol {
             failures.push(format!(
                 "{label}: skating {:.3} m/s (source x scale {:.3})",
                 f.skate, src_skate

@@ -118,6 +118,17 @@ fn apply_allocates_nothing() {
     };
     let asset = GltfAsset::from_slice(&rigs::humanoid_rig_glb(&spec).unwrap(), None).unwrap();
     check(&asset, "procedural rig");
+    // Feet as IK targets under the root (driven in model space), facing -Z.
+    let ik = RigSpec {
+        names: NameStyle::Rigify,
+        ik_feet: true,
+        facing_back: true,
+        ..RigSpec::default()
+    };
+    check(
+        &GltfAsset::from_slice(&rigs::humanoid_rig_glb(&ik).unwrap(), None).unwrap(),
+        "IK-feet rig",
+    );
     // A rig described from arrays (no inverse bind matrices: the inverse rest world ones).
     let g = asset.rig(SkinSelect::First).unwrap();
     let r = g.rig();

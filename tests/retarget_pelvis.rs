@@ -19,12 +19,13 @@
 
 use dfn::retarget::{BindError, GltfAsset, HumanBone, RigBinding, SkinSelect, Trs};
 use dfn::{Model, Transform};
-use dfn_io::rigs::{self, NameStyle, RigSpec};
+use dfn_io::rigs::{NameStyle, RigSpec};
 use glam::{Mat3, Mat4, Quat, Vec3};
 
 mod shared_assets;
 use shared_assets::{
-    SourceTick, assets_dir, bundled_model, source_child_towards, source_clips, source_world,
+    RigUnderTest, SourceTick, assets_dir, bundled_model, convention_rigs, procedural, shared_rigs,
+    source_child_towards, source_clips, source_world,
 };
 
 /// Ticks per seed state (10 s at 30 Hz).
@@ -210,33 +211,10 @@ fn measure(model: &Model, b: &RigBinding, clips: &[Vec<SourceTick>]) -> Figures 
     }
 }
 
-fn procedural(label: &str, spec: RigSpec) -> (String, Result<GltfAsset, String>) {
-    let bytes = rigs::humanoid_rig_glb(&spec).unwrap();
-    (
-        label.to_string(),
-        GltfAsset::from_slice(&bytes, None).map_err(|e| e.to_string()),
-    )
-}
-
 /// The rigs: shared files (when present) and procedural conventions and failure modes.
-fn rigs_under_test() -> Vec<(String, Result<GltfAsset, String>)> {
-    let mut v = Vec::new();
-    if let Some(d) = assets_dir() {
-        for (label, file) in [
-            ("CesiumMan", "gltf/CesiumMan/CesiumMan.glb"),
-            (
-                "Mesh2Motion human-male",
-                "gltf/Mesh2MotionHumanMale/human-male.glb",
-            ),
-            ("KayKit Knight", "gltf/KayKitKnight/Knight.glb"),
-        ] {
-            let p = d.join(file);
-            v.push((
-                label.to_string(),
-                GltfAsset::load(&p).map_err(|e| format!("{}: {e}", p.display())),
-            ));
-        }
-    }
+fn rigs_under_test() -> Vec<RigUnderTest> {
+    let mut v = shared_rigs();
+    v.extend(convention_rigs());
     let s = RigSpec::default;
     v.push(procedural("mannequin", s()));
     for (label, names) in [
@@ -337,7 +315,7 @@ fn pelvis_and_bones_follow_the_bundled_model_on_every_rig() {
     ];
     for (label, asset) in rigs_under_test() {
         let bound = asset.and_then(|a| {
-            a.rig(SkinSelect::First)
+            a.rig(SkinSelect::Humanoid)
                 .and_then(|r| r.bind(model.skeleton(), None))
                 .map_err(|e| e.to_string())
         });
@@ -346,9 +324,7 @@ fn pelvis_and_bones_follow_the_bundled_model_on_every_rig() {
             Err(e) => {
                 let short: String = e.chars().take(160).collect();
                 table.push(format!("| {label} | refused: {short}... | | | | | |"));
-                if !label.starts_with("KayKit") {
-                    failures.push(format!("{label}: refused: {e}"));
-                }
+                failures.push(format!("{label}: refused: {e}"));
                 continue;
             }
         };

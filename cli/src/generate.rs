@@ -6,7 +6,7 @@ use dfn::retarget::{BoneMapFile, GltfAsset, GltfRig, RigBinding, SkinSelect, Trs
 use dfn::{Character, CharacterOptions, Start};
 use dfn_io::canonical::{self, Frame};
 use dfn_io::export::{self, Clip};
-use dfn_train::plot::{FilmRow, StickSkeleton, View, filmstrip};
+use dfn_train::plot::{FilmRow, LEFT, MIDDLE, RIGHT, StickSkeleton, View, filmstrip};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -56,7 +56,7 @@ pub struct GenerateArgs {
     /// must then be .glb: the rig with the motion added as its first animation.
     #[arg(long)]
     rig: Option<PathBuf>,
-    /// Skin of the rig to drive: index or name (default: the first).
+    /// Skin of the rig to drive: index or name (default: the humanoid one, see docs/retarget.md).
     #[arg(long, requires = "rig")]
     skin: Option<String>,
     /// Explicit humanoid bone map (RON, VRM bone name -> joint name), overriding automatic
@@ -205,27 +205,22 @@ pub fn generate(a: GenerateArgs) -> Result<(), String> {
     let rig = match &a.rig {
         Some(p) => {
             let asset = GltfAsset::load(p).map_err(|e| e.to_string())?;
-            let skin = a
-                .skin
-                .as_deref()
-                .map_or(SkinSelect::First, SkinSelect::parse);
-            let r = asset
-                .rig(skin)
-                .map_err(|e| format!("{}: {e}", p.display()))?;
             let map = match &a.bone_map {
                 Some(bm) => Some(BoneMapFile::load(bm).map_err(|e| e.to_string())?),
                 None => None,
             };
-            let mut b = r
-                .bind(m.skeleton(), map.as_ref())
-                .map_err(|e| format!("{}: {e}", p.display()))?;
-            // Feet on the rig's ground (docs/retarget.md, "Feet") when the model has contacts.
-            if let Some(c) = &m.manifest().contacts {
-                b = b
-                    .with_contacts(c)
-                    .map_err(|e| format!("{}: {e}", p.display()))?;
+            // The named skin, else the humanoid one (docs/retarget.md, "Conventions").
+            let r = match a.skin.as_deref() {
+                Some(s) => asset.rig(SkinSelect::parse(s)),
+                None => asset.humanoid_rig(map.as_ref()),
             }
-            print_binding(p, &r, &b);
+            .map_err(|e| format!("{}: {e}", p.display()))?;
+            // Feet on the rig's ground (docs/retarget.md, "Feet") when the model has contacts.
+            let b = r
+                .bind(m.skeleton(), map.as_ref())
+                .and_then(|b| b.with_model_contacts(&m))
+                .map_err(|e| format!("{}: {e}", p.display()))?;
+            print_binding(p, &asset, &r, &b);
             Some((asset, r, b))
         }
         None => None,
@@ -243,21 +238,7 @@ pub fn generate(a: GenerateArgs) -> Result<(), String> {
     };
     let src_skel = StickSkeleton::from_names(&m.skeleton().names, &m.skeleton().parents);
     let mut src_frames: Vec<Vec<[f32; 3]>> = Vec::new();
-    let rig_skel = rig.as_ref().map(|(_, _, b)| {
-        let r = b.rig();
-        // Joints above the hips keep their rest pose while the hips travel: do not draw the
-        // link between them.
-        let mut parents: Vec<i32> = r
-            .parents()
-            .iter()
-            .map(|p| p.map_or(-1, |p| p as i32))
-            .collect();
-        parents[b.hips_joint()] = -1;
-        let rest_x: Vec<f32> = (0..r.joint_count())
-            .map(|j| r.rest_position(j).unwrap_or_default()[0])
-            .collect();
-        StickSkeleton::from_rest_x(&parents, &rest_x)
-    });
+    let rig_skel = rig.as_ref().map(|(_, _, b)| rig_stick_skeleton(b));
     let mut rig_frames: Vec<Vec<[f32; 3]>> = Vec::new();
     let mut frames = Vec::with_capacity(ticks);
     let mut trs: Vec<Trs> = Vec::new();
@@ -365,12 +346,18 @@ pub fn generate(a: GenerateArgs) -> Result<(), String> {
             views: vec![View::Front, View::Side],
             frames: centred(src_frames),
         }];
-        if let Some(skel) = &rig_skel {
+        if let (Some(skel), Some((_, _, b))) = (&rig_skel, &rig) {
+            // At the source's size: the rig's units divided by its leg-length ratio.
+            let k = 1.0 / b.root_scale();
+            let frames = centred(rig_frames)
+                .into_iter()
+                .map(|f| f.iter().map(|p| p.map(|v| v * k)).collect())
+                .collect();
             rows.push(FilmRow {
-                label: "RIG".into(),
+                label: format!("RIG X{:.3}", b.root_scale()),
                 skeleton: skel,
                 views: vec![View::Front, View::Side],
-                frames: centred(rig_frames),
+                frames,
             });
         }
         let mut labels = vec!["REST FRONT".to_string(), "REST SIDE".to_string()];
@@ -409,6 +396,46 @@ pub fn generate(a: GenerateArgs) -> Result<(), String> {
     Ok(())
 }
 
+/// The rig's stick figure: joints above the hips (they keep their rest pose while the hips
+/// travel) cut off; blue and red from the humanoid sides (a joint takes the side of its
+/// nearest mapped bone), so a rig facing -Z is coloured like any other.
+fn rig_stick_skeleton(b: &RigBinding) -> StickSkeleton {
+    let r = b.rig();
+    let mut parents: Vec<i32> = r
+        .parents()
+        .iter()
+        .map(|p| p.map_or(-1, |p| p as i32))
+        .collect();
+    parents[b.hips_joint()] = -1;
+    for (j, p) in parents.iter_mut().enumerate() {
+        if let Some(k) = b.hangs_from(j) {
+            *p = k as i32;
+        }
+    }
+    let map = b.humanoid_map();
+    let colors = (0..r.joint_count())
+        .map(|j| {
+            let mut k = Some(j);
+            for _ in 0..r.joint_count() {
+                let Some(x) = k else { break };
+                if let Some(bone) = map.bone_of(x) {
+                    let n = bone.vrm_name();
+                    return if n.starts_with("left") {
+                        LEFT
+                    } else if n.starts_with("right") {
+                        RIGHT
+                    } else {
+                        MIDDLE
+                    };
+                }
+                k = b.hangs_from(x).or(r.joints()[x].parent);
+            }
+            MIDDLE
+        })
+        .collect();
+    StickSkeleton { parents, colors }
+}
+
 /// Filmstrip cell size (pixels).
 const FILM_CELL: u32 = 170;
 
@@ -426,20 +453,25 @@ fn centred(frames: Vec<Vec<[f32; 3]>>) -> Vec<Vec<[f32; 3]>> {
         .collect()
 }
 
-fn print_binding(p: &Path, g: &GltfRig, b: &RigBinding) {
+fn print_binding(p: &Path, asset: &GltfAsset, g: &GltfRig, b: &RigBinding) {
     let r = b.rig();
     println!(
-        "rig {}: skin {} {:?}, {} joints ({} driven), root scale {:.3}",
+        "rig {}: skin {} {:?} of {}, {} joints ({} driven), root scale {:.3}",
         p.display(),
         g.skin,
         g.skin_name.as_deref().unwrap_or(""),
+        asset.skin_count(),
         r.joint_count(),
         b.driven_joints().len(),
         b.root_scale()
     );
     for (bone, j, kind) in b.humanoid_map().iter() {
+        let hangs = match b.hangs_from(j) {
+            Some(k) => format!(", model space: hangs from {}", r.joints()[k].name),
+            None => String::new(),
+        };
         println!(
-            "  {:<14} <- {:<28} ({kind})",
+            "  {:<14} <- {:<28} ({kind}{hangs})",
             bone.vrm_name(),
             r.joints()[j].name
         );

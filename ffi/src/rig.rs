@@ -139,10 +139,12 @@ fn store(out: ptr::Out<*mut dfn_rig>, b: RigBinding) {
 /// Choose the skin, read the bone map, bind (with the file's VRM humanoid bones), and store
 /// the new handle.
 fn bind(asset: GltfAsset, a: LoadArgs<'_>) -> Result<(), Failure> {
-    let rig = asset
-        .rig(a.skin.map_or(SkinSelect::First, SkinSelect::Name))
-        .map_err(bind_failure)?;
     let map = bone_map(a.bone_map)?;
+    let rig = match a.skin {
+        Some(name) => asset.rig(SkinSelect::Name(name)),
+        None => asset.humanoid_rig(map.as_ref()),
+    }
+    .map_err(bind_failure)?;
     let b = rig
         .bind(a.model.inner.skeleton(), map.as_ref())
         .map_err(bind_failure)?;
@@ -153,18 +155,16 @@ fn bind(asset: GltfAsset, a: LoadArgs<'_>) -> Result<(), Failure> {
 /// The binding with the model's foot contacts, when it has them (docs/retarget.md, "Feet"):
 /// hips from the rig's own legs, ankles by two-bone IK, planted feet on the ground.
 fn with_feet(b: RigBinding, model: &dfn_model) -> Result<RigBinding, Failure> {
-    match &model.inner.manifest().contacts {
-        Some(c) => b.with_contacts(c).map_err(bind_failure),
-        None => Ok(b),
-    }
+    b.with_model_contacts(&model.inner).map_err(bind_failure)
 }
 
 /// Load a glTF 2.0 rig (`.glb`, or `.gltf` with external buffers read relative to it or
 /// `data:` URIs) and bind one of its skins to `model`'s canonical skeleton. On success stores a
 /// new handle in `*out` (free it with `dfn_rig_free`).
 ///
-/// - `skin_name`: NULL binds the document's first skin; otherwise the first skin with this
-///   name (NUL-terminated UTF-8).
+/// - `skin_name`: NULL binds the humanoid skin (in a document with several skins, the one
+///   whose joints match a humanoid, the largest of those; else the first skin); otherwise the
+///   first skin with this name (NUL-terminated UTF-8).
 /// - `bone_map_path`: NULL matches the humanoid bones automatically (the rig's VRM extension,
 ///   the bundled maps, name aliases, the hierarchy; see docs/retarget.md); otherwise a RON
 ///   bone map file whose entries override (`auto: false`: replace) the automatic matching.

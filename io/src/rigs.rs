@@ -220,6 +220,16 @@ pub struct RigSpec {
     /// canonical proportions; the figure is moved so that it still stands with its lowest joint
     /// 3 cm (at scale 1) above the ground.
     pub leg_scale: f32,
+    /// The figure faces -Z, its left side at -X (as VRM 0.x models are stored), instead of
+    /// +Z: every joint turned 180 degrees about the vertical.
+    pub facing_back: bool,
+    /// The feet are IK targets: parented to a ground-level root joint (added when
+    /// `root_joint` is off) instead of the lower legs, as Blender IK-control rigs and KayKit
+    /// export them. The toes stay below the feet.
+    pub ik_feet: bool,
+    /// A second skin listed *before* the humanoid one: a two-joint prop (a staff held beside
+    /// the figure) with its own mesh, as characters with weapons or accessories ship.
+    pub prop_skin: bool,
 }
 
 impl Default for RigSpec {
@@ -238,6 +248,9 @@ impl Default for RigSpec {
             hips_raise: 0.0,
             coincident: Vec::new(),
             leg_scale: 1.0,
+            facing_back: false,
+            ik_feet: false,
+            prop_skin: false,
         }
     }
 }
@@ -249,6 +262,8 @@ struct PJoint {
     pos: Vec3,
     /// Half-width of the box of the bone from the parent to this joint.
     width: f32,
+    /// The joint its bone starts at, when not its parent (an IK foot: the lower leg).
+    bone_from: Option<usize>,
 }
 
 /// Box width (full) for the bone ending at canonical joint `role`, metres at scale 1.
@@ -289,6 +304,7 @@ pub fn humanoid_rig_glb(spec: &RigSpec) -> Result<Vec<u8>, ExportError> {
             parent: skel.parent(j),
             pos: (Vec3::from_array(rest[j]) + lift) * sc,
             width: bone_width(&skel.names[j]) * sc,
+            bone_from: None,
         })
         .collect();
     let idx = |js: &[PJoint], r: &str| js.iter().position(|j| j.role == r);
@@ -353,6 +369,7 @@ pub fn humanoid_rig_glb(spec: &RigSpec) -> Result<Vec<u8>, ExportError> {
                 parent: Some(parent),
                 pos: p0.lerp(p1, k as f32 / (n + 1) as f32),
                 width: 0.26 * sc,
+                bone_from: None,
             });
             parent = js.len() - 1;
         }
@@ -371,21 +388,36 @@ pub fn humanoid_rig_glb(spec: &RigSpec) -> Result<Vec<u8>, ExportError> {
                     parent: Some(fa),
                     pos: js[fa].pos.lerp(js[h].pos, 0.5),
                     width: 0.065 * sc,
+                    bone_from: None,
                 });
                 js[h].parent = Some(js.len() - 1);
             }
         }
     }
-    if spec.root_joint {
+    if spec.root_joint || spec.ik_feet {
         js.push(PJoint {
             role: "root".into(),
             name: style_name(spec.names, "root"),
             parent: None,
             pos: Vec3::ZERO,
             width: 0.0,
+            bone_from: None,
         });
         let r = js.len() - 1;
         js[0].parent = Some(r);
+        if spec.ik_feet {
+            for side in ["Left", "Right"] {
+                if let Some(f) = idx(&js, &format!("{side}Foot")) {
+                    js[f].bone_from = js[f].parent;
+                    js[f].parent = Some(r);
+                }
+            }
+        }
+    }
+    if spec.facing_back {
+        for j in &mut js {
+            j.pos = Quat::from_rotation_y(std::f32::consts::PI) * j.pos;
+        }
     }
     let n = js.len();
     let children: Vec<Vec<usize>> = (0..n)
@@ -459,85 +491,32 @@ pub fn humanoid_rig_glb(spec: &RigSpec) -> Result<Vec<u8>, ExportError> {
         .collect();
 
     // Mesh: a box per bone, skinned to the bone's parent joint, plus hand and toe boxes.
-    let mut pos = Vec::new();
-    let mut nrm = Vec::new();
-    let mut jnt: Vec<u8> = Vec::new();
-    let mut idxs: Vec<u16> = Vec::new();
-    let mut add_box = |a: Vec3, b: Vec3, w: f32, joint: usize| {
-        let axis = b - a;
-        let Some(d) = axis.try_normalize() else {
-            return;
-        };
-        let (u, v) = d.any_orthonormal_pair();
-        let h = w * 0.5;
-        let corner = |i: usize| {
-            let e = if i & 4 != 0 { b } else { a };
-            let su = if i & 1 != 0 { h } else { -h };
-            let sv = if i & 2 != 0 { h } else { -h };
-            e + u * su + v * sv
-        };
-        // Faces as (corner indices, outward normal).
-        let faces: [([usize; 4], Vec3); 6] = [
-            ([0, 2, 3, 1], -d),
-            ([4, 5, 7, 6], d),
-            ([0, 1, 5, 4], -v),
-            ([2, 6, 7, 3], v),
-            ([0, 4, 6, 2], -u),
-            ([1, 3, 7, 5], u),
-        ];
-        for (c, nn) in faces {
-            let base = (pos.len() / 3) as u16;
-            let p: Vec<Vec3> = c.iter().map(|&i| corner(i)).collect();
-            // Wind counter-clockwise seen from outside.
-            let ccw = (p[1] - p[0]).cross(p[2] - p[0]).dot(nn) > 0.0;
-            for q in &p {
-                pos.extend_from_slice(&q.to_array());
-                nrm.extend_from_slice(&nn.to_array());
-                jnt.extend_from_slice(&[joint as u8, 0, 0, 0]);
-            }
-            let tri: [u16; 6] = if ccw {
-                [0, 1, 2, 0, 2, 3]
-            } else {
-                [0, 2, 1, 0, 3, 2]
-            };
-            idxs.extend(tri.iter().map(|t| base + t));
-        }
-    };
+    let mut mesh = MeshBuf::default();
     for j in 0..n {
-        if let Some(p) = js[j].parent
+        if let Some(p) = js[j].bone_from.or(js[j].parent)
             && js[j].width > 0.0
             && js[p].role != "root"
         {
-            add_box(js[p].pos, js[j].pos, js[j].width, p);
+            mesh.add_box(js[p].pos, js[j].pos, js[j].width, p);
         }
         let r = &js[j].role;
         if children[j].is_empty() && (r.ends_with("Hand") || r.ends_with("ToeBase")) {
             let p = js[j].parent.unwrap_or(j);
             let dir = (js[j].pos - js[p].pos).normalize_or(Vec3::Z);
             let len = if r.ends_with("Hand") { 0.16 } else { 0.06 } * sc;
-            add_box(js[j].pos, js[j].pos + dir * len, js[j].width, j);
+            mesh.add_box(js[j].pos, js[j].pos + dir * len, js[j].width, j);
         }
     }
     if n > 255 {
         return Err(ExportError("too many joints for the mannequin".into()));
     }
-    let vcount = pos.len() / 3;
-    let weights: Vec<f32> = (0..vcount).flat_map(|_| [1.0, 0.0, 0.0, 0.0]).collect();
-
     let mut bin = Bin {
         data: Vec::new(),
         views: Vec::new(),
         accessors: Vec::new(),
     };
-    let a_pos_acc = bin.f32_accessor(&pos, "VEC3", true, Some(ARRAY_BUFFER));
-    let a_nrm = bin.f32_accessor(&nrm, "VEC3", false, Some(ARRAY_BUFFER));
-    let v_j = bin.view(&jnt, Some(ARRAY_BUFFER));
-    let a_j = bin.accessor(v_j, UNSIGNED_BYTE, vcount, "VEC4", None);
-    let a_w = bin.f32_accessor(&weights, "VEC4", false, Some(ARRAY_BUFFER));
-    let v_i = bin.view(bytemuck::cast_slice(&idxs), Some(ELEMENT_ARRAY_BUFFER));
-    let a_i = bin.accessor(v_i, UNSIGNED_SHORT, idxs.len(), "SCALAR", None);
+    let primitive = mesh.primitive(&mut bin);
     let a_ibm = bin.f32_accessor(&ibm, "MAT4", false, None);
-    bin.align(4);
 
     let mut nodes: Vec<Value> = (0..n)
         .map(|j| {
@@ -573,10 +552,68 @@ pub fn humanoid_rig_glb(spec: &RigSpec) -> Result<Vec<u8>, ExportError> {
     } else {
         scene_nodes.extend(top);
     }
+    let mut meshes = vec![obj([
+        ("name", Value::from(spec.name.as_str())),
+        ("primitives", Value::Array(vec![primitive])),
+    ])];
+    let mut skins = vec![obj([
+        ("name", Value::from("Armature")),
+        ("inverseBindMatrices", Value::from(a_ibm)),
+        ("joints", Value::Array((0..n).map(Value::from).collect())),
+    ])];
+    if spec.prop_skin {
+        // A staff standing beside the figure: two joints, one box, its own skin (first).
+        let (base, tip) = (
+            Vec3::new(-0.5, 0.0, 0.2) * sc,
+            Vec3::new(-0.5, 1.6, 0.2) * sc,
+        );
+        let mut prop = MeshBuf::default();
+        prop.add_box(base, tip, 0.04 * sc, 0);
+        let primitive = prop.primitive(&mut bin);
+        let ibm: Vec<f32> = [base, tip]
+            .iter()
+            .flat_map(|p| Mat4::from_translation(-*p).to_cols_array())
+            .collect();
+        let a_ibm = bin.f32_accessor(&ibm, "MAT4", false, None);
+        let k = nodes.len();
+        nodes.push(obj([
+            ("name", Value::from("Staff")),
+            ("translation", nums(&base.to_array())),
+            ("children", Value::Array(vec![Value::from(k + 1)])),
+        ]));
+        nodes.push(obj([
+            ("name", Value::from("Staff_tip")),
+            ("translation", nums(&(tip - base).to_array())),
+        ]));
+        scene_nodes.push(Value::from(k));
+        meshes.push(obj([
+            ("name", Value::from("staff")),
+            ("primitives", Value::Array(vec![primitive])),
+        ]));
+        skins.insert(
+            0,
+            obj([
+                ("name", Value::from("Staff")),
+                ("inverseBindMatrices", Value::from(a_ibm)),
+                (
+                    "joints",
+                    Value::Array(vec![Value::from(k), Value::from(k + 1)]),
+                ),
+            ]),
+        );
+        nodes.push(obj([
+            ("name", Value::from("staff")),
+            ("mesh", Value::from(1)),
+            ("skin", Value::from(0)),
+        ]));
+        scene_nodes.push(Value::from(nodes.len() - 1));
+    }
+    bin.align(4);
+    let humanoid_skin = usize::from(spec.prop_skin);
     nodes.push(obj([
         ("name", Value::from(spec.name.as_str())),
         ("mesh", Value::from(0)),
-        ("skin", Value::from(0)),
+        ("skin", Value::from(humanoid_skin)),
     ]));
     scene_nodes.push(Value::from(nodes.len() - 1));
     let json = obj([
@@ -602,28 +639,7 @@ pub fn humanoid_rig_glb(spec: &RigSpec) -> Result<Vec<u8>, ExportError> {
             ])]),
         ),
         ("nodes", Value::Array(nodes)),
-        (
-            "meshes",
-            Value::Array(vec![obj([
-                ("name", Value::from(spec.name.as_str())),
-                (
-                    "primitives",
-                    Value::Array(vec![obj([
-                        (
-                            "attributes",
-                            obj([
-                                ("POSITION", Value::from(a_pos_acc)),
-                                ("NORMAL", Value::from(a_nrm)),
-                                ("JOINTS_0", Value::from(a_j)),
-                                ("WEIGHTS_0", Value::from(a_w)),
-                            ]),
-                        ),
-                        ("indices", Value::from(a_i)),
-                        ("material", Value::from(0)),
-                    ])]),
-                ),
-            ])]),
-        ),
+        ("meshes", Value::Array(meshes)),
         (
             "materials",
             Value::Array(vec![obj([
@@ -638,14 +654,7 @@ pub fn humanoid_rig_glb(spec: &RigSpec) -> Result<Vec<u8>, ExportError> {
                 ),
             ])]),
         ),
-        (
-            "skins",
-            Value::Array(vec![obj([
-                ("name", Value::from("Armature")),
-                ("inverseBindMatrices", Value::from(a_ibm)),
-                ("joints", Value::Array((0..n).map(Value::from).collect())),
-            ])]),
-        ),
+        ("skins", Value::Array(skins)),
         ("accessors", Value::Array(bin.accessors)),
         ("bufferViews", Value::Array(bin.views)),
         (
@@ -654,6 +663,85 @@ pub fn humanoid_rig_glb(spec: &RigSpec) -> Result<Vec<u8>, ExportError> {
         ),
     ]);
     glb(&json, &bin.data)
+}
+
+/// Triangles of boxes, each skinned rigidly to one joint.
+#[derive(Default)]
+struct MeshBuf {
+    pos: Vec<f32>,
+    nrm: Vec<f32>,
+    jnt: Vec<u8>,
+    idx: Vec<u16>,
+}
+
+impl MeshBuf {
+    /// A box of width `w` from `a` to `b`, skinned to `joint`.
+    fn add_box(&mut self, a: Vec3, b: Vec3, w: f32, joint: usize) {
+        let axis = b - a;
+        let Some(d) = axis.try_normalize() else {
+            return;
+        };
+        let (u, v) = d.any_orthonormal_pair();
+        let h = w * 0.5;
+        let corner = |i: usize| {
+            let e = if i & 4 != 0 { b } else { a };
+            let su = if i & 1 != 0 { h } else { -h };
+            let sv = if i & 2 != 0 { h } else { -h };
+            e + u * su + v * sv
+        };
+        // Faces as (corner indices, outward normal).
+        let faces: [([usize; 4], Vec3); 6] = [
+            ([0, 2, 3, 1], -d),
+            ([4, 5, 7, 6], d),
+            ([0, 1, 5, 4], -v),
+            ([2, 6, 7, 3], v),
+            ([0, 4, 6, 2], -u),
+            ([1, 3, 7, 5], u),
+        ];
+        for (c, nn) in faces {
+            let base = (self.pos.len() / 3) as u16;
+            let p: Vec<Vec3> = c.iter().map(|&i| corner(i)).collect();
+            // Wind counter-clockwise seen from outside.
+            let ccw = (p[1] - p[0]).cross(p[2] - p[0]).dot(nn) > 0.0;
+            for q in &p {
+                self.pos.extend_from_slice(&q.to_array());
+                self.nrm.extend_from_slice(&nn.to_array());
+                self.jnt.extend_from_slice(&[joint as u8, 0, 0, 0]);
+            }
+            let tri: [u16; 6] = if ccw {
+                [0, 1, 2, 0, 2, 3]
+            } else {
+                [0, 2, 1, 0, 3, 2]
+            };
+            self.idx.extend(tri.iter().map(|t| base + t));
+        }
+    }
+
+    /// Write the buffers into `bin`; the mesh primitive that uses them (material 0).
+    fn primitive(&self, bin: &mut Bin) -> Value {
+        let vcount = self.pos.len() / 3;
+        let weights: Vec<f32> = (0..vcount).flat_map(|_| [1.0, 0.0, 0.0, 0.0]).collect();
+        let a_pos = bin.f32_accessor(&self.pos, "VEC3", true, Some(ARRAY_BUFFER));
+        let a_nrm = bin.f32_accessor(&self.nrm, "VEC3", false, Some(ARRAY_BUFFER));
+        let v_j = bin.view(&self.jnt, Some(ARRAY_BUFFER));
+        let a_j = bin.accessor(v_j, UNSIGNED_BYTE, vcount, "VEC4", None);
+        let a_w = bin.f32_accessor(&weights, "VEC4", false, Some(ARRAY_BUFFER));
+        let v_i = bin.view(bytemuck::cast_slice(&self.idx), Some(ELEMENT_ARRAY_BUFFER));
+        let a_i = bin.accessor(v_i, UNSIGNED_SHORT, self.idx.len(), "SCALAR", None);
+        obj([
+            (
+                "attributes",
+                obj([
+                    ("POSITION", Value::from(a_pos)),
+                    ("NORMAL", Value::from(a_nrm)),
+                    ("JOINTS_0", Value::from(a_j)),
+                    ("WEIGHTS_0", Value::from(a_w)),
+                ]),
+            ),
+            ("indices", Value::from(a_i)),
+            ("material", Value::from(0)),
+        ])
+    }
 }
 
 /// The project's mannequin (`assets/mannequin.glb`): [`humanoid_rig_glb`] with the default

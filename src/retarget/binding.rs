@@ -2,7 +2,7 @@
 
 use super::BindError;
 use super::align::AlignFrame;
-use super::humanoid::{BoneMapFile, HumanBone, HumanoidMap, match_humanoid};
+use super::humanoid::{BoneMapFile, HumanBone, HumanoidMap, detached_ends, match_humanoid};
 use super::rig::{Rig, Trs};
 use super::transfer::{Retarget, RetargetScratch};
 use crate::Error;
@@ -61,6 +61,16 @@ struct Feet {
     pelvis: Vec3,
 }
 
+/// A hand or foot an IK-control rig parents elsewhere (the root, the pelvis), driven in model
+/// space as if it hung from its humanoid parent bone (`docs/retarget.md`, "Conventions").
+#[derive(Clone, Debug)]
+struct Detached {
+    /// The joint it hangs from (its humanoid parent bone's joint).
+    from: usize,
+    /// Its rest position relative to `from`, in `from`'s rest world rotation (rig space).
+    offset: Vec3,
+}
+
 /// A [`Rig`] bound to a source skeleton (the model's canonical skeleton): the humanoid map,
 /// the retarget with its precomputed per-joint corrections, and the fixed transforms needed to
 /// write the rig's local transforms and skinning matrices.
@@ -76,6 +86,10 @@ pub struct RigBinding {
     retarget: Retarget,
     /// Retarget (target skeleton) index to rig joint index.
     sub: Vec<usize>,
+    /// Every rig joint, after its parent and (for a detached end) the joint it hangs from.
+    order: Vec<usize>,
+    /// Per rig joint: driven in model space (a detached hand or foot).
+    detached: Vec<Option<Detached>>,
     /// Rig joint index to retarget index.
     sub_of: Vec<Option<usize>>,
     hips: usize,
@@ -263,21 +277,29 @@ impl RigBinding {
         };
         let joints = rig.joints();
         let n = joints.len();
-        let below_hips = |mut j: usize| loop {
-            if j == hips {
-                return true;
+        // The hierarchy the retarget sees: a detached hand or foot hangs from its parent bone.
+        let mut hangs: Vec<Option<usize>> = parents.clone();
+        for &(j, from) in &detached_ends(&map, &parents) {
+            hangs[j] = Some(from);
+        }
+        let order = evaluation_order(rig.order(), &parents, &hangs).ok_or_else(|| {
+            BindError::BoneMap(
+                "a hand or foot parented elsewhere makes a loop in the rig's hierarchy".into(),
+            )
+        })?;
+        let below_hips = |mut j: usize| {
+            for _ in 0..=n {
+                if j == hips {
+                    return true;
+                }
+                match hangs[j] {
+                    Some(p) => j = p,
+                    None => return false,
+                }
             }
-            match joints[j].parent {
-                Some(p) => j = p,
-                None => return false,
-            }
+            false
         };
-        let sub: Vec<usize> = rig
-            .order()
-            .iter()
-            .copied()
-            .filter(|&j| below_hips(j))
-            .collect();
+        let sub: Vec<usize> = order.iter().copied().filter(|&j| below_hips(j)).collect();
         let mut sub_of = vec![None; n];
         for (k, &j) in sub.iter().enumerate() {
             sub_of[j] = Some(k);
@@ -303,10 +325,12 @@ impl RigBinding {
             offsets: Vec::with_capacity(sub.len()),
             rest_rotations: Vec::with_capacity(sub.len()),
         };
+        let mut detached = vec![None; n];
         for (k, &j) in sub.iter().enumerate() {
             let jt = &joints[j];
             let r = Quat::from_array(jt.rest.rotation);
-            pos[k] = Mat4::from_cols_array(&jt.rest_world).w_axis.truncate();
+            let rest_world = Mat4::from_cols_array(&jt.rest_world);
+            pos[k] = rest_world.w_axis.truncate();
             tgt.names.push(jt.name.clone());
             if k == 0 {
                 wq[0] = (hp_rot * r).normalize();
@@ -314,10 +338,18 @@ impl RigBinding {
                 tgt.offsets.push(pos[0].to_array());
                 tgt.rest_rotations.push(wq[0].to_array());
             } else {
-                let pk = jt.parent.and_then(|p| sub_of[p]).ok_or_else(|| {
+                let pk = hangs[j].and_then(|p| sub_of[p]).ok_or_else(|| {
                     BindError::Skin(format!("joint {} has no parent below the hips", jt.name))
                 })?;
-                let local = (jt.pre_rot * r).normalize();
+                let local = if hangs[j] == jt.parent {
+                    (jt.pre_rot * r).normalize()
+                } else {
+                    detached[j] = Some(Detached {
+                        from: sub[pk],
+                        offset: wq[pk].inverse() * (pos[k] - pos[pk]),
+                    });
+                    (wq[pk].inverse() * rotation_of(&rest_world)).normalize()
+                };
                 wq[k] = (wq[pk] * local).normalize();
                 tgt.parents.push(pk as i32);
                 tgt.offsets
@@ -339,6 +371,8 @@ impl RigBinding {
             map,
             retarget,
             sub,
+            order,
+            detached,
             sub_of,
             hips,
             hips_parent_rot_inv: hp_rot.inverse(),
@@ -424,22 +458,19 @@ impl RigBinding {
                 return bad("ground heights must be finite".into());
             }
             ankle_above = ankle_above.min(world(ankle).y - lowest);
-            let below = |mut j: usize| loop {
-                if j == upper {
-                    return true;
+            let below = |mut j: usize| {
+                for _ in 0..=joints.len() {
+                    if j == upper {
+                        return true;
+                    }
+                    match self.hang(j) {
+                        Some(p) => j = p,
+                        None => return false,
+                    }
                 }
-                match joints[j].parent {
-                    Some(p) => j = p,
-                    None => return false,
-                }
+                false
             };
-            let subtree: Vec<usize> = self
-                .rig
-                .order()
-                .iter()
-                .copied()
-                .filter(|&j| below(j))
-                .collect();
+            let subtree: Vec<usize> = self.order.iter().copied().filter(|&j| below(j)).collect();
             len_s += Vec3::from_array(source.offsets[f.lower]).length()
                 + Vec3::from_array(source.offsets[f.ankle]).length()
                 + f.ankle_ground;
@@ -492,6 +523,31 @@ impl RigBinding {
             pelvis,
         });
         Ok(self)
+    }
+
+    /// The joint `j` hangs from: its parent, or for a detached hand or foot its parent bone.
+    fn hang(&self, j: usize) -> Option<usize> {
+        match &self.detached[j] {
+            Some(d) => Some(d.from),
+            None => self.rig.joints()[j].parent,
+        }
+    }
+
+    /// [`with_contacts`](Self::with_contacts) with `model`'s foot contacts when its file has
+    /// them ([`Manifest::contacts`](crate::model::Manifest)); otherwise the binding unchanged.
+    pub fn with_model_contacts(self, model: &crate::Model) -> Result<RigBinding, BindError> {
+        match &model.manifest().contacts {
+            Some(c) => self.with_contacts(c),
+            None => Ok(self),
+        }
+    }
+
+    /// For a hand or foot that the rig parents elsewhere (an IK target under the root or the
+    /// pelvis), the joint of its humanoid parent bone: the binding drives it in model space as
+    /// if it hung from that joint (`docs/retarget.md`, "Conventions"). `None` for every other
+    /// joint and out of range.
+    pub fn hangs_from(&self, j: usize) -> Option<usize> {
+        self.detached.get(j)?.as_ref().map(|d| d.from)
     }
 
     /// Whether the binding plants feet ([`with_contacts`](Self::with_contacts)).
@@ -675,8 +731,13 @@ impl RigBinding {
             None => Vec3::from_array(scaled),
         };
         let rj = self.rig.joints();
-        for &j in self.rig.order() {
+        for &j in &self.order {
             let mut trs = rj[j].rest;
+            if let (Some(k), Some(d)) = (self.sub_of[j], &self.detached[j]) {
+                let rot = rotation_of(&sc.world[d.from]) * Quat::from_array(sc.tgt_local[k]);
+                self.place_detached(j, d, rot, sc, out);
+                continue;
+            }
             if let Some(k) = self.sub_of[j] {
                 let l = Quat::from_array(sc.tgt_local[k]);
                 let r = if k == 0 {
@@ -705,13 +766,43 @@ impl RigBinding {
         Ok(())
     }
 
-    /// The rotation of joint `j`'s parent frame (parent world times parent offset).
-    fn parent_rotation(&self, sc: &BindingScratch, j: usize) -> Quat {
-        let m = match self.rig.joints()[j].parent {
+    /// Joint `j`'s parent frame (parent world times parent offset).
+    fn parent_frame(&self, sc: &BindingScratch, j: usize) -> Mat4 {
+        match self.rig.joints()[j].parent {
             Some(p) => sc.world[p] * self.pre[j],
             None => self.pre[j],
-        };
-        rotation_of(&m)
+        }
+    }
+
+    /// The rotation of joint `j`'s parent frame.
+    fn parent_rotation(&self, sc: &BindingScratch, j: usize) -> Quat {
+        rotation_of(&self.parent_frame(sc, j))
+    }
+
+    /// Put detached joint `j` where it hangs from `d.from` (its rest offset in that joint's
+    /// frame) with world rotation `rot`: its local transform is what its own parent needs
+    /// for that (rest scale kept).
+    fn place_detached(
+        &self,
+        j: usize,
+        d: &Detached,
+        rot: Quat,
+        sc: &mut BindingScratch,
+        out: &mut [Trs],
+    ) {
+        let from = sc.world[d.from];
+        let at = from.w_axis.truncate() + rotation_of(&from) * d.offset;
+        let parent = self.parent_frame(sc, j);
+        let (_, r, t) = (parent.inverse() * Mat4::from_rotation_translation(rot, at))
+            .to_scale_rotation_translation();
+        let mut trs = self.rig.joints()[j].rest;
+        let r = r.normalize();
+        if r.is_finite() && t.is_finite() {
+            trs.rotation = r.to_array();
+            trs.translation = t.to_array();
+        }
+        sc.world[j] = parent * trs.matrix();
+        out[j] = trs;
     }
 
     /// The feet pass of [`apply_planted`](Self::apply_planted): goals, plant weights, leg IK,
@@ -803,17 +894,44 @@ impl RigBinding {
             };
             turn(leg.upper, pu, up, out);
             turn(leg.lower, pk, lo, out);
-            turn(leg.ankle, pa, (up * lo).inverse(), out);
-            let rj = self.rig.joints();
+            if self.detached[leg.ankle].is_none() {
+                turn(leg.ankle, pa, (up * lo).inverse(), out);
+            }
             for &j in &leg.subtree {
-                let parent = match rj[j].parent {
-                    Some(p) => sc.world[p] * self.pre[j],
-                    None => self.pre[j],
-                };
-                sc.world[j] = parent * out[j].matrix();
+                match &self.detached[j] {
+                    // The foot keeps its world rotation and follows the lower leg.
+                    Some(d) => self.place_detached(j, d, rotation_of(&sc.world[j]), sc, out),
+                    None => sc.world[j] = self.parent_frame(sc, j) * out[j].matrix(),
+                }
             }
         }
     }
+}
+
+/// Every joint after its parent and after the joint it hangs from (`hangs`; a detached hand
+/// or foot hangs from its parent bone), in the rig's order otherwise; `None` for a loop.
+fn evaluation_order(
+    rig_order: &[usize],
+    parents: &[Option<usize>],
+    hangs: &[Option<usize>],
+) -> Option<Vec<usize>> {
+    let n = rig_order.len();
+    let mut done = vec![false; n];
+    let mut order = Vec::with_capacity(n);
+    while order.len() < n {
+        let before = order.len();
+        for &j in rig_order {
+            let ready = |p: Option<usize>| p.is_none_or(|p| done[p]);
+            if !done[j] && ready(parents[j]) && ready(hangs[j]) {
+                done[j] = true;
+                order.push(j);
+            }
+        }
+        if order.len() == before {
+            return None;
+        }
+    }
+    Some(order)
 }
 
 impl Feet {

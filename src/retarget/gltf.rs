@@ -8,7 +8,7 @@
 
 use super::BindError;
 use super::binding::RigBinding;
-use super::humanoid::BoneMapFile;
+use super::humanoid::{BoneMapFile, match_humanoid};
 use super::rig::{IDENTITY_MATRIX, Rig, Trs};
 use crate::skeleton::Skeleton;
 use glam::Mat4;
@@ -33,6 +33,10 @@ pub enum SkinSelect<'a> {
     Index(usize),
     /// The first skin with this name.
     Name(&'a str),
+    /// The humanoid skin ([`GltfAsset::humanoid_rig`] without a bone map): in a document with
+    /// several skins (a prop, a second mesh with its own joints), the one whose joints match a
+    /// humanoid; the document's first skin when none does.
+    Humanoid,
 }
 
 impl<'a> SkinSelect<'a> {
@@ -207,7 +211,37 @@ impl GltfAsset {
 
     /// Read one skin into a [`GltfRig`].
     pub fn rig(&self, skin: SkinSelect<'_>) -> Result<GltfRig, BindError> {
-        GltfRig::new(self, skin)
+        match skin {
+            SkinSelect::Humanoid => self.humanoid_rig(None),
+            s => GltfRig::new(self, s),
+        }
+    }
+
+    /// The skin to drive: of the skins whose joints match a humanoid ([`match_humanoid`] with
+    /// the file's VRM bones and `bone_map`), the one with the most joints (the first of
+    /// those); the first skin when none matches, so that binding it says what is missing.
+    /// [`GltfRig::skin`] tells which was taken.
+    pub fn humanoid_rig(&self, bone_map: Option<&BoneMapFile>) -> Result<GltfRig, BindError> {
+        let mut best: Option<GltfRig> = None;
+        for i in 0..self.skin_count() {
+            let Ok(r) = GltfRig::new(self, SkinSelect::Index(i)) else {
+                continue;
+            };
+            let humanoid =
+                match_humanoid(&r.rig.names(), &r.rig.parents(), r.vrm_humanoid(), bone_map)
+                    .is_ok();
+            if humanoid
+                && best
+                    .as_ref()
+                    .is_none_or(|b| r.joint_count() > b.joint_count())
+            {
+                best = Some(r);
+            }
+        }
+        match best {
+            Some(r) => Ok(r),
+            None => GltfRig::new(self, SkinSelect::First),
+        }
     }
 }
 
@@ -245,7 +279,7 @@ impl GltfRig {
             return Err(BindError::Skin("the document has no skin".into()));
         }
         let skin = match select {
-            SkinSelect::First => skins[0].clone(),
+            SkinSelect::First | SkinSelect::Humanoid => skins[0].clone(),
             SkinSelect::Index(i) => skins.get(i).cloned().ok_or_else(|| {
                 BindError::Skin(format!(
                     "skin index {i} out of range (the document has {})",

@@ -369,7 +369,7 @@ const SIDED_ALIASES: [(HumanBone, HumanBone, &[&str]); 8] = [
         B::RightLowerArm,
         &["lowerarm", "forearm", "loarm", "elbow", "forearmbend"],
     ),
-    (B::LeftHand, B::RightHand, &["hand", "wrist"]),
+    (B::LeftHand, B::RightHand, &["hand", "wrist", "palm"]),
     (
         B::LeftUpperLeg,
         B::RightUpperLeg,
@@ -544,6 +544,18 @@ pub fn match_humanoid(
                 set(&mut m, &mut decided, b, j, MatchKind::Alias);
             }
         }
+        // A hips joint found by name that does not carry both upper legs is a pelvis bone
+        // below the real pelvis (KayKit's `Hips` under `Body`, the thighs' parent): the
+        // hierarchy decides instead, and the named joint becomes part of the spine.
+        if let (Some((h, MatchKind::Alias)), Some(l), Some(r)) = (
+            m.bones[B::Hips.index()],
+            m.get(B::LeftUpperLeg),
+            m.get(B::RightUpperLeg),
+        ) && !(is_ancestor(parents, h, l) && is_ancestor(parents, h, r))
+        {
+            m.bones[B::Hips.index()] = None;
+            decided[B::Hips.index()] = false;
+        }
         // Hips: the common ancestor of the upper legs.
         if let (None, Some(l), Some(r)) = (
             m.get(B::Hips),
@@ -611,32 +623,100 @@ pub fn match_humanoid(
     Ok(m)
 }
 
-/// Every mapped bone must sit below the joint of its humanoid parent bone.
+/// The nearest mapped humanoid ancestor bone of `b` (chest -> spine when there is no chest...)
+/// and its joint.
+fn mapped_chain_parent(m: &HumanoidMap, b: HumanBone) -> Option<(HumanBone, usize)> {
+    let mut pb = b.chain_parent();
+    while let Some(p) = pb {
+        if let Some(j) = m.get(p) {
+            return Some((p, j));
+        }
+        pb = p.chain_parent();
+    }
+    None
+}
+
+/// Whether `b` ends a limb (a hand or a foot): the bones an IK-control rig may parent
+/// elsewhere (`docs/retarget.md`, "Conventions").
+fn is_limb_end(b: HumanBone) -> bool {
+    matches!(b, B::LeftHand | B::RightHand | B::LeftFoot | B::RightFoot)
+}
+
+/// Whether hand or foot `b` at joint `j` is an IK target: not below its humanoid parent
+/// bone's joint, and hanging from the torso or from no humanoid bone at all (the root), not
+/// from another limb (a map that swapped the hands), and carrying none of the bones above it.
+fn is_ik_target(m: &HumanoidMap, parents: &[Option<usize>], b: HumanBone, j: usize) -> bool {
+    if !is_limb_end(b) {
+        return false;
+    }
+    let Some((_, pj)) = mapped_chain_parent(m, b) else {
+        return false;
+    };
+    if is_ancestor(parents, pj, j) {
+        return false;
+    }
+    let mut a = parents[j];
+    let mut steps = 0;
+    while let Some(x) = a {
+        if let Some(bx) = m.bone_of(x) {
+            if !matches!(
+                bx,
+                B::Hips | B::Spine | B::Chest | B::UpperChest | B::Neck | B::Head
+            ) {
+                return false;
+            }
+            break;
+        }
+        a = parents[x];
+        steps += 1;
+        if steps > parents.len() {
+            return false;
+        }
+    }
+    // Bones below it other than its own (a foot's toes) would move with the target.
+    !m.iter()
+        .any(|(bk, k, _)| is_ancestor(parents, j, k) && bk.chain_parent() != Some(b))
+}
+
+/// The hands and feet of `m` that are IK targets (not below the joint of their humanoid
+/// parent bone but under the root or the torso): `(joint, the parent bone's joint)`. The
+/// binding drives them in model space, as if they hung from the parent bone.
+pub(super) fn detached_ends(m: &HumanoidMap, parents: &[Option<usize>]) -> Vec<(usize, usize)> {
+    m.iter()
+        .filter(|&(b, j, _)| is_ik_target(m, parents, b, j))
+        .filter_map(|(b, j, _)| Some((j, mapped_chain_parent(m, b)?.1)))
+        .collect()
+}
+
+/// Every mapped bone must sit below the joint of its humanoid parent bone, except a hand or
+/// foot that is an IK target ([`detached_ends`]).
 fn check_nesting(
     m: &HumanoidMap,
     names: &[String],
     parents: &[Option<usize>],
 ) -> Result<(), BindError> {
     for (b, j, _) in m.iter() {
-        let mut pb = b.chain_parent();
-        // The nearest mapped humanoid ancestor bone (chest -> spine when there is no chest...).
-        while let Some(p) = pb {
-            if m.get(p).is_some() {
-                break;
-            }
-            pb = p.chain_parent();
+        let Some((p, pj)) = mapped_chain_parent(m, b) else {
+            continue;
+        };
+        if is_ancestor(parents, pj, j) || is_ik_target(m, parents, b, j) {
+            continue;
         }
-        let Some(p) = pb else { continue };
-        let Some(pj) = m.get(p) else { continue };
-        if !is_ancestor(parents, pj, j) {
-            return Err(BindError::BoneMap(format!(
-                "{} ({}) is not below {} ({}) in the rig's hierarchy",
-                b.vrm_name(),
-                names[j],
-                p.vrm_name(),
-                names[pj]
-            )));
-        }
+        let hint = if is_limb_end(b) {
+            " and is no IK target (those hang from the root or the torso and carry no other \
+             humanoid bone)"
+        } else {
+            ""
+        };
+        return Err(BindError::BoneMap(format!(
+            "{} ({}) is not below {} ({}) in the rig's hierarchy{hint}; if the names were \
+             matched wrongly, give an explicit bone map (docs/retarget.md, \"Humanoid bone \
+             mapping\")",
+            b.vrm_name(),
+            names[j],
+            p.vrm_name(),
+            names[pj],
+        )));
     }
     Ok(())
 }
@@ -913,6 +993,74 @@ mod tests {
         let m = match_humanoid(&n, &p, Some(&vrm), None).unwrap();
         assert_eq!(m.get(B::Neck), Some(5));
         assert_eq!(m.kind(B::Neck), Some(MatchKind::Vrm));
+    }
+
+    /// A KayKit/Quaternius-style hierarchy: `Body` carries `Hips` (with the spine) and the
+    /// thighs; the feet are IK targets under the root `Bone`; the hands are `Palm`s.
+    fn kaykit() -> (Vec<String>, Vec<Option<usize>>) {
+        let j = [
+            ("Bone", None),
+            ("Foot.L", Some(0)),
+            ("Foot.R", Some(0)),
+            ("Body", Some(0)),
+            ("Hips", Some(3)),
+            ("Abdomen", Some(4)),
+            ("Torso", Some(5)),
+            ("Neck", Some(6)),
+            ("Head", Some(7)),
+            ("Shoulder.L", Some(6)),
+            ("UpperArm.L", Some(9)),
+            ("LowerArm.L", Some(10)),
+            ("Palm.L", Some(11)),
+            ("Shoulder.R", Some(6)),
+            ("UpperArm.R", Some(13)),
+            ("LowerArm.R", Some(14)),
+            ("Palm.R", Some(15)),
+            ("UpperLeg.L", Some(3)),
+            ("LowerLeg.L", Some(17)),
+            ("UpperLeg.R", Some(3)),
+            ("LowerLeg.R", Some(19)),
+            ("PoleTarget.L", Some(0)),
+        ];
+        (
+            j.iter().map(|x| x.0.to_string()).collect(),
+            j.iter().map(|x| x.1).collect(),
+        )
+    }
+
+    #[test]
+    fn kaykit_pelvis_palms_and_ik_feet() {
+        let (n, p) = kaykit();
+        let m = match_humanoid(&n, &p, None, None).unwrap();
+        let name = |b| n[m.get(b).unwrap()].as_str();
+        // The thighs' parent is the pelvis; the named `Hips` joins the spine.
+        assert_eq!(name(B::Hips), "Body");
+        assert_eq!(m.kind(B::Hips), Some(MatchKind::Topology));
+        assert_eq!(
+            [name(B::Spine), name(B::Chest), name(B::UpperChest)],
+            ["Hips", "Abdomen", "Torso"]
+        );
+        assert_eq!(
+            [name(B::LeftHand), name(B::RightHand)],
+            ["Palm.L", "Palm.R"]
+        );
+        assert_eq!(
+            [name(B::LeftFoot), name(B::RightFoot)],
+            ["Foot.L", "Foot.R"]
+        );
+        let mut d = detached_ends(&m, &p);
+        d.sort();
+        assert_eq!(d, vec![(1, 18), (2, 20)]);
+        // A foot target that carries the hips is not an IK target: refused, with a hint.
+        let mut p2 = p.clone();
+        p2[3] = Some(1);
+        let e = match_humanoid(&n, &p2, None, None).unwrap_err();
+        let msg = e.to_string();
+        assert!(msg.contains("is no IK target"), "{msg}");
+        assert!(msg.contains("explicit bone map"), "{msg}");
+        // An explicit hips map is kept as given (and then checked).
+        let f = BoneMapFile::from_ron(r#"(bones: { "hips": "Hips" })"#).unwrap();
+        assert!(match_humanoid(&n, &p, None, Some(&f)).is_err());
     }
 
     #[test]

@@ -107,3 +107,94 @@ pub fn source_child_towards(s: &Skeleton, from: usize, d: usize) -> usize {
     }
     d
 }
+
+/// A labelled rig under test: the file, or why it could not be read.
+pub type RigUnderTest = (String, Result<dfn::retarget::GltfAsset, String>);
+
+/// A procedural rig ([`dfn_io::rigs::humanoid_rig_glb`]).
+pub fn procedural(label: &str, spec: dfn_io::rigs::RigSpec) -> RigUnderTest {
+    let bytes = dfn_io::rigs::humanoid_rig_glb(&spec).unwrap();
+    (
+        label.to_string(),
+        dfn::retarget::GltfAsset::from_slice(&bytes, None).map_err(|e| e.to_string()),
+    )
+}
+
+/// Every humanoid rig among the shared assets (none when they are absent).
+pub fn shared_rigs() -> Vec<RigUnderTest> {
+    let Some(d) = assets_dir() else {
+        return Vec::new();
+    };
+    [
+        ("CesiumMan", "gltf/CesiumMan/CesiumMan.glb"),
+        (
+            "Mesh2Motion human-male",
+            "gltf/Mesh2MotionHumanMale/human-male.glb",
+        ),
+        ("KayKit Knight", "gltf/KayKitKnight/Knight.glb"),
+    ]
+    .into_iter()
+    .map(|(label, file)| {
+        let p = d.join(file);
+        (
+            label.to_string(),
+            dfn::retarget::GltfAsset::load(&p).map_err(|e| format!("{}: {e}", p.display())),
+        )
+    })
+    .collect()
+}
+
+/// The procedural conventions beyond naming (docs/retarget.md, "Conventions"): a VRM 0.x
+/// figure facing -Z, IK-control feet under a root, a prop skin before the humanoid one.
+pub fn convention_rigs() -> Vec<RigUnderTest> {
+    use dfn_io::rigs::{NameStyle, RigSpec};
+    let s = RigSpec::default;
+    vec![
+        procedural(
+            "VRM 0.x: faces -Z",
+            RigSpec {
+                names: NameStyle::Vrm,
+                facing_back: true,
+                bone_frames: false,
+                ..s()
+            },
+        ),
+        procedural(
+            "VRM 0.x faces -Z, Z-up cm, A-pose",
+            RigSpec {
+                names: NameStyle::Vrm,
+                facing_back: true,
+                z_up_armature: true,
+                arm_down_deg: 40.0,
+                ..s()
+            },
+        ),
+        procedural(
+            "IK-control feet (Rigify names)",
+            RigSpec {
+                names: NameStyle::Rigify,
+                ik_feet: true,
+                ..s()
+            },
+        ),
+        procedural(
+            "IK feet, Z-up cm, facing -Z, Unreal names",
+            RigSpec {
+                names: NameStyle::Unreal,
+                ik_feet: true,
+                z_up_armature: true,
+                facing_back: true,
+                hips_raise: -0.12,
+                ..s()
+            },
+        ),
+        procedural(
+            "prop skin first (Mixamo)",
+            RigSpec {
+                names: NameStyle::Mixamo,
+                prop_skin: true,
+                ..s()
+            },
+        ),
+    ]
+}

@@ -2,8 +2,9 @@
 # Validate the glTF that dfn writes with the Khronos glTF validator (0 errors required):
 #   - the bundled assets/mannequin.glb, which must also be byte-identical to what
 #     `dfn mannequin` writes now (regenerate: cargo run -p dfn-cli -- mannequin --out assets/mannequin.glb);
-#   - an animation exported onto the mannequin and, when the shared test rigs are present,
-#     onto CesiumMan; the Fox (a quadruped) must be refused with the missing bones listed.
+#   - an animation exported onto the mannequin, an IK-feet rig facing -Z with a prop skin and,
+#     when the shared test rigs are present, onto CesiumMan, Mesh2Motion's human and KayKit's
+#     Knight; the Fox (a quadruped) must be refused with the missing bones listed.
 # Installs the validator (npm package gltf-validator, pinned) into $DFN_TOOLS_DIR
 # (default: target/tools). Set DFN_BLENDER_CHECK=1 to also import the outputs in Blender.
 # Exits non-zero on any validation error or failed check.
@@ -77,6 +78,11 @@ files+=("$OUT/mannequin_dfn.glb")
 "$DFN" generate --model "$OUT/fixture.dfn" --seconds 3 --rig "$OUT/unreal_apose.glb" \
     --out "$OUT/unreal_apose_dfn.glb" | grep -v '^  '
 files+=("$OUT/unreal_apose.glb" "$OUT/unreal_apose_dfn.glb")
+# Conventions: feet as IK targets under a root, facing -Z (VRM 0.x), a prop skin listed first.
+"$DFN" mannequin --names rigify --ik-feet --facing-back --prop-skin --out "$OUT/ik_feet.glb" >/dev/null
+"$DFN" generate --model "$OUT/fixture.dfn" --seconds 3 --rig "$OUT/ik_feet.glb" \
+    --out "$OUT/ik_feet_dfn.glb" | grep -v '^  '
+files+=("$OUT/ik_feet.glb" "$OUT/ik_feet_dfn.glb")
 
 CESIUM=$ASSETS/gltf/CesiumMan/CesiumMan.glb
 FOX=$ASSETS/gltf/Fox/Fox.glb
@@ -87,6 +93,18 @@ if [ -f "$CESIUM" ]; then
 else
     echo "check-gltf: SKIPPED CesiumMan (not found at $CESIUM; set DFN_ASSETS_DIR)"
 fi
+# Shared rigs of other conventions (thighs above the pelvis; KayKit's Palm hands, pelvis under
+# Body and IK-target feet under a x100 armature).
+for rig in Mesh2MotionHumanMale/human-male KayKitKnight/Knight; do
+    if [ -f "$ASSETS/gltf/$rig.glb" ]; then
+        name=$(basename "$rig")
+        "$DFN" generate --model "$OUT/fixture.dfn" --seconds 3 --rig "$ASSETS/gltf/$rig.glb" \
+            --out "$OUT/${name}_dfn.glb" | grep -v '^  '
+        files+=("$OUT/${name}_dfn.glb")
+    else
+        echo "check-gltf: SKIPPED $rig (not found under $ASSETS/gltf)"
+    fi
+done
 if [ -f "$FOX" ]; then
     if "$DFN" generate --model "$OUT/fixture.dfn" --seconds 1 --rig "$FOX" --out "$OUT/fox.glb" \
         >"$OUT/fox.log" 2>&1; then

@@ -344,12 +344,12 @@ pub fn generate(a: GenerateArgs) -> Result<(), String> {
             label: "SOURCE".into(),
             skeleton: &src_skel,
             views: vec![View::Front, View::Side],
-            frames: centred(src_frames),
+            frames: centred(src_frames, None),
         }];
         if let (Some(skel), Some((_, _, b))) = (&rig_skel, &rig) {
             // At the source's size: the rig's units divided by its leg-length ratio.
             let k = 1.0 / b.root_scale();
-            let frames = centred(rig_frames)
+            let frames = centred(rig_frames, Some(b.driven_joints()))
                 .into_iter()
                 .map(|f| f.iter().map(|p| p.map(|v| v * k)).collect())
                 .collect();
@@ -396,8 +396,8 @@ pub fn generate(a: GenerateArgs) -> Result<(), String> {
     Ok(())
 }
 
-/// The rig's stick figure: joints above the hips (they keep their rest pose while the hips
-/// travel) cut off; blue and red from the humanoid sides (a joint takes the side of its
+/// The rig's stick figure: the driven joints only (the others, above the hips or beside them
+/// like pole targets, keep their rest pose while the hips travel); blue and red from the humanoid sides (a joint takes the side of its
 /// nearest mapped bone), so a rig facing -Z is coloured like any other.
 fn rig_stick_skeleton(b: &RigBinding) -> StickSkeleton {
     let r = b.rig();
@@ -407,9 +407,16 @@ fn rig_stick_skeleton(b: &RigBinding) -> StickSkeleton {
         .map(|p| p.map_or(-1, |p| p as i32))
         .collect();
     parents[b.hips_joint()] = -1;
+    let mut driven = vec![false; r.joint_count()];
+    for &j in b.driven_joints() {
+        driven[j] = true;
+    }
     for (j, p) in parents.iter_mut().enumerate() {
         if let Some(k) = b.hangs_from(j) {
             *p = k as i32;
+        }
+        if !driven[j] {
+            *p = -1;
         }
     }
     let map = b.humanoid_map();
@@ -439,15 +446,28 @@ fn rig_stick_skeleton(b: &RigBinding) -> StickSkeleton {
 /// Filmstrip cell size (pixels).
 const FILM_CELL: u32 = 170;
 
-/// World positions with each frame's horizontal centroid moved to the origin, so every cell
-/// shows its figure in the middle wherever the character has walked to.
-fn centred(frames: Vec<Vec<[f32; 3]>>) -> Vec<Vec<[f32; 3]>> {
+/// World positions with each frame's horizontal centroid (of the joints `of`, else all) moved
+/// to the origin, so every cell shows its figure in the middle wherever the character has
+/// walked to.
+fn centred(frames: Vec<Vec<[f32; 3]>>, of: Option<&[usize]>) -> Vec<Vec<[f32; 3]>> {
     frames
         .into_iter()
         .map(|f| {
-            let n = f.len().max(1) as f32;
-            let cx = f.iter().map(|p| p[0]).sum::<f32>() / n;
-            let cz = f.iter().map(|p| p[2]).sum::<f32>() / n;
+            let all: Vec<usize> = (0..f.len()).collect();
+            let of = of.unwrap_or(&all);
+            let n = of.len().max(1) as f32;
+            let cx = of
+                .iter()
+                .filter_map(|&j| f.get(j))
+                .map(|p| p[0])
+                .sum::<f32>()
+                / n;
+            let cz = of
+                .iter()
+                .filter_map(|&j| f.get(j))
+                .map(|p| p[2])
+                .sum::<f32>()
+                / n;
             f.iter().map(|p| [p[0] - cx, p[1], p[2] - cz]).collect()
         })
         .collect()
@@ -507,6 +527,15 @@ pub struct MannequinArgs {
     /// Size relative to the default proportions.
     #[arg(long, default_value_t = 1.0)]
     scale: f32,
+    /// Face -Z, the left side at -X (as VRM 0.x models are stored).
+    #[arg(long)]
+    facing_back: bool,
+    /// Parent the feet to a ground root joint (IK targets) instead of the lower legs.
+    #[arg(long)]
+    ik_feet: bool,
+    /// Add a two-joint prop (a staff) with its own skin, listed before the humanoid one.
+    #[arg(long)]
+    prop_skin: bool,
 }
 
 /// Run `dfn mannequin`.
@@ -539,6 +568,9 @@ pub fn mannequin(a: MannequinArgs) -> Result<(), String> {
         forearm_twist: a.twist,
         z_up_armature: a.z_up_cm,
         root_joint: a.root_joint,
+        facing_back: a.facing_back,
+        ik_feet: a.ik_feet,
+        prop_skin: a.prop_skin,
         ..RigSpec::default()
     };
     let bytes = dfn_io::rigs::humanoid_rig_glb(&spec).map_err(|e| e.to_string())?;

@@ -948,8 +948,9 @@ dfn_status dfn_character_set_command_tracking(struct dfn_character *character,
 // `data:` URIs) and bind one of its skins to `model`'s canonical skeleton. On success stores a
 // new handle in `*out` (free it with `dfn_rig_free`).
 //
-// - `skin_name`: NULL binds the document's first skin; otherwise the first skin with this
-//   name (NUL-terminated UTF-8).
+// - `skin_name`: NULL binds the humanoid skin (in a document with several skins, the one
+//   whose joints match a humanoid, the largest of those; else the first skin); otherwise the
+//   first skin with this name (NUL-terminated UTF-8).
 // - `bone_map_path`: NULL matches the humanoid bones automatically (the rig's VRM extension,
 //   the bundled maps, name aliases, the hierarchy; see docs/retarget.md); otherwise a RON
 //   bone map file whose entries override (`auto: false`: replace) the automatic matching.
@@ -1124,13 +1125,23 @@ dfn_status dfn_rig_joint_bone(const struct dfn_rig *rig,
 dfn_status dfn_rig_hips_joint(const struct dfn_rig *rig,
                               size_t *index);
 
-// Store the root-motion scale in `*scale`: the rig's hip height over the model skeleton's.
-// `dfn_rig_apply` multiplies the model's hips translation by it.
+// Store the root-motion scale in `*scale`: the rig's leg length over the model skeleton's
+// when the model has foot contacts (docs/retarget.md, "Feet"), else the rig's hip height
+// over the model skeleton's. `dfn_rig_apply` multiplies the model's root motion by it.
 //
 // # Safety
 // `rig` must be a live rig handle; `scale` valid for a write.
 dfn_status dfn_rig_root_scale(const struct dfn_rig *rig,
                               float *scale);
+
+// Store in `*index` the index of the glTF skin the rig was bound from (the humanoid one when
+// `dfn_rig_load_*` got a NULL `skin_name`; docs/retarget.md, "Conventions"), or `SIZE_MAX`
+// for a rig made by `dfn_rig_new`.
+//
+// # Safety
+// `rig` must be a live rig handle; `index` valid for a write.
+dfn_status dfn_rig_skin(const struct dfn_rig *rig,
+                        size_t *index);
 
 // Create working memory for `dfn_rig_apply` on `rig` (one per thread or per character; the
 // only allocation of driving a rig). On success stores the handle in `*out`.

@@ -32,6 +32,8 @@ use std::sync::Arc;
 /// scratches may be freed in any order (`dfn_rig_apply` needs both alive).
 pub struct dfn_rig {
     inner: Arc<RigBinding>,
+    /// The glTF skin it was bound from (`None` for `dfn_rig_new`).
+    skin: Option<usize>,
 }
 
 /// Working memory for `dfn_rig_apply` (opaque; a `dfn::retarget::BindingScratch` and a pose
@@ -131,9 +133,12 @@ fn bone_map(path: Option<&Path>) -> Result<Option<BoneMapFile>, Failure> {
         .transpose()
 }
 
-/// Store a new handle for a binding.
-fn store(out: ptr::Out<*mut dfn_rig>, b: RigBinding) {
-    out.write(Box::into_raw(Box::new(dfn_rig { inner: Arc::new(b) })));
+/// Store a new handle for a binding (of glTF skin `skin`, if any).
+fn store(out: ptr::Out<*mut dfn_rig>, b: RigBinding, skin: Option<usize>) {
+    out.write(Box::into_raw(Box::new(dfn_rig {
+        inner: Arc::new(b),
+        skin,
+    })));
 }
 
 /// Choose the skin, read the bone map, bind (with the file's VRM humanoid bones), and store
@@ -148,7 +153,7 @@ fn bind(asset: GltfAsset, a: LoadArgs<'_>) -> Result<(), Failure> {
     let b = rig
         .bind(a.model.inner.skeleton(), map.as_ref())
         .map_err(bind_failure)?;
-    store(a.out, with_feet(b, a.model)?);
+    store(a.out, with_feet(b, a.model)?, Some(rig.skin));
     Ok(())
 }
 
@@ -415,7 +420,7 @@ pub unsafe extern "C" fn dfn_rig_new(
         let map = bone_map(a.bone_map)?;
         let b =
             RigBinding::new(&rig, a.model.inner.skeleton(), map.as_ref()).map_err(bind_failure)?;
-        store(a.out, with_feet(b, a.model)?);
+        store(a.out, with_feet(b, a.model)?, None);
         Ok(())
     })
 }
@@ -605,8 +610,9 @@ pub unsafe extern "C" fn dfn_rig_hips_joint(rig: *const dfn_rig, index: *mut usi
     })
 }
 
-/// Store the root-motion scale in `*scale`: the rig's hip height over the model skeleton's.
-/// `dfn_rig_apply` multiplies the model's hips translation by it.
+/// Store the root-motion scale in `*scale`: the rig's leg length over the model skeleton's
+/// when the model has foot contacts (docs/retarget.md, "Feet"), else the rig's hip height
+/// over the model skeleton's. `dfn_rig_apply` multiplies the model's root motion by it.
 ///
 /// # Safety
 /// `rig` must be a live rig handle; `scale` valid for a write.
@@ -616,6 +622,22 @@ pub unsafe extern "C" fn dfn_rig_root_scale(rig: *const dfn_rig, scale: *mut f32
         // SAFETY: the caller's contract above.
         let (r, scale) = unsafe { (arg(rig, "rig")?, out(scale, "scale")?) };
         scale.write(r.inner.root_scale());
+        Ok(())
+    })
+}
+
+/// Store in `*index` the index of the glTF skin the rig was bound from (the humanoid one when
+/// `dfn_rig_load_*` got a NULL `skin_name`; docs/retarget.md, "Conventions"), or `SIZE_MAX`
+/// for a rig made by `dfn_rig_new`.
+///
+/// # Safety
+/// `rig` must be a live rig handle; `index` valid for a write.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn dfn_rig_skin(rig: *const dfn_rig, index: *mut usize) -> dfn_status {
+    run("dfn_rig_skin", || {
+        // SAFETY: the caller's contract above.
+        let (r, index) = unsafe { (arg(rig, "rig")?, out(index, "index")?) };
+        index.write(r.skin.unwrap_or(usize::MAX));
         Ok(())
     })
 }

@@ -126,10 +126,7 @@ fn bits_ctrs(t: &[dfn_trs]) -> Vec<u32> {
 
 /// The Rust binding as the C ABI makes it: with the model's foot contacts when it has them.
 fn with_feet(b: RigBinding, model: &Model) -> RigBinding {
-    match &model.manifest().contacts {
-        Some(c) => b.with_contacts(c).unwrap(),
-        None => b,
-    }
+    b.with_model_contacts(model).unwrap()
 }
 
 /// What `dfn_rig_apply` does, through the Rust API: the pose at `alpha` retargeted with the
@@ -352,6 +349,46 @@ fn mannequin_matches_the_rust_api() {
 fn cesium_man_matches_the_rust_api() {
     if let Some(p) = shared("CesiumMan", "glb") {
         compare_with_rust(&p);
+    }
+}
+
+#[test]
+fn the_humanoid_skin_of_several_is_bound_and_named() {
+    let spec = dfn_io::rigs::RigSpec {
+        prop_skin: true,
+        ..Default::default()
+    };
+    let glb = dfn_io::rigs::humanoid_rig_glb(&spec).unwrap();
+    let bytes = tiny_bytes();
+    let model = Model::from_bytes(&bytes).unwrap();
+    let asset = GltfAsset::from_slice(&glb, None).unwrap();
+    assert_eq!(asset.skin_count(), 2);
+    let g = asset.rig(SkinSelect::Humanoid).unwrap();
+    assert_eq!(g.skin, 1, "the prop's skin comes first");
+    let bind = with_feet(g.bind(model.skeleton(), None).unwrap(), &model);
+    let m = load(&bytes);
+    let r = rig_bytes(&glb, m);
+    check_queries(r, &bind);
+    let mut k = 0usize;
+    // SAFETY: live handles and valid out pointers; each handle freed once.
+    unsafe {
+        assert_eq!(dfn_rig_skin(r, &mut k), DFN_OK);
+        assert_eq!(k, 1);
+        // A skin by name is taken as asked: the prop is no humanoid.
+        let mut r2 = null_mut();
+        let name = CString::new("Staff").unwrap();
+        assert_eq!(
+            dfn_rig_load_bytes(glb.as_ptr(), glb.len(), m, name.as_ptr(), null(), &mut r2),
+            DFN_ERR_NOT_HUMANOID
+        );
+        assert!(r2.is_null());
+        assert!(
+            last_error().contains("missing required humanoid bones"),
+            "{}",
+            last_error()
+        );
+        dfn_rig_free(r);
+        dfn_model_free(m);
     }
 }
 
@@ -580,6 +617,8 @@ fn null_for_every_pointer_argument() {
             "dfn_rig_root_scale",
             "scale",
         );
+        null_arg(dfn_rig_skin(null(), &mut z), "dfn_rig_skin", "rig");
+        null_arg(dfn_rig_skin(r, null_mut()), "dfn_rig_skin", "index");
         null_arg(
             dfn_rig_scratch_new(null(), &mut sp),
             "dfn_rig_scratch_new",
@@ -988,6 +1027,10 @@ fn rig_new(a: &CArrays, m: *const dfn_model, with_bind_and_offsets: bool) -> *mu
     let s = a.new_rig(m, with_bind_and_offsets, &mut r);
     assert_eq!(s, DFN_OK, "{}", last_error());
     assert!(!r.is_null());
+    let mut k = 0usize;
+    // SAFETY: a live rig and a valid out pointer.
+    assert_eq!(unsafe { dfn_rig_skin(r, &mut k) }, DFN_OK);
+    assert_eq!(k, usize::MAX, "an array rig has no glTF skin");
     r
 }
 

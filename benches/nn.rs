@@ -99,5 +99,24 @@ fn bench_gru(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, bench_linear, bench_gru);
+/// One DFN-sized layer with the kernel of each instruction set this CPU has, side by side.
+fn bench_isa(c: &mut Criterion) {
+    use dfn::nn::isa::Isa;
+    for (output, input) in [(256, 256), (512, 512)] {
+        let (layer, p) = linear(input, output);
+        let x = params(input);
+        let mut y = vec![0.0; output];
+        let mut g = c.benchmark_group(format!(
+            "linear_forward_{output}x{input} by instruction set"
+        ));
+        for set in Isa::ALL.into_iter().filter(|i| i.is_supported()) {
+            g.bench_function(set.name(), |b| {
+                b.iter(|| layer.forward_on(set, black_box(&p), black_box(&x), black_box(&mut y)))
+            });
+        }
+        g.finish();
+    }
+}
+
+criterion_group!(benches, bench_linear, bench_gru, bench_isa);
 criterion_main!(benches);

@@ -139,5 +139,25 @@ fn bench_retarget(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench_tick, bench_retarget);
+/// The same tick with the dense kernels compiled for each instruction set this CPU has, side by
+/// side in one run (every set gives the same bits, `dfn::nn::isa`).
+fn bench_isa(c: &mut Criterion) {
+    use dfn::nn::isa::{self, Isa};
+    let model = Arc::new(fixture::dfn_sized_model());
+    let mut g = c.benchmark_group("tick by instruction set (DFN sizes)");
+    for set in Isa::ALL.into_iter().filter(|i| i.is_supported()) {
+        assert!(isa::set_active(set));
+        let mut ch = Character::new(model.clone(), &seeded(0, 1)).unwrap();
+        g.bench_function(set.name(), |b| {
+            b.iter(|| {
+                ch.tick();
+                black_box(ch.pose());
+            })
+        });
+    }
+    g.finish();
+    isa::set_active(Isa::detected());
+}
+
+criterion_group!(benches, bench_tick, bench_isa, bench_retarget);
 criterion_main!(benches);

@@ -47,7 +47,7 @@
 //! makes the kernels, the generation step, forward kinematics, the foot-lock maths and the
 //! model's networks and the character's latent state public for the trainer, the parity test
 //! and the benches (no stability promise; they take glam types).
-#![forbid(unsafe_code)]
+#![deny(unsafe_code)]
 #![warn(missing_docs)]
 
 mod error;

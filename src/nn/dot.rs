@@ -55,8 +55,10 @@ fn finish(mut acc: [f32; LANES], a_tail: &[f32], b_tail: &[f32]) -> f32 {
 /// `w = 8, 4, 2, 1` — so the result is bit-identical across calls and targets.
 ///
 /// Precondition: `a.len() == b.len()` (checked with `debug_assert!`); in release builds the extra
-/// elements of the longer slice are ignored. Never panics, never allocates.
-#[inline]
+/// elements of the longer slice are ignored. Never panics, never allocates. Always inlined, so
+/// that the layer loops compiled for wider instruction sets (`nn::isa`) vectorise it with
+/// their registers.
+#[inline(always)]
 pub fn dot(a: &[f32], b: &[f32]) -> f32 {
     debug_assert_eq!(a.len(), b.len(), "dot: length mismatch");
     let (ca, ta) = a.as_chunks::<LANES>();

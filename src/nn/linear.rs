@@ -1,6 +1,7 @@
 //! Dense layers `y = W x + b` over a shared parameter slice.
 
 use super::dot::dot;
+use super::isa::{self, Isa};
 
 /// A dense layer y = W x + b, W row-major `[output][input]` (PyTorch layout), stored in a shared
 /// parameter slice.
@@ -60,15 +61,18 @@ impl Linear {
     /// Deterministic; `y[o]` is bit-identical to the corresponding row of
     /// [`forward_batch`](Self::forward_batch).
     pub fn forward(&self, params: &[f32], x: &[f32], y: &mut [f32]) {
+        self.forward_on(isa::active(), params, x, y)
+    }
+
+    /// [`forward`](Self::forward) with the kernel compiled for `isa` (the baseline's when the
+    /// CPU does not support it). Every instruction set gives the same bits (`nn::isa`).
+    pub fn forward_on(&self, isa: Isa, params: &[f32], x: &[f32], y: &mut [f32]) {
         debug_assert_eq!(x.len(), self.input, "Linear::forward: x length");
         debug_assert_eq!(y.len(), self.output, "Linear::forward: y length");
         let w = self.weights(params);
         let b = self.biases(params);
-        let n = self.input;
-        let x = &x[..n];
-        for (o, (yo, &bo)) in y.iter_mut().zip(b).enumerate() {
-            *yo = dot(&w[o * n..][..n], x) + bo;
-        }
+        let x = &x[..self.input];
+        kernels::rows_on(isa, w, b, x, y)
     }
 
     /// `y[r] = W x[r] + b` for `batch` input rows.
@@ -96,20 +100,137 @@ impl Linear {
             batch * self.output,
             "Linear::forward_batch: y length"
         );
+        self.forward_batch_on(isa::active(), params, x, y, batch)
+    }
+
+    /// [`forward_batch`](Self::forward_batch) with the kernel compiled for `isa` (the
+    /// baseline's when the CPU does not support it).
+    pub fn forward_batch_on(
+        &self,
+        isa: Isa,
+        params: &[f32],
+        x: &[f32],
+        y: &mut [f32],
+        batch: usize,
+    ) {
         if batch == 1 {
-            return self.forward(params, x, y);
+            return self.forward_on(isa, params, x, y);
         }
         let w = self.weights(params);
         let b = self.biases(params);
-        let (n, m) = (self.input, self.output);
-        let x = &x[..batch * n];
-        let y = &mut y[..batch * m];
+        let x = &x[..batch * self.input];
+        let y = &mut y[..batch * self.output];
+        kernels::rows_batch_on(isa, w, b, x, y, batch)
+    }
+}
+
+/// The layer loops, written once and compiled for each instruction set (`nn::isa`).
+#[allow(unsafe_code)]
+mod kernels {
+    use super::{Isa, dot};
+
+    /// `y[o] = dot(W[o], x) + b[o]`; `n = x.len()`.
+    #[inline(always)]
+    pub(super) fn rows(w: &[f32], b: &[f32], x: &[f32], y: &mut [f32]) {
+        let n = x.len();
+        for (o, (yo, &bo)) in y.iter_mut().zip(b).enumerate() {
+            *yo = dot(&w[o * n..][..n], x) + bo;
+        }
+    }
+
+    /// `y[r][o] = dot(W[o], x[r]) + b[o]` for `batch` rows, each weight row fetched once.
+    #[inline(always)]
+    pub(super) fn rows_batch(w: &[f32], b: &[f32], x: &[f32], y: &mut [f32], batch: usize) {
+        let (n, m) = (x.len() / batch.max(1), b.len());
         for (o, &bo) in b.iter().enumerate() {
             let row = &w[o * n..][..n];
             for r in 0..batch {
                 y[r * m + o] = dot(row, &x[r * n..][..n]) + bo;
             }
         }
+    }
+
+    /// The same loops with AVX2 and AVX-512F enabled.
+    #[cfg(target_arch = "x86_64")]
+    pub(super) mod x86 {
+        /// # Safety
+        /// The CPU must support AVX2.
+        #[target_feature(enable = "avx2")]
+        pub(in super::super) unsafe fn rows_avx2(w: &[f32], b: &[f32], x: &[f32], y: &mut [f32]) {
+            super::rows(w, b, x, y)
+        }
+
+        /// # Safety
+        /// The CPU must support AVX-512F.
+        #[target_feature(enable = "avx512f")]
+        pub(in super::super) unsafe fn rows_avx512(w: &[f32], b: &[f32], x: &[f32], y: &mut [f32]) {
+            super::rows(w, b, x, y)
+        }
+
+        /// # Safety
+        /// The CPU must support AVX2.
+        #[target_feature(enable = "avx2")]
+        pub(in super::super) unsafe fn rows_batch_avx2(
+            w: &[f32],
+            b: &[f32],
+            x: &[f32],
+            y: &mut [f32],
+            batch: usize,
+        ) {
+            super::rows_batch(w, b, x, y, batch)
+        }
+
+        /// # Safety
+        /// The CPU must support AVX-512F.
+        #[target_feature(enable = "avx512f")]
+        pub(in super::super) unsafe fn rows_batch_avx512(
+            w: &[f32],
+            b: &[f32],
+            x: &[f32],
+            y: &mut [f32],
+            batch: usize,
+        ) {
+            super::rows_batch(w, b, x, y, batch)
+        }
+    }
+
+    /// [`rows`] compiled for `isa` when the CPU supports it, else the baseline's.
+    pub(super) fn rows_on(isa: Isa, w: &[f32], b: &[f32], x: &[f32], y: &mut [f32]) {
+        #[cfg(target_arch = "x86_64")]
+        match isa {
+            // SAFETY: the CPU supports AVX-512F (checked in the guard).
+            Isa::Avx512 if isa.is_supported() => return unsafe { x86::rows_avx512(w, b, x, y) },
+            // SAFETY: the CPU supports AVX2 (checked in the guard).
+            Isa::Avx2 if isa.is_supported() => return unsafe { x86::rows_avx2(w, b, x, y) },
+            _ => {}
+        }
+        let _ = isa;
+        rows(w, b, x, y)
+    }
+
+    /// [`rows_batch`] compiled for `isa` when the CPU supports it, else the baseline's.
+    pub(super) fn rows_batch_on(
+        isa: Isa,
+        w: &[f32],
+        b: &[f32],
+        x: &[f32],
+        y: &mut [f32],
+        batch: usize,
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        match isa {
+            Isa::Avx512 if isa.is_supported() => {
+                // SAFETY: the CPU supports AVX-512F (checked in the guard).
+                return unsafe { x86::rows_batch_avx512(w, b, x, y, batch) };
+            }
+            Isa::Avx2 if isa.is_supported() => {
+                // SAFETY: the CPU supports AVX2 (checked in the guard).
+                return unsafe { x86::rows_batch_avx2(w, b, x, y, batch) };
+            }
+            _ => {}
+        }
+        let _ = isa;
+        rows_batch(w, b, x, y, batch)
     }
 }
 
@@ -163,6 +284,48 @@ mod tests {
                 assert!(same, "case {case} row {r}: batched differs from single");
             }
         }
+    }
+
+    #[test]
+    fn every_instruction_set_gives_the_same_bits() {
+        let mut rng = Rng::new(13);
+        let supported: Vec<Isa> = Isa::ALL.into_iter().filter(|i| i.is_supported()).collect();
+        eprintln!("instruction sets tested: {supported:?}");
+        for case in 0..150 {
+            let input = rng.range(1, 600);
+            let output = rng.range(1, 70);
+            let batch = rng.range(1, 6);
+            let mut params = Vec::new();
+            let layer = random_linear(&mut rng, &mut params, input, output);
+            // Mixed magnitudes, so that any other summation order changes the bits.
+            let x: Vec<f32> = (0..batch * input)
+                .map(|i| rng.f32() * 10f32.powi((i % 7) as i32 - 3))
+                .collect();
+            let run = |isa: Isa| {
+                let mut y = vec![f32::NAN; batch * output];
+                layer.forward_batch_on(isa, &params, &x, &mut y, batch);
+                let mut y1 = vec![f32::NAN; output];
+                layer.forward_on(isa, &params, &x[..input], &mut y1);
+                (bits(&y), bits(&y1))
+            };
+            let base = run(Isa::Portable);
+            assert_eq!(base.1, base.0[..output], "case {case}: single vs batch");
+            for &isa in &supported {
+                assert_eq!(
+                    run(isa),
+                    base,
+                    "case {case} ({output}x{input}, batch {batch}): {isa:?}"
+                );
+            }
+            // Unsupported sets fall back to the baseline.
+            for isa in Isa::ALL {
+                assert_eq!(run(isa), base, "case {case}: {isa:?}");
+            }
+        }
+    }
+
+    fn bits(v: &[f32]) -> Vec<u32> {
+        v.iter().map(|x| x.to_bits()).collect()
     }
 
     #[test]

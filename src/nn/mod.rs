@@ -26,7 +26,9 @@
 //! # Contracts
 //!
 //! * **No allocation** in any forward call: callers pass outputs and scratch
-//!   ([`Mlp::scratch_len`], [`GruCell::scratch_len`]). No `unsafe`, no threads, no locks.
+//!   ([`Mlp::scratch_len`], [`GruCell::scratch_len`]). No threads, no locks; `unsafe` only to
+//!   call the AVX2 / AVX-512 builds of the [`Linear`] loops after checking the CPU
+//!   ([`isa`]).
 //! * **Shapes are validated once** by the model loader (`fits_in` on each type, plus buffer
 //!   lengths); the kernels re-check them only with `debug_assert!`. With valid shapes nothing
 //!   panics.
@@ -44,6 +46,7 @@
 mod activation;
 mod dot;
 mod gru;
+pub mod isa;
 mod linear;
 mod mlp;
 #[cfg(test)]

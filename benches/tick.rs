@@ -159,5 +159,33 @@ fn bench_isa(c: &mut Criterion) {
     isa::set_active(Isa::detected());
 }
 
-criterion_group!(benches, bench_tick, bench_isa, bench_retarget);
+/// N characters ticked one by one against the same N ticked by a `Crowd` (each weight row read
+/// once per layer for the batch), side by side.
+fn bench_crowd(c: &mut Criterion) {
+    let model = Arc::new(fixture::dfn_sized_model());
+    for n in [8usize, 32] {
+        let mut chars: Vec<Character> = (0..n)
+            .map(|i| Character::new(model.clone(), &seeded(i % 2, i as u64)).unwrap())
+            .collect();
+        let mut g = c.benchmark_group(format!("crowd of {n} (DFN sizes)"));
+        g.bench_function("one by one", |b| {
+            b.iter(|| {
+                for ch in chars.iter_mut() {
+                    ch.tick();
+                }
+                black_box(chars[0].pose());
+            })
+        });
+        let mut crowd = dfn::Crowd::new(model.clone(), n).unwrap();
+        g.bench_function("Crowd::tick", |b| {
+            b.iter(|| {
+                crowd.tick(&mut chars).unwrap();
+                black_box(chars[0].pose());
+            })
+        });
+        g.finish();
+    }
+}
+
+criterion_group!(benches, bench_tick, bench_isa, bench_crowd, bench_retarget);
 criterion_main!(benches);

@@ -237,3 +237,33 @@ fn control_and_steering_allocate_nothing() {
     });
     assert_eq!(n, 0, "a model without control allocated {n} times");
 }
+
+#[test]
+fn crowd_ticks_allocate_nothing() {
+    let model = Arc::new(fixture::dfn_sized_control_model());
+    let mut chars: Vec<Character> = (0..6)
+        .map(|i| Character::new(model.clone(), &seeded(i % 2, i as u64)).unwrap())
+        .collect();
+    chars[1].set_style_by_name("walk").unwrap();
+    chars[2]
+        .set_steering(Steering::Toward {
+            target: [2.0, 1.0],
+            speed: 1.0,
+        })
+        .unwrap();
+    let mut crowd = dfn::Crowd::new(model.clone(), 6).unwrap();
+    let mut small = dfn::Crowd::new(model.clone(), 1).unwrap();
+    let ((), n) = counted(|| {
+        let mut dt = 0.004;
+        for _ in 0..500 {
+            crowd.tick(&mut chars).unwrap();
+            dt = if dt > 0.05 { 0.003 } else { dt * 1.37 };
+            crowd.advance(&mut chars, dt).unwrap();
+            crowd.tick(&mut chars[2..5]).unwrap();
+        }
+        // Error paths allocate nothing either.
+        assert!(crowd.advance(&mut chars, f64::NAN).is_err());
+        assert!(small.tick(&mut chars).is_err());
+    });
+    assert_eq!(n, 0, "the crowd tick path allocated {n} times");
+}

@@ -1,6 +1,7 @@
 //! The Dynamic Future Net: the frozen model, its networks, the per-tick generation step and
 //! priming from a prefix.
 
+pub mod batch;
 pub mod control;
 pub mod features;
 mod gaussian;

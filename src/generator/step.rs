@@ -115,6 +115,16 @@ impl StepScratch {
     pub fn f(&self) -> &[f32] {
         &self.f
     }
+
+    /// The noise of a step (f's normals, then s's).
+    pub(super) fn eps_mut(&mut self) -> &mut [f32] {
+        &mut self.eps
+    }
+
+    /// Set the latent pose feature z (the batched step's result).
+    pub(super) fn set_z(&mut self, z: &[f32]) {
+        self.z.copy_from_slice(z);
+    }
 }
 
 fn cat(out: &mut [f32], a: &[f32], b: &[f32]) {
@@ -156,6 +166,17 @@ pub fn decode(model: &Model, sc: &mut StepScratch) {
     let d = model.dims();
     net.dec_quat
         .forward(p, &sc.z[..d.z_pose], &mut sc.quat, &mut sc.mlp);
+    net.dec_vel
+        .forward(p, &sc.z[d.z_pose..], &mut sc.root, &mut sc.mlp);
+    finish_decode(model, sc);
+}
+
+/// The decoders' raw outputs in `sc.quat` and `sc.root` made a pose: quaternions normalised
+/// (NaN for a degenerate one), the root values de-normalised.
+pub(super) fn finish_decode(model: &Model, sc: &mut StepScratch) {
+    let p = &model.file.data[..];
+    let net = &model.net;
+    let d = model.dims();
     for q in sc.quat.chunks_exact_mut(4) {
         let n2 = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3];
         let inv = if n2.is_finite() && n2 > 1e-12 {
@@ -165,8 +186,6 @@ pub fn decode(model: &Model, sc: &mut StepScratch) {
         };
         q.iter_mut().for_each(|v| *v *= inv);
     }
-    net.dec_vel
-        .forward(p, &sc.z[d.z_pose..], &mut sc.root, &mut sc.mlp);
     let base = 3 * d.joints;
     let mean = &p[net.norm_mean.clone()];
     let std = &p[net.norm_std.clone()];
@@ -212,13 +231,17 @@ pub fn generate(
                 .forward(p, &sc.in_f[..n], &mut sc.stats_f, &mut sc.mlp);
             guide_style(model, sc, control);
         }
-        sample(&sc.stats_f, &sc.eps[..d.f], scale.future, clamp, &mut sc.f);
+        let stats = std::mem::take(&mut sc.stats_f);
+        sample_f(sc, &stats, scale.future, clamp);
+        sc.stats_f = stats;
         cat(&mut sc.in_m, &sc.f, ht);
         net.m_net.forward(p, &sc.in_m, &mut sc.m, &mut sc.mlp);
         cat(&mut sc.in_s, ht, &sc.m);
         net.prior_s
             .forward(p, &sc.in_s, &mut sc.stats_s, &mut sc.mlp);
-        sample(&sc.stats_s, &sc.eps[d.f..], scale.current, clamp, &mut sc.s);
+        let stats = std::mem::take(&mut sc.stats_s);
+        sample_s(sc, &stats, scale.current, clamp, d.f);
+        sc.stats_s = stats;
         cat(&mut sc.in_z, &sc.s, ht);
         net.z_net.forward(p, &sc.in_z, &mut sc.z, &mut sc.mlp);
     }
@@ -227,11 +250,47 @@ pub fn generate(
     gru_update(model, h, sc);
 }
 
+/// f from the future prior's statistics `stats` and the step's first `f` normals.
+pub(super) fn sample_f(sc: &mut StepScratch, stats: &[f32], scale: f32, clamp: [f32; 2]) {
+    let nf = sc.f.len();
+    sample(stats, &sc.eps[..nf], scale, clamp, &mut sc.f);
+}
+
+/// s from the current prior's statistics `stats` and the step's normals after the first `nf`.
+pub(super) fn sample_s(
+    sc: &mut StepScratch,
+    stats: &[f32],
+    scale: f32,
+    clamp: [f32; 2],
+    nf: usize,
+) {
+    sample(stats, &sc.eps[nf..], scale, clamp, &mut sc.s);
+}
+
 /// Style guidance (`docs/control.md`): when the control gives a style and the model states a
 /// guidance `g`, move the future prior's mean (in `sc.stats_f`, computed from
 /// `sc.in_f = [h, c]`) to `mu(h, c) + g (mu(h, c) - mu(h, c'))`, `c'` being `c` with its style
 /// group zeroed. The log-sigma half is the conditioned prior's. Allocation-free.
 fn guide_style(model: &Model, sc: &mut StepScratch, control: &[f32]) {
+    let d = *model.dims();
+    let n = d.h + d.control;
+    let (in_f, mut stats) = (
+        std::mem::take(&mut sc.in_f),
+        std::mem::take(&mut sc.stats_f),
+    );
+    guide_style_row(model, sc, &in_f[..n], &mut stats, control);
+    (sc.in_f, sc.stats_f) = (in_f, stats);
+}
+
+/// [`guide_style`] on explicit buffers: `in_f = [h, c]` and its prior statistics `stats`
+/// (`2 f` values, the mean half moved in place); `sc` lends its guidance buffers.
+pub(super) fn guide_style_row(
+    model: &Model,
+    sc: &mut StepScratch,
+    in_f: &[f32],
+    stats: &mut [f32],
+    control: &[f32],
+) {
     let Some(spec) = model.control() else {
         return;
     };
@@ -240,14 +299,13 @@ fn guide_style(model: &Model, sc: &mut StepScratch, control: &[f32]) {
     if g == 0.0 || control.get(k) != Some(&1.0) {
         return;
     }
-    let n = d.h + d.control;
-    sc.in_g.copy_from_slice(&sc.in_f[..n]);
+    sc.in_g.copy_from_slice(in_f);
     sc.in_g[d.h..d.h + k + 1].fill(0.0);
     model
         .net
         .prior_f
         .forward(&model.file.data, &sc.in_g, &mut sc.stats_g, &mut sc.mlp);
-    for (mu, free) in sc.stats_f[..d.f].iter_mut().zip(&sc.stats_g[..d.f]) {
+    for (mu, free) in stats[..d.f].iter_mut().zip(&sc.stats_g[..d.f]) {
         *mu += g * (*mu - free);
     }
 }

@@ -81,9 +81,9 @@ impl Linear {
     /// (`x[r * input + i]`, `y[r * output + o]`). Preconditions: those lengths, and
     /// `self.fits_in(params.len())`.
     ///
-    /// Genuinely batched: the loop runs over output rows outermost and over batch rows inside
-    /// it, so each weight row is fetched from memory once per call and then re-read from L1 for
-    /// every batch row. At batch 8 that measured 1.2x faster than one `forward` per row for a
+    /// Genuinely batched: per block of 8 batch rows (their inputs stay in L1) the loop runs
+    /// over output rows outermost and over the block's rows inside it, so each weight row is
+    /// fetched from memory once per block and then re-read from L1 for every row. At batch 8 that measured 1.2x faster than one `forward` per row for a
     /// 256x256 layer and 1.9x for a 1024x1024 one (weights beyond L2). Each row uses the same
     /// [`dot`] as [`forward`](Self::forward), so row `r` of the result is bit-identical to
     /// `forward(x[r])` — independent of `batch` and of the row's position in the batch. (A kernel
@@ -138,14 +138,21 @@ mod kernels {
         }
     }
 
-    /// `y[r][o] = dot(W[o], x[r]) + b[o]` for `batch` rows, each weight row fetched once.
+    /// Batch rows per pass of [`rows_batch`]: their inputs stay in L1 beside the weight row.
+    const BLOCK: usize = 8;
+
+    /// `y[r][o] = dot(W[o], x[r]) + b[o]` for `batch` rows: per block of [`BLOCK`] rows, each
+    /// weight row is fetched once for the block.
     #[inline(always)]
     pub(super) fn rows_batch(w: &[f32], b: &[f32], x: &[f32], y: &mut [f32], batch: usize) {
         let (n, m) = (x.len() / batch.max(1), b.len());
-        for (o, &bo) in b.iter().enumerate() {
-            let row = &w[o * n..][..n];
-            for r in 0..batch {
-                y[r * m + o] = dot(row, &x[r * n..][..n]) + bo;
+        for r0 in (0..batch).step_by(BLOCK) {
+            let r1 = (r0 + BLOCK).min(batch);
+            for (o, &bo) in b.iter().enumerate() {
+                let row = &w[o * n..][..n];
+                for r in r0..r1 {
+                    y[r * m + o] = dot(row, &x[r * n..][..n]) + bo;
+                }
             }
         }
     }
@@ -261,7 +268,7 @@ mod tests {
         for case in 0..120 {
             let input = rng.range(1, 300);
             let output = rng.range(1, 130);
-            let batch = rng.range(1, 9);
+            let batch = rng.range(1, 21);
             let mut params = Vec::new();
             let layer = random_linear(&mut rng, &mut params, input, output);
             let x = rng.vec(batch * input);

@@ -98,6 +98,19 @@ pub struct Character {
     pub(super) lock: FootLock,
 }
 
+impl crate::generator::batch::AsStepRow for Character {
+    fn step_row(&mut self) -> crate::generator::batch::StepRow<'_> {
+        let scale = self.sampling();
+        crate::generator::batch::StepRow {
+            h: &mut self.h,
+            rng: &mut self.rng,
+            scale,
+            control: &self.control_vec,
+            sc: &mut self.sc,
+        }
+    }
+}
+
 impl Character {
     /// A character of `model` set up by `options`: it starts where
     /// [`options.start`](CharacterOptions::start) says (a seed state: the first tick has run,
@@ -302,15 +315,31 @@ impl Character {
         }
         self.accumulator += dt;
         let mut n = 0;
-        while self.accumulator >= self.tick_dt && n < self.max_ticks {
+        while self.is_due(n) {
             self.tick();
-            self.accumulator -= self.tick_dt;
+            self.spend_tick();
             n += 1;
         }
+        self.settle_time();
+        Ok(n)
+    }
+
+    /// Whether a tick is due after `ran` ticks of this advance (time for one more, and under
+    /// the cap).
+    pub(super) fn is_due(&self, ran: u32) -> bool {
+        self.accumulator >= self.tick_dt && ran < self.max_ticks
+    }
+
+    /// Take one tick's time off the accumulator.
+    pub(super) fn spend_tick(&mut self) {
+        self.accumulator -= self.tick_dt;
+    }
+
+    /// Drop the time beyond the tick cap (keeping the fractional part).
+    pub(super) fn settle_time(&mut self) {
         if self.accumulator >= self.tick_dt {
             self.accumulator %= self.tick_dt;
         }
-        Ok(n)
     }
 
     /// Run exactly one tick now (independent of the accumulator). Allocation-free.
@@ -325,6 +354,13 @@ impl Character {
             scale,
             &self.control_vec,
         );
+        self.finish_tick();
+    }
+
+    /// The rest of a tick once the generation step has run (its results in `self.sc`): the
+    /// new pose and root, faults, foot lock, tracking and steering. [`Crowd`](super::Crowd)
+    /// runs the generation step of many characters at once, then this for each.
+    pub(super) fn finish_tick(&mut self) {
         std::mem::swap(&mut self.prev, &mut self.cur);
         self.prev_root = self.cur_root;
         self.cur_root = self.root;
@@ -364,6 +400,11 @@ impl Character {
             // Steering is evaluated from the root the next tick starts at.
             self.encode_control();
         }
+    }
+
+    /// Whether `self` runs `model` (the same loaded model, not an equal copy).
+    pub(super) fn runs(&self, model: &Arc<Model>) -> bool {
+        Arc::ptr_eq(&self.model, model)
     }
 
     /// Foot lock, part 1: replace the previous tick's root step by one fitted to the contact

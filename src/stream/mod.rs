@@ -2,6 +2,7 @@
 
 mod character;
 mod control;
+mod crowd;
 // The foot-lock maths works on glam types: the crate root re-exports it only with the feature
 // `internals` (this module is private).
 pub mod foot_lock;
@@ -12,6 +13,7 @@ mod tracking;
 
 pub use character::{Character, DEFAULT_MAX_TICKS_PER_ADVANCE};
 pub use control::{Control, Steering};
+pub use crowd::{Crowd, MAX_CROWD};
 pub use options::{CharacterOptions, MAX_PREFIX_FRAMES, Start};
 pub use pose::Transform;
 pub use tracking::{TRACKING_GAIN, TRACKING_LIMIT};

@@ -1,0 +1,135 @@
+//! [`Crowd`]: many characters of one model ticked together, each network layer run once for
+//! all of them (`docs/performance.md`, "Crowds").
+
+use super::character::Character;
+use crate::Error;
+use crate::generator::Model;
+use crate::generator::batch::{BatchScratch, generate_batch};
+use std::sync::Arc;
+
+/// The most characters one [`Crowd`] ticks at once.
+pub const MAX_CROWD: usize = 4096;
+
+/// Working memory to tick up to `capacity` characters of one model together.
+///
+/// The characters stay the caller's (`&mut [Character]`, any order, any subset per call): a
+/// crowd holds only batched buffers, so an engine may split its characters into chunks and
+/// give each worker thread its own `Crowd` (the runtime has no thread pool). Each network
+/// runs once per layer for the whole batch, reading every weight row once; every character
+/// comes out bit-identical to the same character ticked alone ([`Character::tick`],
+/// [`Character::advance`]). Allocation-free after [`new`](Self::new).
+#[derive(Clone, Debug)]
+pub struct Crowd {
+    model: Arc<Model>,
+    bs: BatchScratch,
+    /// Indices of the characters that tick in the current round.
+    due: Vec<usize>,
+    /// Ticks run per character in the current [`advance`](Self::advance).
+    ran: Vec<u32>,
+}
+
+impl Crowd {
+    /// Buffers to tick up to `capacity` (1 to [`MAX_CROWD`]) characters of `model` at once.
+    /// The only allocation of a crowd's life.
+    pub fn new(model: Arc<Model>, capacity: usize) -> Result<Crowd, Error> {
+        if !(1..=MAX_CROWD).contains(&capacity) {
+            return Err(Error::InvalidArgument(
+                "crowd capacity must be 1 to MAX_CROWD characters",
+            ));
+        }
+        let bs = BatchScratch::new(&model, capacity);
+        Ok(Crowd {
+            model,
+            bs,
+            due: Vec::with_capacity(capacity),
+            ran: vec![0; capacity],
+        })
+    }
+
+    /// The model whose characters it ticks.
+    pub fn model(&self) -> &Arc<Model> {
+        &self.model
+    }
+
+    /// The most characters one call takes.
+    pub fn capacity(&self) -> usize {
+        self.bs.capacity()
+    }
+
+    fn check(&self, characters: &[Character]) -> Result<(), Error> {
+        if characters.len() > self.capacity() {
+            return Err(Error::BufferTooSmall {
+                needed: characters.len(),
+                got: self.capacity(),
+            });
+        }
+        if !characters.iter().all(|c| c.runs(&self.model)) {
+            return Err(Error::InvalidArgument(
+                "a character of another model was given to a crowd",
+            ));
+        }
+        Ok(())
+    }
+
+    /// Run exactly one tick of every character, as [`Character::tick`] on each.
+    ///
+    /// Errors (nothing ticked): [`Error::BufferTooSmall`] for more characters than the
+    /// capacity, [`Error::InvalidArgument`] for a character of another model (another `Arc`,
+    /// even of an equal file). Allocation-free.
+    pub fn tick(&mut self, characters: &mut [Character]) -> Result<(), Error> {
+        self.check(characters)?;
+        self.due.clear();
+        self.due.extend(0..characters.len());
+        self.round(characters);
+        Ok(())
+    }
+
+    /// Add `dt` seconds to every character and run the ticks that became due, as
+    /// [`Character::advance`] on each: the characters due at the same time tick together.
+    /// Returns the number of character ticks run.
+    ///
+    /// Errors (nothing changed): those of [`tick`](Self::tick), and [`Error::InvalidArgument`]
+    /// for a `dt` that is not finite and `>= 0`. Allocation-free.
+    pub fn advance(&mut self, characters: &mut [Character], dt: f64) -> Result<u64, Error> {
+        if !(dt.is_finite() && dt >= 0.0) {
+            return Err(Error::InvalidArgument("dt must be finite and >= 0"));
+        }
+        self.check(characters)?;
+        let n = characters.len();
+        self.ran[..n].fill(0);
+        for c in characters.iter_mut() {
+            c.accumulator += dt;
+        }
+        let mut total = 0u64;
+        loop {
+            self.due.clear();
+            for (i, c) in characters.iter().enumerate() {
+                if c.is_due(self.ran[i]) {
+                    self.due.push(i);
+                }
+            }
+            if self.due.is_empty() {
+                break;
+            }
+            self.round(characters);
+            for &i in &self.due {
+                characters[i].spend_tick();
+                self.ran[i] += 1;
+            }
+            total += self.due.len() as u64;
+        }
+        for c in characters.iter_mut() {
+            c.settle_time();
+        }
+        Ok(total)
+    }
+
+    /// One tick of the characters in `self.due` (checked: this model, within the capacity).
+    fn round(&mut self, characters: &mut [Character]) {
+        let done = generate_batch(&self.model, characters, &self.due, &mut self.bs);
+        debug_assert!(done, "crowd: the batch was checked");
+        for &i in &self.due {
+            characters[i].finish_tick();
+        }
+    }
+}

@@ -140,6 +140,17 @@ typedef uint32_t dfn_status;
 // nothing, also when they fail.
 typedef struct dfn_character dfn_character;
 
+// Working memory to tick up to `capacity` characters of one model together (opaque; a
+// `dfn::Crowd`): each network layer runs once for all of them, and every character comes out
+// bit-identical to itself ticked alone with `dfn_character_tick` / `dfn_character_advance`.
+//
+// Thread safety: use a crowd from one thread at a time. To spread characters over a job
+// system, give each job its own crowd and its own, disjoint, characters.
+// Lifetime: created by `dfn_crowd_new`, freed by `dfn_crowd_free`; it keeps its model alive.
+// It holds no characters between calls. Memory: allocated at creation; ticking allocates
+// nothing.
+typedef struct dfn_crowd dfn_crowd;
+
 // A loaded, fully validated, immutable model (opaque; internally an `Arc<dfn::Model>`).
 //
 // Thread safety: a model may be used from any number of threads at once (every function
@@ -1202,6 +1213,54 @@ dfn_status dfn_rig_apply(const struct dfn_rig *rig,
                          size_t capacity,
                          float *out_skinning,
                          size_t skinning_capacity);
+
+// Create a crowd for up to `capacity` characters of `model` (1 to 4096). On success stores
+// the handle in `*out`.
+//
+// Errors: `DFN_ERR_NULL`, `DFN_ERR_INVALID_ARG` (capacity out of range).
+//
+// # Safety
+// `model` must be a live model handle; `out` valid for a write.
+dfn_status dfn_crowd_new(const struct dfn_model *model,
+                         size_t capacity,
+                         struct dfn_crowd **out_crowd);
+
+// Release a crowd handle. NULL is ignored. Its characters are not touched.
+//
+// # Safety
+// `crowd` must be NULL or a handle from `dfn_crowd_new` not freed before; it must not be used
+// afterwards.
+void dfn_crowd_free(struct dfn_crowd *crowd);
+
+// Run exactly one tick of each of the `count` characters `characters[0..count]` (distinct
+// handles of the crowd's model, at most its capacity), as `dfn_character_tick` on each.
+// Allocation-free.
+//
+// Errors (no character changes): `DFN_ERR_NULL` (`crowd`, `characters` with `count > 0`, or
+// an element), `DFN_ERR_BUFFER_TOO_SMALL` (more characters than the capacity),
+// `DFN_ERR_INVALID_ARG` (a character given twice, or of another model handle).
+//
+// # Safety
+// `crowd` must be a live crowd handle; `characters` an array of `count` live character
+// handles (NULL when `count` is 0), none in use by another thread during the call.
+dfn_status dfn_crowd_tick(struct dfn_crowd *crowd,
+                          struct dfn_character *const *characters,
+                          size_t count);
+
+// Add `dt` seconds to each of the `count` characters and run the ticks that became due, as
+// `dfn_character_advance` on each (each its own clock and tick cap); stores the number of
+// character ticks run in `*ticks_run`. Allocation-free.
+//
+// Errors (no character changes): those of `dfn_crowd_tick`, `DFN_ERR_NULL` (`ticks_run`),
+// `DFN_ERR_INVALID_ARG` (`dt` negative, NaN or infinite).
+//
+// # Safety
+// As for `dfn_crowd_tick`; `ticks_run` valid for a write.
+dfn_status dfn_crowd_advance(struct dfn_crowd *crowd,
+                             struct dfn_character *const *characters,
+                             size_t count,
+                             double dt,
+                             uint64_t *ticks_run);
 
 #ifdef __cplusplus
 }  // extern "C"

@@ -85,6 +85,12 @@ fn a_crowd_tick_equals_each_character_ticked_alone() {
     for a in &mut alone[3..7] {
         a.tick();
     }
+    // A slice of references (characters that live elsewhere).
+    let (left, right) = crowd_chars.split_at_mut(6);
+    let mut refs = [&mut left[1], &mut right[2]];
+    crowd.tick(&mut refs).unwrap();
+    alone[1].tick();
+    alone[8].tick();
     let mut one = Crowd::new(m, 1).unwrap();
     one.tick(&mut crowd_chars[..1]).unwrap();
     alone[0].tick();
@@ -174,5 +180,5 @@ fn bad_calls_are_refused_and_change_nothing() {
     assert!(Crowd::new(m.clone(), 0).is_err());
     assert!(Crowd::new(m, dfn::MAX_CROWD + 1).is_err());
     // An empty slice is fine.
-    assert!(small.tick(&mut []).is_ok());
+    assert!(small.tick::<Character>(&mut []).is_ok());
 }

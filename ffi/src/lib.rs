@@ -35,10 +35,13 @@ mod control;
 
 mod rig;
 
+mod crowd;
+
 mod ptr;
 
 pub use character::*;
 pub use control::*;
+pub use crowd::*;
 pub use error::{DFN_ERROR_MESSAGE_MAX, dfn_status};
 pub use model::*;
 pub use rig::*;

@@ -497,3 +497,39 @@ fn control_surface_allocates_nothing() {
         dfn_model_free(plain);
     }
 }
+
+#[test]
+fn crowd_surface_allocates_nothing() {
+    let m = load(&dfn_sized_control_bytes());
+    let cs: Vec<*mut dfn_character> = (0..5).map(|i| character(m, i)).collect();
+    let mut k = null_mut();
+    // SAFETY: a live model and a valid out pointer.
+    assert_eq!(unsafe { dfn_crowd_new(m, 5, &mut k) }, DFN_OK);
+    let twice = [cs[0], cs[0]];
+    let mut ran = 0u64;
+    let ((), n) = counted(|| {
+        // SAFETY: live handles; the arrays hold live characters (or the errors under test).
+        unsafe {
+            for i in 0..300 {
+                assert_eq!(dfn_crowd_tick(k, cs.as_ptr(), cs.len()), DFN_OK);
+                let dt = 0.004 + (i % 7) as f64 * 0.01;
+                assert_eq!(dfn_crowd_advance(k, cs.as_ptr(), 3, dt, &mut ran), DFN_OK);
+            }
+            assert_eq!(dfn_crowd_tick(k, twice.as_ptr(), 2), DFN_ERR_INVALID_ARG);
+            assert_eq!(dfn_crowd_tick(k, null(), 2), DFN_ERR_NULL);
+            assert_eq!(
+                dfn_crowd_advance(k, cs.as_ptr(), 2, f64::NAN, &mut ran),
+                DFN_ERR_INVALID_ARG
+            );
+        }
+    });
+    assert_eq!(n, 0, "the crowd surface allocated {n} times");
+    // SAFETY: live handles, each freed once.
+    unsafe {
+        dfn_crowd_free(k);
+        for c in cs {
+            dfn_character_free(c);
+        }
+        dfn_model_free(m);
+    }
+}

@@ -98,15 +98,16 @@ pub struct Character {
     pub(super) lock: FootLock,
 }
 
-impl crate::generator::batch::AsStepRow for Character {
+impl<C: std::borrow::BorrowMut<Character>> crate::generator::batch::AsStepRow for C {
     fn step_row(&mut self) -> crate::generator::batch::StepRow<'_> {
-        let scale = self.sampling();
+        let c = self.borrow_mut();
+        let scale = c.sampling();
         crate::generator::batch::StepRow {
-            h: &mut self.h,
-            rng: &mut self.rng,
+            h: &mut c.h,
+            rng: &mut c.rng,
             scale,
-            control: &self.control_vec,
-            sc: &mut self.sc,
+            control: &c.control_vec,
+            sc: &mut c.sc,
         }
     }
 }

@@ -5,6 +5,7 @@ use super::character::Character;
 use crate::Error;
 use crate::generator::Model;
 use crate::generator::batch::{BatchScratch, generate_batch};
+use std::borrow::BorrowMut;
 use std::sync::Arc;
 
 /// The most characters one [`Crowd`] ticks at once.
@@ -12,8 +13,8 @@ pub const MAX_CROWD: usize = 4096;
 
 /// Working memory to tick up to `capacity` characters of one model together.
 ///
-/// The characters stay the caller's (`&mut [Character]`, any order, any subset per call): a
-/// crowd holds only batched buffers, so an engine may split its characters into chunks and
+/// The characters stay the caller's (a slice of `Character`s or of `&mut Character`s, any
+/// order, any subset per call): a crowd holds only batched buffers, so an engine may split its characters into chunks and
 /// give each worker thread its own `Crowd` (the runtime has no thread pool). Each network
 /// runs once per layer for the whole batch, reading every weight row once; every character
 /// comes out bit-identical to the same character ticked alone ([`Character::tick`],
@@ -56,14 +57,14 @@ impl Crowd {
         self.bs.capacity()
     }
 
-    fn check(&self, characters: &[Character]) -> Result<(), Error> {
+    fn check<C: BorrowMut<Character>>(&self, characters: &[C]) -> Result<(), Error> {
         if characters.len() > self.capacity() {
             return Err(Error::BufferTooSmall {
                 needed: characters.len(),
                 got: self.capacity(),
             });
         }
-        if !characters.iter().all(|c| c.runs(&self.model)) {
+        if !characters.iter().all(|c| c.borrow().runs(&self.model)) {
             return Err(Error::InvalidArgument(
                 "a character of another model was given to a crowd",
             ));
@@ -76,7 +77,7 @@ impl Crowd {
     /// Errors (nothing ticked): [`Error::BufferTooSmall`] for more characters than the
     /// capacity, [`Error::InvalidArgument`] for a character of another model (another `Arc`,
     /// even of an equal file). Allocation-free.
-    pub fn tick(&mut self, characters: &mut [Character]) -> Result<(), Error> {
+    pub fn tick<C: BorrowMut<Character>>(&mut self, characters: &mut [C]) -> Result<(), Error> {
         self.check(characters)?;
         self.due.clear();
         self.due.extend(0..characters.len());
@@ -90,7 +91,11 @@ impl Crowd {
     ///
     /// Errors (nothing changed): those of [`tick`](Self::tick), and [`Error::InvalidArgument`]
     /// for a `dt` that is not finite and `>= 0`. Allocation-free.
-    pub fn advance(&mut self, characters: &mut [Character], dt: f64) -> Result<u64, Error> {
+    pub fn advance<C: BorrowMut<Character>>(
+        &mut self,
+        characters: &mut [C],
+        dt: f64,
+    ) -> Result<u64, Error> {
         if !(dt.is_finite() && dt >= 0.0) {
             return Err(Error::InvalidArgument("dt must be finite and >= 0"));
         }
@@ -98,13 +103,13 @@ impl Crowd {
         let n = characters.len();
         self.ran[..n].fill(0);
         for c in characters.iter_mut() {
-            c.accumulator += dt;
+            c.borrow_mut().accumulator += dt;
         }
         let mut total = 0u64;
         loop {
             self.due.clear();
             for (i, c) in characters.iter().enumerate() {
-                if c.is_due(self.ran[i]) {
+                if c.borrow().is_due(self.ran[i]) {
                     self.due.push(i);
                 }
             }
@@ -113,23 +118,23 @@ impl Crowd {
             }
             self.round(characters);
             for &i in &self.due {
-                characters[i].spend_tick();
+                characters[i].borrow_mut().spend_tick();
                 self.ran[i] += 1;
             }
             total += self.due.len() as u64;
         }
         for c in characters.iter_mut() {
-            c.settle_time();
+            c.borrow_mut().settle_time();
         }
         Ok(total)
     }
 
     /// One tick of the characters in `self.due` (checked: this model, within the capacity).
-    fn round(&mut self, characters: &mut [Character]) {
+    fn round<C: BorrowMut<Character>>(&mut self, characters: &mut [C]) {
         let done = generate_batch(&self.model, characters, &self.due, &mut self.bs);
         debug_assert!(done, "crowd: the batch was checked");
         for &i in &self.due {
-            characters[i].finish_tick();
+            characters[i].borrow_mut().finish_tick();
         }
     }
 }

@@ -1,0 +1,190 @@
+//! `dfn_crowd`: many characters of one model ticked together (`dfn::Crowd`).
+
+use crate::character::dfn_character;
+use crate::error::{Failure, dfn_status, fail};
+use crate::model::dfn_model;
+use crate::ptr::{self, arg, arg_mut, out};
+use crate::run;
+use dfn_rt::{Character, Crowd};
+use std::borrow::{Borrow, BorrowMut};
+
+/// Working memory to tick up to `capacity` characters of one model together (opaque; a
+/// `dfn::Crowd`): each network layer runs once for all of them, and every character comes out
+/// bit-identical to itself ticked alone with `dfn_character_tick` / `dfn_character_advance`.
+///
+/// Thread safety: use a crowd from one thread at a time. To spread characters over a job
+/// system, give each job its own crowd and its own, disjoint, characters.
+/// Lifetime: created by `dfn_crowd_new`, freed by `dfn_crowd_free`; it keeps its model alive.
+/// It holds no characters between calls. Memory: allocated at creation; ticking allocates
+/// nothing.
+pub struct dfn_crowd {
+    crowd: Crowd,
+    /// The characters of the current call.
+    chars: Vec<CharRef>,
+    /// Their addresses, sorted (to refuse a character given twice).
+    sorted: Vec<usize>,
+}
+
+/// A character of the current call. Made only from a pointer checked non-NULL, aligned and
+/// distinct from the call's others, and dropped before the call returns.
+struct CharRef(*mut Character);
+
+impl Borrow<Character> for CharRef {
+    fn borrow(&self) -> &Character {
+        // SAFETY: a live character (the caller's contract) that no other reference of this
+        // call points at (distinct, checked), used only during the call.
+        unsafe { &*self.0 }
+    }
+}
+
+impl BorrowMut<Character> for CharRef {
+    fn borrow_mut(&mut self) -> &mut Character {
+        // SAFETY: as in `borrow`; the crowd holds no other reference to it while this one lives.
+        unsafe { &mut *self.0 }
+    }
+}
+
+/// Create a crowd for up to `capacity` characters of `model` (1 to 4096). On success stores
+/// the handle in `*out`.
+///
+/// Errors: `DFN_ERR_NULL`, `DFN_ERR_INVALID_ARG` (capacity out of range).
+///
+/// # Safety
+/// `model` must be a live model handle; `out` valid for a write.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn dfn_crowd_new(
+    model: *const dfn_model,
+    capacity: usize,
+    out_crowd: *mut *mut dfn_crowd,
+) -> dfn_status {
+    run("dfn_crowd_new", || {
+        // SAFETY: the caller's contract above.
+        let (m, o) = unsafe { (arg(model, "model")?, out(out_crowd, "out")?) };
+        let crowd = Crowd::new(m.inner.clone(), capacity)?;
+        o.write(Box::into_raw(Box::new(dfn_crowd {
+            crowd,
+            chars: Vec::with_capacity(capacity),
+            sorted: Vec::with_capacity(capacity),
+        })));
+        Ok(())
+    })
+}
+
+/// Release a crowd handle. NULL is ignored. Its characters are not touched.
+///
+/// # Safety
+/// `crowd` must be NULL or a handle from `dfn_crowd_new` not freed before; it must not be used
+/// afterwards.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn dfn_crowd_free(crowd: *mut dfn_crowd) {
+    let _ = std::panic::catch_unwind(|| {
+        if !crowd.is_null() {
+            // SAFETY: a live handle made by `dfn_crowd_new` (the caller's contract).
+            drop(unsafe { Box::from_raw(crowd) });
+        }
+    });
+}
+
+/// Check the call's character array and fill `crowd.chars` with it.
+///
+/// # Safety
+/// `characters` as in [`dfn_crowd_tick`].
+unsafe fn gather(
+    crowd: &mut dfn_crowd,
+    characters: *const *mut dfn_character,
+    count: usize,
+) -> Result<(), Failure> {
+    crowd.chars.clear();
+    if count == 0 {
+        return Ok(());
+    }
+    let cap = crowd.crowd.capacity();
+    if count > cap {
+        return Err(fail(
+            dfn_status::DFN_ERR_BUFFER_TOO_SMALL,
+            format_args!("{count} characters for a crowd of capacity {cap}"),
+        ));
+    }
+    // SAFETY: the caller's contract (an array of `count` pointers).
+    let handles = unsafe { ptr::slice(characters, count, "characters")? };
+    crowd.sorted.clear();
+    for (i, &h) in handles.iter().enumerate() {
+        if h.is_null() || !h.is_aligned() {
+            return Err(fail(
+                dfn_status::DFN_ERR_NULL,
+                format_args!("characters[{i}] is NULL or misaligned"),
+            ));
+        }
+        crowd.sorted.push(h as usize);
+    }
+    crowd.sorted.sort_unstable();
+    if crowd.sorted.windows(2).any(|w| w[0] == w[1]) {
+        return Err(fail(
+            dfn_status::DFN_ERR_INVALID_ARG,
+            format_args!("a character is given twice"),
+        ));
+    }
+    for &h in handles {
+        // SAFETY: non-NULL and aligned (checked); a live handle (the caller's contract).
+        let c: &mut Character = unsafe { &mut (*h).inner };
+        crowd.chars.push(CharRef(c));
+    }
+    Ok(())
+}
+
+/// Run exactly one tick of each of the `count` characters `characters[0..count]` (distinct
+/// handles of the crowd's model, at most its capacity), as `dfn_character_tick` on each.
+/// Allocation-free.
+///
+/// Errors (no character changes): `DFN_ERR_NULL` (`crowd`, `characters` with `count > 0`, or
+/// an element), `DFN_ERR_BUFFER_TOO_SMALL` (more characters than the capacity),
+/// `DFN_ERR_INVALID_ARG` (a character given twice, or of another model handle).
+///
+/// # Safety
+/// `crowd` must be a live crowd handle; `characters` an array of `count` live character
+/// handles (NULL when `count` is 0), none in use by another thread during the call.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn dfn_crowd_tick(
+    crowd: *mut dfn_crowd,
+    characters: *const *mut dfn_character,
+    count: usize,
+) -> dfn_status {
+    run("dfn_crowd_tick", || {
+        // SAFETY: the caller's contract above.
+        let c = unsafe { arg_mut(crowd, "crowd")? };
+        // SAFETY: the caller's contract above.
+        unsafe { gather(c, characters, count)? };
+        let r = c.crowd.tick(&mut c.chars);
+        c.chars.clear();
+        Ok(r?)
+    })
+}
+
+/// Add `dt` seconds to each of the `count` characters and run the ticks that became due, as
+/// `dfn_character_advance` on each (each its own clock and tick cap); stores the number of
+/// character ticks run in `*ticks_run`. Allocation-free.
+///
+/// Errors (no character changes): those of `dfn_crowd_tick`, `DFN_ERR_NULL` (`ticks_run`),
+/// `DFN_ERR_INVALID_ARG` (`dt` negative, NaN or infinite).
+///
+/// # Safety
+/// As for `dfn_crowd_tick`; `ticks_run` valid for a write.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn dfn_crowd_advance(
+    crowd: *mut dfn_crowd,
+    characters: *const *mut dfn_character,
+    count: usize,
+    dt: f64,
+    ticks_run: *mut u64,
+) -> dfn_status {
+    run("dfn_crowd_advance", || {
+        // SAFETY: the caller's contract above.
+        let (c, n) = unsafe { (arg_mut(crowd, "crowd")?, out(ticks_run, "ticks_run")?) };
+        // SAFETY: the caller's contract above.
+        unsafe { gather(c, characters, count)? };
+        let r = c.crowd.advance(&mut c.chars, dt);
+        c.chars.clear();
+        n.write(r?);
+        Ok(())
+    })
+}

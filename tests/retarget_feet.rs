@@ -331,3 +331,46 @@ fn contacts_are_checked() {
     c.feet.clear();
     assert!(bind().with_contacts(&c).is_err());
 }
+
+/// The local TRS `apply_planted` writes (what the exported animation and an engine use)
+/// compose, through the rig's own hierarchy, to the world transforms it reports: also for
+/// the IK-target feet it solves against their real parent, on every rig under test.
+#[test]
+fn written_locals_compose_to_the_reported_world() {
+    use glam::{Mat4, Quat};
+    let model = bundled_model();
+    let clips = source_clips(&model, 120);
+    for (label, asset) in rigs_under_test() {
+        let Ok(a) = asset else { continue };
+        let b = a
+            .rig(SkinSelect::Humanoid)
+            .and_then(|r| r.bind(model.skeleton(), None))
+            .and_then(|b| b.with_model_contacts(&model))
+            .unwrap_or_else(|e| panic!("{label}: {e}"));
+        let joints = b.rig().joints();
+        let mut sc = b.scratch();
+        let mut out = vec![Trs::IDENTITY; b.joint_count()];
+        let mut world = vec![Mat4::IDENTITY; b.joint_count()];
+        let mut worst = 0.0f32;
+        for t in clips.iter().flatten() {
+            b.apply_planted(&t.root, &t.joints, &t.pinned, &mut sc, &mut out, None)
+                .unwrap();
+            for &j in b.rig().order() {
+                let o = &out[j];
+                let local = Mat4::from_scale_rotation_translation(
+                    Vec3::from_array(o.scale),
+                    Quat::from_array(o.rotation),
+                    Vec3::from_array(o.translation),
+                );
+                let pre = Mat4::from_cols_array(&joints[j].parent_offset);
+                world[j] = joints[j].parent.map_or(pre, |p| world[p] * pre) * local;
+                let got = Vec3::from_array(sc.world_position(j).unwrap());
+                worst = worst.max((world[j].w_axis.truncate() - got).length() / b.root_scale());
+            }
+        }
+        assert!(
+            worst < 1e-4,
+            "{label}: locals and world differ by {worst} m (human size)"
+        );
+    }
+}

@@ -456,18 +456,11 @@ fn centred(frames: Vec<Vec<[f32; 3]>>, of: Option<&[usize]>) -> Vec<Vec<[f32; 3]
             let all: Vec<usize> = (0..f.len()).collect();
             let of = of.unwrap_or(&all);
             let n = of.len().max(1) as f32;
-            let cx = of
+            let (sx, sz) = of
                 .iter()
                 .filter_map(|&j| f.get(j))
-                .map(|p| p[0])
-                .sum::<f32>()
-                / n;
-            let cz = of
-                .iter()
-                .filter_map(|&j| f.get(j))
-                .map(|p| p[2])
-                .sum::<f32>()
-                / n;
+                .fold((0.0f32, 0.0f32), |(x, z), p| (x + p[0], z + p[2]));
+            let (cx, cz) = (sx / n, sz / n);
             f.iter().map(|p| [p[0] - cx, p[1], p[2] - cz]).collect()
         })
         .collect()

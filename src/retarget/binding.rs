@@ -876,6 +876,12 @@ impl RigBinding {
                 .transform_vector3(Vec3::new(0.0, -drop, 0.0));
             let o = &mut out[self.hips].translation;
             *o = (Vec3::from_array(*o) + t).to_array();
+            // Detached joints do not hang from the hips in the rig: solve their locals again.
+            for &j in &self.sub {
+                if let Some(d) = &self.detached[j] {
+                    self.place_detached(j, d, rotation_of(&sc.world[j]), sc, out);
+                }
+            }
         }
         for (i, leg) in f.legs.iter().enumerate() {
             let goal = goals[i];

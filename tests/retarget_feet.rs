@@ -33,7 +33,7 @@ use glam::Vec3;
 mod shared_assets;
 use shared_assets::{
     RigUnderTest, SourceTick, bundled_model, convention_rigs, procedural, shared_rigs,
-    source_clips, source_world,
+    source_clips, source_world, unreal_extras_spec,
 };
 
 /// Ticks per seed state (10 s at 30 Hz).
@@ -175,16 +175,7 @@ fn rigs_under_test() -> Vec<RigUnderTest> {
     ));
     v.push(procedural(
         "Unreal + extras, Z-up cm, root, 1.15x",
-        RigSpec {
-            names: NameStyle::Unreal,
-            arm_down_deg: 45.0,
-            extra_spine: 2,
-            forearm_twist: true,
-            z_up_armature: true,
-            root_joint: true,
-            height_scale: 1.15,
-            ..s()
-        },
+        unreal_extras_spec(),
     ));
     v.push(procedural(
         "long legs (1.25x)",

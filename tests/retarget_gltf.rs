@@ -14,7 +14,7 @@ use glam::Vec3;
 use std::sync::Arc;
 
 mod shared_assets;
-use shared_assets::{assets_dir, source_child_towards, source_world};
+use shared_assets::{assets_dir, source_child_towards, source_world, unreal_extras_spec};
 
 mod common;
 use common::seeded;
@@ -245,16 +245,7 @@ fn a_pose_and_extra_bones_follow_the_source() {
             bone_frames: false,
             ..RigSpec::default()
         },
-        RigSpec {
-            names: NameStyle::Unreal,
-            arm_down_deg: 45.0,
-            extra_spine: 2,
-            forearm_twist: true,
-            z_up_armature: true,
-            root_joint: true,
-            height_scale: 1.15,
-            ..RigSpec::default()
-        },
+        unreal_extras_spec(),
         RigSpec {
             names: NameStyle::Rigify,
             extra_spine: 1,

@@ -25,7 +25,7 @@ use glam::{Mat3, Mat4, Quat, Vec3};
 mod shared_assets;
 use shared_assets::{
     RigUnderTest, SourceTick, assets_dir, bundled_model, convention_rigs, procedural, shared_rigs,
-    source_child_towards, source_clips, source_world,
+    source_child_towards, source_clips, source_world, unreal_extras_spec,
 };
 
 /// Ticks per seed state (10 s at 30 Hz).
@@ -235,16 +235,7 @@ fn rigs_under_test() -> Vec<RigUnderTest> {
     }
     v.push(procedural(
         "Unreal + extras, Z-up cm, root",
-        RigSpec {
-            names: NameStyle::Unreal,
-            arm_down_deg: 45.0,
-            extra_spine: 2,
-            forearm_twist: true,
-            z_up_armature: true,
-            root_joint: true,
-            height_scale: 1.15,
-            ..s()
-        },
+        unreal_extras_spec(),
     ));
     // Failure modes of a pelvis aligned from the thighs alone.
     v.push(procedural(

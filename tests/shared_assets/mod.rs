@@ -198,3 +198,18 @@ pub fn convention_rigs() -> Vec<RigUnderTest> {
         ),
     ]
 }
+
+/// The Unreal-named test rig with every extra: A-pose, two extra spine joints, forearm twist
+/// joints, a Z-up centimetre armature, a ground root joint, 1.15x size.
+pub fn unreal_extras_spec() -> dfn_io::rigs::RigSpec {
+    dfn_io::rigs::RigSpec {
+        names: dfn_io::rigs::NameStyle::Unreal,
+        arm_down_deg: 45.0,
+        extra_spine: 2,
+        forearm_twist: true,
+        z_up_armature: true,
+        root_joint: true,
+        height_scale: 1.15,
+        ..Default::default()
+    }
+}

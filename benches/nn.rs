@@ -1,7 +1,7 @@
 //! Benchmarks of the dense kernels in `dfn::nn` at the shapes the DFN runtime uses.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use dfn::nn::{GruCell, Linear};
+use dfn::nn::{GruCell, Linear, Precision};
 use std::hint::black_box;
 
 /// Deterministic pseudo-random parameters in `[-0.1, 0.1)`.
@@ -23,6 +23,7 @@ fn linear(input: usize, output: usize) -> (Linear, Vec<f32>) {
         output,
         weight: 0,
         bias: output * input,
+        precision: Precision::F32,
     };
     (layer, params(output * input + output))
 }
@@ -68,6 +69,8 @@ fn bench_gru(c: &mut Criterion) {
         weight_hh: g * input,
         bias_ih: g * input + g * hidden,
         bias_hh: g * input + g * hidden + g,
+        precision_ih: Precision::F32,
+        precision_hh: Precision::F32,
     };
     let p = params(g * input + g * hidden + 2 * g);
     for batch in [1, 8] {

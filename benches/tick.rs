@@ -159,6 +159,42 @@ fn bench_isa(c: &mut Criterion) {
     isa::set_active(Isa::detected());
 }
 
+/// The bundled model's file (its real weights), from the source tree.
+fn bundled_bytes() -> Vec<u8> {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/models/dfn-control.dfn");
+    std::fs::read(path).expect("assets/models/dfn-control.dfn")
+}
+
+/// The bundled model with its weight matrices stored as `dtype`.
+fn bundled(dtype: dfn::model::Dtype) -> Arc<dfn::Model> {
+    let file = dfn::model::ModelFile::from_bytes(&bundled_bytes()).unwrap();
+    let bytes = file.to_bytes_with_weights(&file.manifest, dtype).unwrap();
+    Arc::new(dfn::Model::from_bytes(&bytes).unwrap())
+}
+
+/// The bundled model's tick (an undirected character) with f32 and with bf16 weights, with
+/// the kernels of each instruction set, side by side in one run.
+fn bench_precision(c: &mut Criterion) {
+    use dfn::model::Dtype;
+    use dfn::nn::isa::{self, Isa};
+    let mut g = c.benchmark_group("tick by precision (bundled model)");
+    for dtype in [Dtype::F32, Dtype::Bf16] {
+        let model = bundled(dtype);
+        for set in Isa::ALL.into_iter().filter(|i| i.is_supported()) {
+            assert!(isa::set_active(set));
+            let mut ch = Character::new(model.clone(), &seeded(0, 1)).unwrap();
+            g.bench_function(format!("{} {}", dtype.name(), set.name()), |b| {
+                b.iter(|| {
+                    ch.tick();
+                    black_box(ch.pose());
+                })
+            });
+        }
+    }
+    g.finish();
+    isa::set_active(Isa::detected());
+}
+
 /// N characters ticked one by one against the same N ticked by a `Crowd` (each weight row read
 /// once per layer for the batch), side by side.
 fn bench_crowd(c: &mut Criterion) {
@@ -187,5 +223,12 @@ fn bench_crowd(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, bench_tick, bench_isa, bench_crowd, bench_retarget);
+criterion_group!(
+    benches,
+    bench_tick,
+    bench_isa,
+    bench_precision,
+    bench_crowd,
+    bench_retarget
+);
 criterion_main!(benches);

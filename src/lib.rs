@@ -73,6 +73,7 @@ pub use error::Error;
 #[cfg(feature = "internals")]
 pub use stream::foot_lock;
 pub use stream::{
-    Character, CharacterOptions, Control, Crowd, DEFAULT_MAX_TICKS_PER_ADVANCE, MAX_CROWD,
-    MAX_PREFIX_FRAMES, Start, Steering, TRACKING_GAIN, TRACKING_LIMIT, Transform,
+    Budget, BudgetReport, Character, CharacterOptions, Control, Crowd,
+    DEFAULT_MAX_TICKS_PER_ADVANCE, MAX_CROWD, MAX_PREFIX_FRAMES, Start, Steering, TRACKING_GAIN,
+    TRACKING_LIMIT, Transform,
 };

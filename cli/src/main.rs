@@ -1,6 +1,7 @@
 //! `dfn`: inspect models and generate motion from the command line.
 
 mod bundled;
+mod convert;
 mod data_cmd;
 mod eval_cmd;
 
@@ -44,6 +45,9 @@ enum Command {
     /// velocity, turn or a path) and write it as BVH on the canonical skeleton, or retarget it
     /// onto a glTF rig (--rig) and write the rig with the animation as GLB.
     Generate(Box<generate::GenerateArgs>),
+    /// Rewrite a model with its weight matrices stored as bf16 (half the bytes a tick reads)
+    /// or f32.
+    Convert(convert::ConvertArgs),
     /// Write the project's procedural mannequin (canonical skeleton, a box per bone, skinned)
     /// as GLB; the bundled copy is assets/mannequin.glb.
     Mannequin(generate::MannequinArgs),
@@ -78,6 +82,14 @@ fn inspect(path: Option<&std::path::Path>) -> Result<String, String> {
         d.joints, d.feature, d.z_pose, d.z_vel, d.m, d.h_layers, d.h, d.s, d.f, d.horizon
     );
     _ = writeln!(o, "parameters   {}", m.parameter_count());
+    _ = writeln!(
+        o,
+        "weights      {}, {} B of weight matrices",
+        m.file()
+            .weight_dtype()
+            .map_or("mixed f32 and bf16", |d| d.name()),
+        convert::weight_bytes(m.file())
+    );
     _ = writeln!(o, "tensors      {}", man.tensors.len());
     _ = writeln!(o, "flops/tick   {}", m.flops_per_tick());
     let net = m.networks();
@@ -223,6 +235,7 @@ fn main() -> ExitCode {
         Command::Train(a) => train_cmd::run(a),
         Command::Generate(args) => generate::generate(*args),
         Command::Mannequin(args) => generate::mannequin(args),
+        Command::Convert(a) => convert::run(a),
         Command::Fixture { seed, control, out } => {
             let d = dfn::fixture::dfn_default_dims();
             let h = dfn::fixture::Hidden::dfn_default();

@@ -111,6 +111,13 @@ impl Model {
                     found: e.shape.clone(),
                 });
             }
+            if e.dtype != crate::model::Dtype::F32 {
+                return Err(ModelError::Invalid(format!(
+                    "seed state tensor {} is stored as {}, it must be f32",
+                    s.tensor,
+                    e.dtype.name()
+                )));
+            }
             seeds.push(e.offset);
         }
         Ok(Model {

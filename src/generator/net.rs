@@ -4,8 +4,8 @@
 //! ... each with `.weight` `[out, in]` and `.bias` `[out]`; a GRU cell called `NET` has
 //! `NET.weight_ih` `[3H, in]`, `NET.weight_hh` `[3H, H]`, `NET.bias_ih` and `NET.bias_hh` `[3H]`.
 
-use crate::model::{Dims, ModelError, ModelFile};
-use crate::nn::{GruCell, Linear, Mlp};
+use crate::model::{Dims, Dtype, ModelError, ModelFile};
+use crate::nn::{GruCell, Linear, Mlp, Precision};
 use std::ops::Range;
 
 /// Caps on every architecture dimension (sanity limits for hostile files).
@@ -44,15 +44,41 @@ pub struct Networks {
     pub norm_std: Range<usize>,
 }
 
-fn shape_of(file: &ModelFile, name: &str) -> Result<(Vec<usize>, usize), ModelError> {
+/// Shape, offset and storage of tensor `name`.
+fn shape_of(file: &ModelFile, name: &str) -> Result<(Vec<usize>, usize, Dtype), ModelError> {
     let e = file
         .entry(name)
         .ok_or_else(|| ModelError::MissingTensor(name.to_string()))?;
-    Ok((e.shape.clone(), e.offset))
+    Ok((e.shape.clone(), e.offset, e.dtype))
 }
 
+/// The precision of a weight matrix stored as `dtype`.
+fn precision(dtype: Dtype) -> Precision {
+    match dtype {
+        Dtype::F32 => Precision::F32,
+        Dtype::Bf16 => Precision::Bf16,
+    }
+}
+
+/// The offset of f32 tensor `name` of shape `expected` (only weight matrices may be bf16).
 fn expect(file: &ModelFile, name: &str, expected: &[usize]) -> Result<usize, ModelError> {
-    let (shape, offset) = shape_of(file, name)?;
+    let (offset, dtype) = expect_weight(file, name, expected)?;
+    if dtype != Dtype::F32 {
+        return Err(ModelError::Invalid(format!(
+            "tensor {name} is stored as {}: only weight matrices may be, it must be f32",
+            dtype.name()
+        )));
+    }
+    Ok(offset)
+}
+
+/// The offset and storage of tensor `name` of shape `expected`.
+fn expect_weight(
+    file: &ModelFile,
+    name: &str,
+    expected: &[usize],
+) -> Result<(usize, Dtype), ModelError> {
+    let (shape, offset, dtype) = shape_of(file, name)?;
     if shape != expected {
         return Err(ModelError::ShapeMismatch {
             tensor: name.to_string(),
@@ -60,7 +86,7 @@ fn expect(file: &ModelFile, name: &str, expected: &[usize]) -> Result<usize, Mod
             found: shape,
         });
     }
-    Ok(offset)
+    Ok((offset, dtype))
 }
 
 fn mlp(
@@ -83,7 +109,7 @@ fn mlp(
             )));
         }
         let wname = format!("{net}.{i}.weight");
-        let (shape, weight) = shape_of(file, &wname)?;
+        let (shape, weight, dtype) = shape_of(file, &wname)?;
         if shape.len() != 2 || shape[1] != width || shape[0] == 0 || shape[0] > MAX_DIM {
             let out = shape.first().copied().unwrap_or(0).clamp(1, MAX_DIM);
             return Err(ModelError::ShapeMismatch {
@@ -99,6 +125,7 @@ fn mlp(
             output: out,
             weight,
             bias,
+            precision: precision(dtype),
         });
         width = out;
     }
@@ -117,13 +144,17 @@ fn mlp(
 }
 
 fn gru(file: &ModelFile, net: &str, input: usize, hidden: usize) -> Result<GruCell, ModelError> {
+    let (weight_ih, ih) = expect_weight(file, &format!("{net}.weight_ih"), &[3 * hidden, input])?;
+    let (weight_hh, hh) = expect_weight(file, &format!("{net}.weight_hh"), &[3 * hidden, hidden])?;
     Ok(GruCell {
         input,
         hidden,
-        weight_ih: expect(file, &format!("{net}.weight_ih"), &[3 * hidden, input])?,
-        weight_hh: expect(file, &format!("{net}.weight_hh"), &[3 * hidden, hidden])?,
+        weight_ih,
+        weight_hh,
         bias_ih: expect(file, &format!("{net}.bias_ih"), &[3 * hidden])?,
         bias_hh: expect(file, &format!("{net}.bias_hh"), &[3 * hidden])?,
+        precision_ih: precision(ih),
+        precision_hh: precision(hh),
     })
 }
 

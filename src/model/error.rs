@@ -23,7 +23,7 @@ pub enum ModelError {
     UnsupportedVersion {
         /// Version found in the file.
         found: u32,
-        /// Version this runtime reads.
+        /// The newest version this runtime reads (it reads every version from 1 on).
         supported: u32,
     },
     /// The stored checksum does not match the content (corruption).
@@ -76,7 +76,7 @@ impl fmt::Display for ModelError {
             ModelError::BadMagic => write!(f, "not a dfn model file (bad magic)"),
             ModelError::UnsupportedVersion { found, supported } => write!(
                 f,
-                "model format version {found} is not supported (this runtime reads version {supported})"
+                "model format version {found} is not supported (this runtime reads versions 1 to {supported})"
             ),
             ModelError::ChecksumMismatch { stored, computed } => write!(
                 f,

@@ -44,6 +44,40 @@ impl Dims {
     }
 }
 
+/// How a tensor's values are stored in the blob.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Dtype {
+    /// IEEE-754 binary32, little-endian: 4 bytes a value.
+    #[default]
+    F32,
+    /// bfloat16 (the upper 16 bits of a binary32), little-endian: 2 bytes a value, two values
+    /// a 4-byte blob word (the first in the low half). Widening to f32 is exact. Only linear
+    /// weight matrices may be stored so (format version 2).
+    Bf16,
+}
+
+impl Dtype {
+    /// Blob words (4 bytes each) that `values` values of this type occupy.
+    pub fn words(self, values: usize) -> usize {
+        match self {
+            Dtype::F32 => values,
+            Dtype::Bf16 => values.div_ceil(2),
+        }
+    }
+
+    /// Short lower-case name (`"f32"`, `"bf16"`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Dtype::F32 => "f32",
+            Dtype::Bf16 => "bf16",
+        }
+    }
+}
+
+fn is_f32(d: &Dtype) -> bool {
+    *d == Dtype::F32
+}
+
 /// One tensor in the blob.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct TensorEntry {
@@ -51,8 +85,24 @@ pub struct TensorEntry {
     pub name: String,
     /// Shape, row-major; a linear weight is `[out, in]`.
     pub shape: Vec<usize>,
-    /// Offset from the start of the blob, in f32 elements (a multiple of 16: 64 bytes).
+    /// Offset from the start of the blob, in 4-byte words (one f32 or two bf16 values; a
+    /// multiple of 16: 64 bytes).
     pub offset: usize,
+    /// How the values are stored (absent in the manifest: f32).
+    #[serde(default, skip_serializing_if = "is_f32")]
+    pub dtype: Dtype,
+}
+
+impl TensorEntry {
+    /// Number of values (the product of the shape; saturating).
+    pub fn numel(&self) -> usize {
+        self.shape.iter().fold(1usize, |a, &d| a.saturating_mul(d))
+    }
+
+    /// Blob words the values occupy.
+    pub fn words(&self) -> usize {
+        self.dtype.words(self.numel())
+    }
 }
 
 /// A named starting state: the dynamics GRU state after priming on a training clip.

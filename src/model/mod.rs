@@ -12,7 +12,7 @@
 //! | 32 | 8 | blob length in bytes (`u64`, multiple of 4) |
 //! | 40 | manifest length | RON [`Manifest`] (UTF-8) |
 //! | ... | | zero padding up to the blob offset |
-//! | blob offset | blob length | f32 little-endian tensor data |
+//! | blob offset | blob length | tensor data: little-endian f32 (bf16 for some weights) |
 //! | end - 8 | 8 | FNV-1a 64 checksum of every preceding byte |
 //!
 //! This module is a container: it checks the header, checksum, manifest syntax, tensor table
@@ -26,8 +26,8 @@ mod writer;
 
 pub use error::ModelError;
 pub use manifest::{
-    ControlSpec, Dims, FacingJoints, FootContact, FootContacts, MAX_FEET, Manifest, Provenance,
-    Sampling, SeedStateEntry, StyleInfo, TensorEntry,
+    ControlSpec, Dims, Dtype, FacingJoints, FootContact, FootContacts, MAX_FEET, Manifest,
+    Provenance, Sampling, SeedStateEntry, StyleInfo, TensorEntry,
 };
 #[cfg(feature = "write")]
 pub use writer::ModelWriter;
@@ -36,8 +36,12 @@ use writer::ModelWriter;
 
 /// First 8 bytes of every model file.
 pub const MAGIC: [u8; 8] = *b"DFNMODEL";
-/// The format version this runtime reads and writes.
-pub const FORMAT_VERSION: u32 = 1;
+/// The newest format version this runtime reads and writes. Version 2 adds bf16 weight
+/// matrices ([`Dtype::Bf16`]); the writer writes version 1 when every tensor is f32, so such
+/// files stay readable by runtimes that read version 1 only.
+pub const FORMAT_VERSION: u32 = 2;
+/// The oldest format version this runtime reads.
+pub const MIN_FORMAT_VERSION: u32 = 1;
 /// Size of the fixed header.
 pub const HEADER_LEN: usize = 40;
 /// Alignment of the blob in the file, in bytes.
@@ -60,6 +64,32 @@ pub fn checksum(bytes: &[u8]) -> u64 {
         h = h.wrapping_mul(0x0000_0100_0000_01b3);
     }
     h
+}
+
+/// The f32 value of a bf16 `bits` (exact: the bits become the upper half).
+#[inline(always)]
+pub fn bf16_to_f32(bits: u16) -> f32 {
+    f32::from_bits((bits as u32) << 16)
+}
+
+/// The bf16 nearest to `x` (ties to even), as bits. Values beyond bf16's range round to
+/// infinity; a NaN stays a NaN.
+pub fn f32_to_bf16(x: f32) -> u16 {
+    let b = x.to_bits();
+    if x.is_nan() {
+        return ((b >> 16) | 0x40) as u16;
+    }
+    let round = 0x7fff + ((b >> 16) & 1);
+    (b.wrapping_add(round) >> 16) as u16
+}
+
+/// Whether `e` is a weight matrix by the format's naming (`NET.L.weight`, `NET.weight_ih`,
+/// `NET.weight_hh`, two dimensions): the tensors that may be stored as bf16.
+pub fn is_weight_matrix(e: &TensorEntry) -> bool {
+    e.shape.len() == 2
+        && [".weight", ".weight_ih", ".weight_hh"]
+            .iter()
+            .any(|s| e.name.ends_with(s))
 }
 
 /// A parsed and container-validated model file: manifest plus tensor values.
@@ -151,7 +181,7 @@ impl ModelFile {
             });
         }
         let version = read_u32(bytes, 8);
-        if version != FORMAT_VERSION {
+        if !(MIN_FORMAT_VERSION..=FORMAT_VERSION).contains(&version) {
             return Err(ModelError::UnsupportedVersion {
                 found: version,
                 supported: FORMAT_VERSION,
@@ -189,6 +219,15 @@ impl ModelFile {
             .map_err(|e| ModelError::Manifest(format!("not UTF-8: {e}")))?;
         let manifest: Manifest =
             ron::from_str(text).map_err(|e| ModelError::Manifest(e.to_string()))?;
+        if version < 2
+            && let Some(t) = manifest.tensors.iter().find(|t| t.dtype != Dtype::F32)
+        {
+            return Err(ModelError::Layout(format!(
+                "tensor {:?} is {} in a format version {version} file (bf16 needs version 2)",
+                t.name,
+                t.dtype.name()
+            )));
+        }
         let blob = &bytes[blob_offset as usize..(blob_offset + blob_len) as usize];
         // The blob is little-endian f32; on little-endian hosts bytemuck copies it as is (into an
         // aligned Vec, since the input slice need not be 4-byte aligned).
@@ -199,8 +238,19 @@ impl ModelFile {
             .chunks_exact(4)
             .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
             .collect();
-        let file = ModelFile { manifest, data };
+        #[allow(unused_mut)]
+        let mut file = ModelFile { manifest, data };
         file.validate_tensor_table()?;
+        // A bf16 tensor's words are read as pairs of u16 in memory order (`bf16_bits`): on a
+        // big-endian host, swap the halves of each word so that the first value comes first.
+        #[cfg(not(target_endian = "little"))]
+        for e in &file.manifest.tensors {
+            if e.dtype == Dtype::Bf16 {
+                for w in &mut file.data[e.offset..e.offset + e.words()] {
+                    *w = f32::from_bits(w.to_bits().rotate_left(16));
+                }
+            }
+        }
         Ok(file)
     }
 
@@ -223,12 +273,16 @@ impl ModelFile {
                 })?;
             let end = t
                 .offset
-                .checked_add(numel)
+                .checked_add(t.dtype.words(numel))
                 .filter(|&e| e <= total)
                 .ok_or_else(|| {
                     ModelError::Layout(format!(
-                        "tensor {:?} (offset {}, {} values) runs past the blob ({} values)",
-                        t.name, t.offset, numel, total
+                        "tensor {:?} (offset {}, {} {} values) runs past the blob ({} words)",
+                        t.name,
+                        t.offset,
+                        numel,
+                        t.dtype.name(),
+                        total
                     ))
                 })?;
             spans.push((t.offset, end, &t.name));
@@ -242,10 +296,20 @@ impl ModelFile {
                 )));
             }
         }
-        for (start, end, name) in spans {
-            if let Some(i) = self.data[start..end].iter().position(|v| !v.is_finite()) {
+        for t in &self.manifest.tensors {
+            let words = &self.data[t.offset..t.offset + t.words()];
+            let bad = match t.dtype {
+                Dtype::F32 => words.iter().position(|v| !v.is_finite()),
+                // Each word holds two values, the first in the low half (little-endian file
+                // order; the halves are swapped for big-endian hosts after this check).
+                Dtype::Bf16 => (0..t.numel()).position(|i| {
+                    let half = (words[i / 2].to_bits() >> (16 * (i % 2))) as u16;
+                    !bf16_to_f32(half).is_finite()
+                }),
+            };
+            if let Some(i) = bad {
                 return Err(ModelError::NonFinite {
-                    tensor: name.to_string(),
+                    tensor: t.name.clone(),
                     index: i,
                 });
             }
@@ -258,11 +322,32 @@ impl ModelFile {
         self.manifest.tensors.iter().find(|t| t.name == name)
     }
 
-    /// The values of tensor `name` (validated to lie inside the blob).
+    /// The values of tensor `name` if it is stored as f32 (validated to lie inside the blob);
+    /// `None` for a missing or bf16 tensor (see [`values`](Self::values)).
     pub fn tensor(&self, name: &str) -> Option<&[f32]> {
-        let e = self.entry(name)?;
-        let n: usize = e.shape.iter().product();
-        self.data.get(e.offset..e.offset + n)
+        let e = self.entry(name).filter(|e| e.dtype == Dtype::F32)?;
+        self.data.get(e.offset..e.offset + e.numel())
+    }
+
+    /// The bf16 values of tensor `name` if it is stored as bf16.
+    pub fn bf16_bits(&self, name: &str) -> Option<&[u16]> {
+        let e = self.entry(name).filter(|e| e.dtype == Dtype::Bf16)?;
+        let words = self.data.get(e.offset..e.offset + e.words())?;
+        bytemuck::cast_slice::<f32, u16>(words).get(..e.numel())
+    }
+
+    /// The values of tensor `name` as f32 whatever its storage (bf16 widened exactly); an
+    /// allocation, for tools.
+    pub fn values(&self, name: &str) -> Option<Vec<f32>> {
+        match self.entry(name)?.dtype {
+            Dtype::F32 => self.tensor(name).map(<[f32]>::to_vec),
+            Dtype::Bf16 => Some(
+                self.bf16_bits(name)?
+                    .iter()
+                    .map(|&b| bf16_to_f32(b))
+                    .collect(),
+            ),
+        }
     }
 
     /// This file's tensors serialised with another manifest (its tensor table is rebuilt):
@@ -270,14 +355,64 @@ impl ModelFile {
     pub fn to_bytes_with(&self, manifest: &Manifest) -> Vec<u8> {
         let mut w = ModelWriter::new();
         for e in &self.manifest.tensors {
-            let n: usize = e.shape.iter().product();
-            w.add(
-                &e.name,
-                &e.shape,
-                self.data[e.offset..e.offset + n].to_vec(),
-            );
+            match e.dtype {
+                Dtype::F32 => w.add(
+                    &e.name,
+                    &e.shape,
+                    self.data[e.offset..][..e.numel()].to_vec(),
+                ),
+                Dtype::Bf16 => {
+                    let bits = self.bf16_bits(&e.name).unwrap_or_default().to_vec();
+                    w.add_bf16_bits(&e.name, &e.shape, bits)
+                }
+            };
         }
         w.to_bytes(manifest)
+    }
+
+    /// This file with every weight matrix ([`is_weight_matrix`]) stored as `dtype` (bf16: each
+    /// value rounded to the nearest bf16, ties to even; f32: widened exactly) and everything
+    /// else unchanged, serialised with `manifest` (its tensor table is rebuilt). Fails with
+    /// [`ModelError::NonFinite`] if a weight rounds beyond bf16's range.
+    pub fn to_bytes_with_weights(
+        &self,
+        manifest: &Manifest,
+        dtype: Dtype,
+    ) -> Result<Vec<u8>, ModelError> {
+        let mut w = ModelWriter::new();
+        for e in &self.manifest.tensors {
+            let values = self.values(&e.name).unwrap_or_default();
+            match (is_weight_matrix(e), dtype) {
+                (true, Dtype::Bf16) => {
+                    let bits: Vec<u16> = values.iter().map(|&x| f32_to_bf16(x)).collect();
+                    if let Some(i) = bits.iter().position(|&b| !bf16_to_f32(b).is_finite()) {
+                        return Err(ModelError::NonFinite {
+                            tensor: e.name.clone(),
+                            index: i,
+                        });
+                    }
+                    w.add_bf16_bits(&e.name, &e.shape, bits)
+                }
+                (true, Dtype::F32) => w.add(&e.name, &e.shape, values),
+                (false, _) => match e.dtype {
+                    Dtype::F32 => w.add(&e.name, &e.shape, values),
+                    Dtype::Bf16 => w.add_bf16_bits(
+                        &e.name,
+                        &e.shape,
+                        self.bf16_bits(&e.name).unwrap_or_default().to_vec(),
+                    ),
+                },
+            };
+        }
+        Ok(w.to_bytes(manifest))
+    }
+
+    /// The storage of the file's weight matrices: `Some` when they all share one, `None` for
+    /// a mix (or a file without any).
+    pub fn weight_dtype(&self) -> Option<Dtype> {
+        let mut it = self.manifest.tensors.iter().filter(|e| is_weight_matrix(e));
+        let first = it.next()?.dtype;
+        it.all(|e| e.dtype == first).then_some(first)
     }
 
     /// Total number of parameters (floats) in the tensor table.

@@ -1,7 +1,10 @@
 //! Writing model files (used by the trainer and by test fixtures).
 #![cfg_attr(not(feature = "write"), allow(dead_code))]
 
-use super::{BLOB_ALIGN, FORMAT_VERSION, HEADER_LEN, MAGIC, Manifest, TensorEntry, checksum};
+use super::{
+    BLOB_ALIGN, Dtype, FORMAT_VERSION, HEADER_LEN, MAGIC, MIN_FORMAT_VERSION, Manifest,
+    TensorEntry, checksum, f32_to_bf16,
+};
 
 /// Collects tensors and writes a complete model file.
 ///
@@ -13,8 +16,16 @@ use super::{BLOB_ALIGN, FORMAT_VERSION, HEADER_LEN, MAGIC, Manifest, TensorEntry
 /// ```
 #[derive(Clone, Debug, Default)]
 pub struct ModelWriter {
-    tensors: Vec<(TensorEntry, Vec<f32>)>,
+    tensors: Vec<(TensorEntry, Values)>,
+    /// Blob length so far, in 4-byte words.
     len: usize,
+}
+
+/// A tensor's values as they will be stored.
+#[derive(Clone, Debug)]
+enum Values {
+    F32(Vec<f32>),
+    Bf16(Vec<u16>),
 }
 
 impl ModelWriter {
@@ -26,20 +37,36 @@ impl ModelWriter {
     /// Add a tensor. Each tensor starts on a 64-byte boundary of the blob. Panics if the value
     /// count does not match the shape (a programming error of the writer's caller).
     pub fn add(&mut self, name: &str, shape: &[usize], values: Vec<f32>) -> &mut Self {
+        self.push(name, shape, values.len(), Values::F32(values))
+    }
+
+    /// Add a tensor stored as bf16, each value rounded to the nearest bf16 (ties to even);
+    /// the file becomes format version 2. Panics like [`add`](Self::add).
+    pub fn add_bf16(&mut self, name: &str, shape: &[usize], values: &[f32]) -> &mut Self {
+        let bits = values.iter().map(|&x| f32_to_bf16(x)).collect();
+        self.add_bf16_bits(name, shape, bits)
+    }
+
+    /// Add a tensor of bf16 values given as bits. Panics like [`add`](Self::add).
+    pub fn add_bf16_bits(&mut self, name: &str, shape: &[usize], bits: Vec<u16>) -> &mut Self {
+        self.push(name, shape, bits.len(), Values::Bf16(bits))
+    }
+
+    fn push(&mut self, name: &str, shape: &[usize], count: usize, values: Values) -> &mut Self {
         let n: usize = shape.iter().product();
-        assert_eq!(
-            n,
-            values.len(),
-            "tensor {name}: shape {shape:?} vs {} values",
-            values.len()
-        );
+        assert_eq!(n, count, "tensor {name}: shape {shape:?} vs {count} values");
+        let dtype = match values {
+            Values::F32(_) => Dtype::F32,
+            Values::Bf16(_) => Dtype::Bf16,
+        };
         let offset = self.len.div_ceil(16) * 16;
-        self.len = offset + n;
+        self.len = offset + dtype.words(n);
         self.tensors.push((
             TensorEntry {
                 name: name.to_string(),
                 shape: shape.to_vec(),
                 offset,
+                dtype,
             },
             values,
         ));
@@ -61,7 +88,15 @@ impl ModelWriter {
         let blob_len = self.len * 4;
         let mut out = Vec::with_capacity(blob_offset + blob_len + 8);
         out.extend_from_slice(&MAGIC);
-        out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+        // Version 1 unless a tensor needs version 2 (bf16), so f32 files stay readable by
+        // runtimes that read version 1 only.
+        let bf16 = self.tensors.iter().any(|(e, _)| e.dtype != Dtype::F32);
+        let version = if bf16 {
+            FORMAT_VERSION
+        } else {
+            MIN_FORMAT_VERSION
+        };
+        out.extend_from_slice(&version.to_le_bytes());
         out.extend_from_slice(&0u32.to_le_bytes());
         out.extend_from_slice(&(text.len() as u64).to_le_bytes());
         out.extend_from_slice(&(blob_offset as u64).to_le_bytes());
@@ -70,8 +105,13 @@ impl ModelWriter {
         out.resize(blob_offset, 0);
         for (e, v) in &self.tensors {
             out.resize(blob_offset + e.offset * 4, 0);
-            for x in v {
-                out.extend_from_slice(&x.to_le_bytes());
+            match v {
+                Values::F32(v) => v
+                    .iter()
+                    .for_each(|x| out.extend_from_slice(&x.to_le_bytes())),
+                Values::Bf16(v) => v
+                    .iter()
+                    .for_each(|x| out.extend_from_slice(&x.to_le_bytes())),
             }
         }
         out.resize(blob_offset + blob_len, 0);

@@ -22,20 +22,51 @@
 /// Number of independent accumulator lanes of [`dot`].
 pub const LANES: usize = 16;
 
+/// A stored weight: an f32, or a bf16 widened exactly to f32 (`model::Dtype`). On x86-64 each
+/// type also has its AVX2 loops (`nn::avx2`).
+pub(crate) trait Weight: Copy + ArchRows {
+    /// The weight's f32 value.
+    fn widen(self) -> f32;
+}
+
+#[cfg(target_arch = "x86_64")]
+use super::avx2::Rows as ArchRows;
+
+/// Nothing beyond the portable loops on this architecture.
+#[cfg(not(target_arch = "x86_64"))]
+pub(crate) trait ArchRows {}
+#[cfg(not(target_arch = "x86_64"))]
+impl<T> ArchRows for T {}
+
+impl Weight for f32 {
+    #[inline(always)]
+    fn widen(self) -> f32 {
+        self
+    }
+}
+
+/// bf16 bits: the upper half of an f32, so widening is a shift and exact.
+impl Weight for u16 {
+    #[inline(always)]
+    fn widen(self) -> f32 {
+        f32::from_bits((self as u32) << 16)
+    }
+}
+
 /// Accumulates one chunk of `LANES` products into the lanes.
 #[inline(always)]
-fn mac(acc: &mut [f32; LANES], a: &[f32; LANES], b: &[f32; LANES]) {
+fn mac<W: Weight>(acc: &mut [f32; LANES], a: &[W; LANES], b: &[f32; LANES]) {
     for i in 0..LANES {
-        acc[i] += a[i] * b[i];
+        acc[i] += a[i].widen() * b[i];
     }
 }
 
 /// Step 2 and 3 of the module-level order: sequential tail into lane 0, then the lane tree.
 #[inline(always)]
-fn finish(mut acc: [f32; LANES], a_tail: &[f32], b_tail: &[f32]) -> f32 {
+pub(crate) fn finish<W: Weight>(mut acc: [f32; LANES], a_tail: &[W], b_tail: &[f32]) -> f32 {
     let mut t = 0.0f32;
     for (x, y) in a_tail.iter().zip(b_tail) {
-        t += x * y;
+        t += x.widen() * y;
     }
     acc[0] += t;
     let mut width = LANES;
@@ -60,6 +91,13 @@ fn finish(mut acc: [f32; LANES], a_tail: &[f32], b_tail: &[f32]) -> f32 {
 /// their registers.
 #[inline(always)]
 pub fn dot(a: &[f32], b: &[f32]) -> f32 {
+    dot_weights(a, b)
+}
+
+/// [`dot`] of stored weights `a` (f32, or bf16 widened exactly) with `b`: the same order, so
+/// bf16 weights give the bits of `dot` on their widened values.
+#[inline(always)]
+pub(crate) fn dot_weights<W: Weight>(a: &[W], b: &[f32]) -> f32 {
     debug_assert_eq!(a.len(), b.len(), "dot: length mismatch");
     let (ca, ta) = a.as_chunks::<LANES>();
     let (cb, tb) = b.as_chunks::<LANES>();

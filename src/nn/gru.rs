@@ -1,7 +1,7 @@
 //! GRU cell (PyTorch `nn.GRUCell` semantics).
 
 use super::activation::{sigmoid, tanh};
-use super::linear::Linear;
+use super::linear::{Linear, Precision};
 
 /// GRU cell with PyTorch gate order (r, z, n) and formulas:
 ///
@@ -35,6 +35,10 @@ pub struct GruCell {
     pub bias_ih: usize,
     /// Offset of `bias_hh`, `3 * hidden` floats.
     pub bias_hh: usize,
+    /// How `weight_ih` is stored.
+    pub precision_ih: Precision,
+    /// How `weight_hh` is stored.
+    pub precision_hh: Precision,
 }
 
 impl GruCell {
@@ -45,6 +49,7 @@ impl GruCell {
             output: 3 * self.hidden,
             weight: self.weight_ih,
             bias: self.bias_ih,
+            precision: self.precision_ih,
         }
     }
 
@@ -55,6 +60,7 @@ impl GruCell {
             output: 3 * self.hidden,
             weight: self.weight_hh,
             bias: self.bias_hh,
+            precision: self.precision_hh,
         }
     }
 
@@ -185,6 +191,8 @@ mod tests {
             weight_hh,
             bias_ih,
             bias_hh,
+            precision_ih: Precision::F32,
+            precision_hh: Precision::F32,
         }
     }
 
@@ -284,6 +292,8 @@ mod tests {
             weight_hh: 0,
             bias_ih: 0,
             bias_hh: 0,
+            precision_ih: Precision::F32,
+            precision_hh: Precision::F32,
         };
         assert_eq!(cell.scratch_len(1), 6 * 128);
         assert_eq!(cell.scratch_len(3), 3 * 6 * 128);

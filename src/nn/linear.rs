@@ -1,14 +1,39 @@
 //! Dense layers `y = W x + b` over a shared parameter slice.
 
-use super::dot::dot;
+use super::dot::Weight;
 use super::isa::{self, Isa};
+
+/// How a layer's weight matrix is stored in the parameter slice.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Precision {
+    /// One f32 a weight.
+    #[default]
+    F32,
+    /// One bf16 a weight (the upper half of an f32), two a parameter word, the first in its
+    /// low half (in memory order: the slice's words reinterpreted as `u16`). Widened exactly to
+    /// f32 in the kernel, which then sums in [`dot`](super::dot)'s order: the result equals the
+    /// f32 layer of the widened weights bit for bit. Half the bytes to stream per tick.
+    Bf16,
+}
+
+impl Precision {
+    /// Parameter words (f32 slots) that `n` weights take.
+    pub fn words(self, n: usize) -> usize {
+        match self {
+            Precision::F32 => n,
+            Precision::Bf16 => n.div_ceil(2),
+        }
+    }
+}
 
 /// A dense layer y = W x + b, W row-major `[output][input]` (PyTorch layout), stored in a shared
 /// parameter slice.
 ///
 /// The layer owns no numbers: `weight` and `bias` are offsets (in floats) into the model's
-/// parameter slice, which every method takes as `params`. `W[o][i]` is
-/// `params[weight + o * input + i]` and `b[o]` is `params[bias + o]`; offsets need no alignment.
+/// parameter slice, which every method takes as `params`. With f32 weights `W[o][i]` is
+/// `params[weight + o * input + i]`; with bf16 weights ([`Precision::Bf16`]) it is the bf16 at
+/// index `o * input + i` of the words from `params[weight]` on. `b[o]` is `params[bias + o]`
+/// (always f32); offsets need no alignment.
 ///
 /// Preconditions of every method (validated once by the model loader, see [`Linear::fits_in`];
 /// re-checked only with `debug_assert!`): the layer fits in `params`, and the buffers have the
@@ -23,6 +48,8 @@ pub struct Linear {
     pub weight: usize,
     /// Offset of b (output floats).
     pub bias: usize,
+    /// How W is stored.
+    pub precision: Precision,
 }
 
 impl Linear {
@@ -32,18 +59,31 @@ impl Linear {
         let w_end = self
             .output
             .checked_mul(self.input)
-            .and_then(|n| n.checked_add(self.weight));
+            .and_then(|n| self.weight.checked_add(self.precision.words(n)));
         let b_end = self.bias.checked_add(self.output);
         matches!((w_end, b_end), (Some(w), Some(b)) if w <= params_len && b <= params_len)
     }
 
-    /// The weight matrix `W` as a row-major slice of `output * input` floats.
+    /// The weight matrix `W` as a row-major slice of `output * input` floats (for f32
+    /// weights; bf16 weights: [`weights_bf16`](Self::weights_bf16)).
     ///
     /// Precondition: `self.fits_in(params.len())`.
     #[inline]
     pub fn weights<'p>(&self, params: &'p [f32]) -> &'p [f32] {
         debug_assert!(self.fits_in(params.len()), "Linear out of parameter range");
         &params[self.weight..][..self.output * self.input]
+    }
+
+    /// The weight matrix `W` as a row-major slice of `output * input` bf16 bit patterns (for
+    /// bf16 weights).
+    ///
+    /// Precondition: `self.fits_in(params.len())`.
+    #[inline]
+    pub fn weights_bf16<'p>(&self, params: &'p [f32]) -> &'p [u16] {
+        debug_assert!(self.fits_in(params.len()), "Linear out of parameter range");
+        let n = self.output * self.input;
+        let words = &params[self.weight..][..Precision::Bf16.words(n)];
+        &bytemuck::cast_slice::<f32, u16>(words)[..n]
     }
 
     /// The bias vector `b` (`output` floats).
@@ -69,10 +109,12 @@ impl Linear {
     pub fn forward_on(&self, isa: Isa, params: &[f32], x: &[f32], y: &mut [f32]) {
         debug_assert_eq!(x.len(), self.input, "Linear::forward: x length");
         debug_assert_eq!(y.len(), self.output, "Linear::forward: y length");
-        let w = self.weights(params);
         let b = self.biases(params);
         let x = &x[..self.input];
-        kernels::rows_on(isa, w, b, x, y)
+        match self.precision {
+            Precision::F32 => kernels::rows_on(isa, self.weights(params), b, x, y),
+            Precision::Bf16 => kernels::rows_on(isa, self.weights_bf16(params), b, x, y),
+        }
     }
 
     /// `y[r] = W x[r] + b` for `batch` input rows.
@@ -116,25 +158,31 @@ impl Linear {
         if batch == 1 {
             return self.forward_on(isa, params, x, y);
         }
-        let w = self.weights(params);
         let b = self.biases(params);
         let x = &x[..batch * self.input];
         let y = &mut y[..batch * self.output];
-        kernels::rows_batch_on(isa, w, b, x, y, batch)
+        match self.precision {
+            Precision::F32 => kernels::rows_batch_on(isa, self.weights(params), b, x, y, batch),
+            Precision::Bf16 => {
+                kernels::rows_batch_on(isa, self.weights_bf16(params), b, x, y, batch)
+            }
+        }
     }
 }
 
-/// The layer loops, written once and compiled for each instruction set (`nn::isa`).
+/// The layer loops, written once (generic over the stored weight type) and compiled for each
+/// instruction set (`nn::isa`).
 #[allow(unsafe_code)]
 mod kernels {
-    use super::{Isa, dot};
+    use super::{Isa, Weight};
+    use crate::nn::dot::dot_weights;
 
     /// `y[o] = dot(W[o], x) + b[o]`; `n = x.len()`.
     #[inline(always)]
-    pub(super) fn rows(w: &[f32], b: &[f32], x: &[f32], y: &mut [f32]) {
+    pub(super) fn rows<W: Weight>(w: &[W], b: &[f32], x: &[f32], y: &mut [f32]) {
         let n = x.len();
         for (o, (yo, &bo)) in y.iter_mut().zip(b).enumerate() {
-            *yo = dot(&w[o * n..][..n], x) + bo;
+            *yo = dot_weights(&w[o * n..][..n], x) + bo;
         }
     }
 
@@ -144,54 +192,48 @@ mod kernels {
     /// `y[r][o] = dot(W[o], x[r]) + b[o]` for `batch` rows: per block of [`BLOCK`] rows, each
     /// weight row is fetched once for the block.
     #[inline(always)]
-    pub(super) fn rows_batch(w: &[f32], b: &[f32], x: &[f32], y: &mut [f32], batch: usize) {
+    pub(super) fn rows_batch<W: Weight>(
+        w: &[W],
+        b: &[f32],
+        x: &[f32],
+        y: &mut [f32],
+        batch: usize,
+    ) {
         let (n, m) = (x.len() / batch.max(1), b.len());
         for r0 in (0..batch).step_by(BLOCK) {
             let r1 = (r0 + BLOCK).min(batch);
             for (o, &bo) in b.iter().enumerate() {
                 let row = &w[o * n..][..n];
                 for r in r0..r1 {
-                    y[r * m + o] = dot(row, &x[r * n..][..n]) + bo;
+                    y[r * m + o] = dot_weights(row, &x[r * n..][..n]) + bo;
                 }
             }
         }
     }
 
-    /// The same loops with AVX2 and AVX-512F enabled.
+    /// The same loops with AVX-512F enabled (the AVX2 ones are written with intrinsics:
+    /// `nn::avx2`).
     #[cfg(target_arch = "x86_64")]
     pub(super) mod x86 {
-        /// # Safety
-        /// The CPU must support AVX2.
-        #[target_feature(enable = "avx2")]
-        pub(in super::super) unsafe fn rows_avx2(w: &[f32], b: &[f32], x: &[f32], y: &mut [f32]) {
-            super::rows(w, b, x, y)
-        }
+        use super::Weight;
 
         /// # Safety
         /// The CPU must support AVX-512F.
         #[target_feature(enable = "avx512f")]
-        pub(in super::super) unsafe fn rows_avx512(w: &[f32], b: &[f32], x: &[f32], y: &mut [f32]) {
-            super::rows(w, b, x, y)
-        }
-
-        /// # Safety
-        /// The CPU must support AVX2.
-        #[target_feature(enable = "avx2")]
-        pub(in super::super) unsafe fn rows_batch_avx2(
-            w: &[f32],
+        pub(in super::super) unsafe fn rows_avx512<W: Weight>(
+            w: &[W],
             b: &[f32],
             x: &[f32],
             y: &mut [f32],
-            batch: usize,
         ) {
-            super::rows_batch(w, b, x, y, batch)
+            super::rows(w, b, x, y)
         }
 
         /// # Safety
         /// The CPU must support AVX-512F.
         #[target_feature(enable = "avx512f")]
-        pub(in super::super) unsafe fn rows_batch_avx512(
-            w: &[f32],
+        pub(in super::super) unsafe fn rows_batch_avx512<W: Weight>(
+            w: &[W],
             b: &[f32],
             x: &[f32],
             y: &mut [f32],
@@ -202,13 +244,13 @@ mod kernels {
     }
 
     /// [`rows`] compiled for `isa` when the CPU supports it, else the baseline's.
-    pub(super) fn rows_on(isa: Isa, w: &[f32], b: &[f32], x: &[f32], y: &mut [f32]) {
+    pub(super) fn rows_on<W: Weight>(isa: Isa, w: &[W], b: &[f32], x: &[f32], y: &mut [f32]) {
         #[cfg(target_arch = "x86_64")]
         match isa {
             // SAFETY: the CPU supports AVX-512F (checked in the guard).
             Isa::Avx512 if isa.is_supported() => return unsafe { x86::rows_avx512(w, b, x, y) },
             // SAFETY: the CPU supports AVX2 (checked in the guard).
-            Isa::Avx2 if isa.is_supported() => return unsafe { x86::rows_avx2(w, b, x, y) },
+            Isa::Avx2 if isa.is_supported() => return unsafe { W::rows_avx2(w, b, x, y) },
             _ => {}
         }
         let _ = isa;
@@ -216,9 +258,9 @@ mod kernels {
     }
 
     /// [`rows_batch`] compiled for `isa` when the CPU supports it, else the baseline's.
-    pub(super) fn rows_batch_on(
+    pub(super) fn rows_batch_on<W: Weight>(
         isa: Isa,
-        w: &[f32],
+        w: &[W],
         b: &[f32],
         x: &[f32],
         y: &mut [f32],
@@ -232,7 +274,7 @@ mod kernels {
             }
             Isa::Avx2 if isa.is_supported() => {
                 // SAFETY: the CPU supports AVX2 (checked in the guard).
-                return unsafe { x86::rows_batch_avx2(w, b, x, y, batch) };
+                return unsafe { W::rows_batch_avx2(w, b, x, y, batch) };
             }
             _ => {}
         }
@@ -331,6 +373,64 @@ mod tests {
         }
     }
 
+    /// The layer with its weights rounded to bf16, stored twice in one parameter slice: as
+    /// bf16 (two a word) and as the f32 values they widen to.
+    fn bf16_twin(rng: &mut Rng, input: usize, output: usize) -> (Vec<f32>, Linear, Linear) {
+        let mut params = Vec::new();
+        let f = random_linear(rng, &mut params, input, output);
+        let n = input * output;
+        let bits: Vec<u16> = params[f.weight..][..n]
+            .iter()
+            .map(|&w| crate::model::f32_to_bf16(w))
+            .collect();
+        for (w, &b) in params[f.weight..][..n].iter_mut().zip(&bits) {
+            *w = crate::model::bf16_to_f32(b);
+        }
+        // One stray word before, so that the bf16 matrix starts at an odd word.
+        params.push(f32::NAN);
+        let weight = params.len();
+        let mut words = bits.clone();
+        words.resize(Precision::Bf16.words(n) * 2, 0);
+        params.extend(bytemuck::pod_collect_to_vec::<u16, f32>(&words));
+        let h = Linear {
+            weight,
+            precision: Precision::Bf16,
+            ..f
+        };
+        assert!(h.fits_in(params.len()) && !h.fits_in(params.len() - 1));
+        assert_eq!(h.weights_bf16(&params), &bits[..]);
+        (params, f, h)
+    }
+
+    #[test]
+    fn bf16_weights_give_the_bits_of_their_f32_values_on_every_instruction_set() {
+        let mut rng = Rng::new(14);
+        for case in 0..120 {
+            let input = rng.range(1, 400);
+            let output = rng.range(1, 70);
+            let batch = rng.range(1, 11);
+            let (params, f, h) = bf16_twin(&mut rng, input, output);
+            let x: Vec<f32> = (0..batch * input)
+                .map(|i| rng.f32() * 10f32.powi((i % 7) as i32 - 3))
+                .collect();
+            let mut want = vec![f32::NAN; batch * output];
+            f.forward_batch_on(Isa::Portable, &params, &x, &mut want, batch);
+            assert_close(
+                &want[..output],
+                &linear_f64(&f, &params, &x[..input]),
+                &format!("case {case}"),
+            );
+            for isa in Isa::ALL {
+                let mut y = vec![f32::NAN; batch * output];
+                h.forward_batch_on(isa, &params, &x, &mut y, batch);
+                assert_eq!(bits(&y), bits(&want), "case {case} {isa:?} batch {batch}");
+                let mut y1 = vec![f32::NAN; output];
+                h.forward_on(isa, &params, &x[..input], &mut y1);
+                assert_eq!(bits(&y1), bits(&want[..output]), "case {case} {isa:?}");
+            }
+        }
+    }
+
     fn bits(v: &[f32]) -> Vec<u32> {
         v.iter().map(|x| x.to_bits()).collect()
     }
@@ -356,6 +456,7 @@ mod tests {
             output: 2,
             weight: 0,
             bias: 1,
+            precision: Precision::F32,
         };
         let mut y = [0.0f32; 2];
         layer.forward(&params, &[], &mut y);
@@ -373,12 +474,14 @@ mod tests {
             output: 2,
             weight: 0,
             bias: 6,
+            precision: Precision::F32,
         };
         assert!(l.fits_in(8));
         assert!(!l.fits_in(7));
         assert!(
             !Linear {
                 bias: usize::MAX,
+                precision: Precision::F32,
                 ..l
             }
             .fits_in(8)

@@ -136,8 +136,8 @@ impl Mlp {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::nn::LEAKY_SLOPE;
     use crate::nn::reference::{Rng, assert_close, mlp_f64, random_linear};
+    use crate::nn::{LEAKY_SLOPE, Precision};
 
     fn random_mlp(rng: &mut Rng, params: &mut Vec<f32>, depth: usize) -> Mlp {
         let mut width = rng.range(1, 300);
@@ -208,6 +208,7 @@ mod tests {
             output,
             weight: 0,
             bias: 0,
+            precision: Precision::F32,
         };
         let mlp = Mlp {
             layers: vec![l(7, 30), l(30, 90), l(90, 12), l(12, 5)],

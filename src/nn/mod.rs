@@ -44,6 +44,8 @@
 //!   exactly `±1` / `0`, `1` for large `|x|` and never NaN for non-NaN input.
 
 mod activation;
+#[cfg(target_arch = "x86_64")]
+mod avx2;
 mod dot;
 mod gru;
 pub mod isa;
@@ -57,5 +59,5 @@ pub use activation::{LEAKY_SLOPE, leaky_relu, sigmoid, tanh};
 #[cfg_attr(not(feature = "internals"), allow(unused_imports))]
 pub use dot::{LANES, dot};
 pub use gru::GruCell;
-pub use linear::Linear;
+pub use linear::{Linear, Precision};
 pub use mlp::Mlp;

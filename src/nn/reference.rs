@@ -1,6 +1,6 @@
 //! Test-only naive f64 reference implementations and a tiny deterministic generator.
 
-use super::{GruCell, Linear, Mlp};
+use super::{GruCell, Linear, Mlp, Precision};
 
 /// xorshift64* generator: deterministic, dependency-free test data.
 pub struct Rng(u64);
@@ -57,6 +57,7 @@ pub fn random_linear(rng: &mut Rng, params: &mut Vec<f32>, input: usize, output:
         output,
         weight,
         bias,
+        precision: Precision::F32,
     }
 }
 

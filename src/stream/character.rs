@@ -336,6 +336,27 @@ impl Character {
         self.accumulator -= self.tick_dt;
     }
 
+    /// Drop the owed time beyond `max_lag` ticks (keeping the fractional part); the number of
+    /// ticks dropped.
+    pub(super) fn limit_lag(&mut self, max_lag: u32) -> u32 {
+        let owed = (self.accumulator / self.tick_dt).floor();
+        if owed > max_lag as f64 {
+            let drop = owed - max_lag as f64;
+            self.accumulator -= drop * self.tick_dt;
+            // Rounding must not leave more than the lag (or a negative remainder).
+            self.accumulator = self
+                .accumulator
+                .clamp(0.0, (max_lag as f64 + 1.0) * self.tick_dt);
+            return drop.min(u32::MAX as f64) as u32;
+        }
+        0
+    }
+
+    /// Whole ticks of time owed.
+    pub(super) fn owed_ticks(&self) -> f64 {
+        (self.accumulator / self.tick_dt).floor()
+    }
+
     /// Drop the time beyond the tick cap (keeping the fractional part).
     pub(super) fn settle_time(&mut self) {
         if self.accumulator >= self.tick_dt {

@@ -24,9 +24,14 @@ pub struct Crowd {
     model: Arc<Model>,
     bs: BatchScratch,
     /// Indices of the characters that tick in the current round.
-    due: Vec<usize>,
+    pub(super) due: Vec<usize>,
     /// Ticks run per character in the current [`advance`](Self::advance).
-    ran: Vec<u32>,
+    pub(super) ran: Vec<u32>,
+    /// Character indices by priority ([`advance_within`](Self::advance_within)).
+    pub(super) order: Vec<usize>,
+    /// Per character, whether it is overdue in the current
+    /// [`advance_within`](Self::advance_within).
+    pub(super) late: Vec<bool>,
 }
 
 impl Crowd {
@@ -44,6 +49,8 @@ impl Crowd {
             bs,
             due: Vec::with_capacity(capacity),
             ran: vec![0; capacity],
+            order: Vec::with_capacity(capacity),
+            late: vec![false; capacity],
         })
     }
 
@@ -57,7 +64,7 @@ impl Crowd {
         self.bs.capacity()
     }
 
-    fn check<C: BorrowMut<Character>>(&self, characters: &[C]) -> Result<(), Error> {
+    pub(super) fn check<C: BorrowMut<Character>>(&self, characters: &[C]) -> Result<(), Error> {
         if characters.len() > self.capacity() {
             return Err(Error::BufferTooSmall {
                 needed: characters.len(),
@@ -130,7 +137,7 @@ impl Crowd {
     }
 
     /// One tick of the characters in `self.due` (checked: this model, within the capacity).
-    fn round<C: BorrowMut<Character>>(&mut self, characters: &mut [C]) {
+    pub(super) fn round<C: BorrowMut<Character>>(&mut self, characters: &mut [C]) {
         let done = generate_batch(&self.model, characters, &self.due, &mut self.bs);
         debug_assert!(done, "crowd: the batch was checked");
         for &i in &self.due {

@@ -1,5 +1,6 @@
 //! Streams: a [`Character`] owns one DFN stream's state and runs it at the model rate.
 
+mod budget;
 mod character;
 mod control;
 mod crowd;
@@ -11,6 +12,7 @@ mod pose;
 mod snapshot;
 mod tracking;
 
+pub use budget::{Budget, BudgetReport};
 pub use character::{Character, DEFAULT_MAX_TICKS_PER_ADVANCE};
 pub use control::{Control, Steering};
 pub use crowd::{Crowd, MAX_CROWD};

@@ -59,6 +59,12 @@ pub struct DynamicsConfig {
     /// default) rolls every row at `sampling`.
     #[serde(default)]
     pub rollout_by_mode: bool,
+    /// Exponential moving average of the weights: after every step the average moves toward
+    /// the live weights by `1 - min(decay, (1 + step) / (10 + step))`, and the average (not
+    /// the last step's weights) is what checkpoints monitor and the stage exports. `None`
+    /// (the default) exports the last step's weights.
+    #[serde(default)]
+    pub ema: Option<f32>,
     /// Weight of the TD (temporal-difference) terms.
     pub td_weight: f32,
     /// Largest TD skip in frames.

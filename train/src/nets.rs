@@ -276,6 +276,8 @@ mod tests {
             weight_hh: off["g.weight_hh"],
             bias_ih: off["g.bias_ih"],
             bias_hh: off["g.bias_hh"],
+            precision_ih: dfn::nn::Precision::F32,
+            precision_hh: dfn::nn::Precision::F32,
         };
         let layers = (0..3)
             .map(|i| dfn::nn::Linear {
@@ -283,6 +285,7 @@ mod tests {
                 output: [9, 6, 4][i],
                 weight: off[&format!("m.{i}.weight")],
                 bias: off[&format!("m.{i}.bias")],
+                precision: dfn::nn::Precision::F32,
             })
             .collect();
         let rmlp = dfn::nn::Mlp {

@@ -5,6 +5,7 @@
 //! TD term; windows walk through the clips carrying the GRU state (stateful truncated BPTT).
 
 use super::checkpoint::{Resumed, exported};
+use super::ema::Ema;
 use super::log::Log;
 use super::optim::{adam, cosine_lr, descend};
 use super::prepared::WindowWalk;
@@ -54,7 +55,13 @@ pub(super) fn stage(
     let dc = &c.dynamics;
     let ctl = cx.control;
     let mut model = Dynamics::new(c, ctl.map_or(0, |k| k.len()), ad);
-    let start = match cx.run.resume("dyn", cx.resume, |t| model.import(t, ad))? {
+    let mut ema = dc.ema.map(Ema::new).transpose()?;
+    let start = match cx.run.resume("dyn", cx.resume, |t| {
+        if let Some(e) = &mut ema {
+            e.restore(t);
+        }
+        model.import(t, ad)
+    })? {
         Some(Resumed::Finished(t)) => return Ok(t),
         Some(Resumed::At(step)) => step,
         None => {
@@ -274,6 +281,9 @@ pub(super) fn stage(
             + nll_r.clone() * rollout.map_or(0.0, |r| r.0);
         let lv;
         (model, lv) = descend(&mut optim, model, loss, cosine_lr(dc.stage.lr, step, steps));
+        if let Some(e) = &mut ema {
+            e.update(step, exported(|o| model.export(o)));
+        }
         log.report("dyn", step, steps, t0, || {
             vec![
                 step as f64,
@@ -291,13 +301,33 @@ pub(super) fn stage(
         });
         cx.run.checkpoint_after("dyn", c, step, stop, || {
             let t = exported(|o| model.export(o));
-            monitor(step + 1, &t);
-            t
+            match &ema {
+                // The average is what the stage will export: monitor it.
+                Some(e) => {
+                    monitor(step + 1, e.average().unwrap_or(&t));
+                    e.checkpoint(t)
+                }
+                None => {
+                    monitor(step + 1, &t);
+                    t
+                }
+            }
         });
     }
-    let t = exported(|o| model.export(o));
-    cx.run.save("dyn", c, &t, stop, stop == steps);
-    Ok(t)
+    let live = exported(|o| model.export(o));
+    let out = match ema.as_ref().and_then(Ema::average) {
+        Some(avg) => avg.clone(),
+        None => live.clone(),
+    };
+    // A finished stage keeps what it exports; one stopped early keeps the live weights (and
+    // the average) to resume from.
+    let ck = match &ema {
+        _ if stop == steps => out.clone(),
+        Some(e) => e.checkpoint(live),
+        None => live,
+    };
+    cx.run.save("dyn", c, &ck, stop, stop == steps);
+    Ok(out)
 }
 
 /// The TD term (TD-VAE style, `docs/dfn-model.md` §5.4) of one window, on the pairs

@@ -10,6 +10,7 @@ mod ae;
 mod checkpoint;
 pub mod control;
 mod dynamics;
+mod ema;
 mod log;
 pub mod monitor;
 mod optim;

@@ -1,0 +1,222 @@
+//! The frame budget (`Crowd::advance_within`): at most the budget's ticks per frame, the highest
+//! priorities first and at full rate, the rest behind by a bounded lag, every character still
+//! bit-identical to itself ticked alone as often, and the same inputs give the same streams.
+
+use dfn::{Budget, BudgetReport, Character, Crowd, Error, fixture};
+use std::sync::Arc;
+
+mod common;
+use common::{bits, seeded};
+
+const FRAME: f64 = 1.0 / 60.0;
+
+fn model() -> Arc<dfn::Model> {
+    Arc::new(fixture::tiny_control_model())
+}
+
+fn crowd_of(model: &Arc<dfn::Model>, n: usize) -> Vec<Character> {
+    (0..n)
+        .map(|i| Character::new(model.clone(), &seeded(i % 2, 500 + i as u64)).unwrap())
+        .collect()
+}
+
+/// Characters 0..n with priority n - i (character 0 first).
+fn priorities(n: usize) -> Vec<f32> {
+    (0..n).map(|i| (n - i) as f32).collect()
+}
+
+#[test]
+fn with_enough_budget_it_is_advance() {
+    let m = model();
+    let (mut a, mut b) = (crowd_of(&m, 9), crowd_of(&m, 9));
+    let mut crowd = Crowd::new(m.clone(), 9).unwrap();
+    let budget = Budget {
+        ticks: 1000,
+        max_lag_ticks: 2,
+    };
+    let p = priorities(9);
+    for f in 0..200 {
+        let dt = FRAME * [1.0, 0.5, 2.5, 0.0][f % 4];
+        let ran = crowd.advance(&mut a, dt).unwrap();
+        let r = crowd.advance_within(&mut b, &p, dt, &budget).unwrap();
+        assert_eq!(r.ticks as u64, ran);
+        assert_eq!((r.behind, r.dropped_ticks), (0, 0));
+        for (x, y) in a.iter().zip(&b) {
+            assert_eq!(bits(x), bits(y), "frame {f}");
+            assert_eq!(x.alpha(), y.alpha());
+        }
+    }
+}
+
+#[test]
+fn the_budget_goes_to_the_highest_priorities_and_each_stays_itself() {
+    let m = model();
+    let n = 12;
+    let mut chars = crowd_of(&m, n);
+    let mut alone = crowd_of(&m, n);
+    let mut crowd = Crowd::new(m.clone(), n).unwrap();
+    // 12 characters at 30 Hz in 60-fps frames want 6 ticks a frame on average; 4 fit.
+    let budget = Budget {
+        ticks: 4,
+        max_lag_ticks: 2,
+    };
+    // Shuffled priorities: character i ranks rank[i] (0 first); one NaN, ranked last.
+    let mut p: Vec<f32> = (0..n).map(|i| ((i * 7) % n) as f32).collect();
+    p[3] = f32::NAN;
+    let frames = 240;
+    let (mut dropped, mut total) = (0, 0);
+    let start: Vec<u64> = chars.iter().map(|c| c.ticks()).collect();
+    for f in 0..frames {
+        let r = crowd
+            .advance_within(&mut chars, &p, FRAME, &budget)
+            .unwrap();
+        assert!(r.ticks <= budget.ticks, "frame {f}: {r:?}");
+        dropped += r.dropped_ticks;
+        total += r.ticks as u64;
+        // Each character is the same stream as a lone one ticked as often.
+        for (c, a) in chars.iter().zip(alone.iter_mut()) {
+            while a.ticks() < c.ticks() {
+                a.tick();
+            }
+            assert_eq!(bits(a), bits(c), "frame {f}");
+            assert!(c.alpha() <= 1.0);
+        }
+    }
+    let ticks: Vec<u64> = chars
+        .iter()
+        .zip(&start)
+        .map(|(c, s)| c.ticks() - s)
+        .collect();
+    eprintln!("ticks in 4 s by character: {ticks:?}, {total} in all, dropped {dropped}");
+    assert_eq!(ticks.iter().sum::<u64>(), total);
+    assert!(total <= (frames * 4) as u64 && total > (frames * 4 - 8) as u64);
+    // By priority (the NaN last): the first ones at the full 30 Hz (120 ticks in 4 s), every
+    // one at least at half of it (the lag of 2), none frozen.
+    let mut by_rank: Vec<usize> = (0..n).collect();
+    by_rank.sort_by(|&a, &b| {
+        let k = |i: usize| if p[i].is_nan() { f32::MIN } else { p[i] };
+        k(b).total_cmp(&k(a))
+    });
+    assert_eq!(by_rank[n - 1], 3);
+    for &i in &by_rank[..4] {
+        assert!(ticks[i] >= 119, "character {i}: {} ticks", ticks[i]);
+    }
+    for &i in &by_rank {
+        assert!(ticks[i] >= 58, "character {i}: {} ticks", ticks[i]);
+    }
+    assert!(ticks[by_rank[n - 1]] < 100);
+    assert!(dropped > 0);
+}
+
+#[test]
+fn the_lag_is_bounded_and_paid_back_when_the_budget_returns() {
+    let m = model();
+    let mut chars = crowd_of(&m, 3);
+    let mut crowd = Crowd::new(m.clone(), 3).unwrap();
+    let p = priorities(3);
+    let none = Budget {
+        ticks: 0,
+        max_lag_ticks: 2,
+    };
+    let mut last = BudgetReport::default();
+    for _ in 0..30 {
+        last = crowd.advance_within(&mut chars, &p, FRAME, &none).unwrap();
+        assert_eq!(last.ticks, 0);
+    }
+    // Half a second without ticks: each owes its 2-tick lag, the rest was dropped.
+    assert_eq!(last.behind, 3);
+    let t0: Vec<u64> = chars.iter().map(|c| c.ticks()).collect();
+    assert!(chars.iter().all(|c| c.alpha() <= 1.0));
+    // Budget back: the overdue characters catch up (3 ticks each) and are in step again.
+    let all = Budget {
+        ticks: 100,
+        max_lag_ticks: 2,
+    };
+    let r = crowd.advance_within(&mut chars, &p, FRAME, &all).unwrap();
+    assert_eq!((r.ticks, r.behind, r.dropped_ticks), (9, 0, 0), "{r:?}");
+    assert!(chars.iter().zip(&t0).all(|(c, t)| c.ticks() == t + 3));
+    // Overdue with room for one tick only: it ticks, and the rest of its debt is dropped.
+    for _ in 0..30 {
+        crowd.advance_within(&mut chars, &p, FRAME, &none).unwrap();
+    }
+    let one = Budget {
+        ticks: 1,
+        max_lag_ticks: 2,
+    };
+    let r = crowd.advance_within(&mut chars, &p, FRAME, &one).unwrap();
+    assert_eq!((r.ticks, r.behind, r.dropped_ticks), (1, 2, 1), "{r:?}");
+    let t0: Vec<u64> = chars.iter().map(|c| c.ticks()).collect();
+    // A lag of 0: whatever does not fit is dropped at once; character 0 (first by priority)
+    // takes the one tick of every frame.
+    let tight = Budget {
+        ticks: 1,
+        max_lag_ticks: 0,
+    };
+    for _ in 0..4 {
+        let r = crowd
+            .advance_within(&mut chars, &p, 2.0 * FRAME, &tight)
+            .unwrap();
+        assert_eq!((r.ticks, r.behind), (1, 0));
+    }
+    assert_eq!(chars[0].ticks(), t0[0] + 4);
+    assert_eq!(chars[1].ticks(), t0[1]);
+}
+
+#[test]
+fn the_same_inputs_give_the_same_schedule() {
+    let m = model();
+    let run = || {
+        let mut chars = crowd_of(&m, 10);
+        let mut crowd = Crowd::new(m.clone(), 10).unwrap();
+        let mut out = Vec::new();
+        for f in 0..150 {
+            // Priorities that move (a camera passing by) and a budget that varies.
+            let p: Vec<f32> = (0..10)
+                .map(|i| -((i as f32 - (f as f32 / 15.0)).abs()))
+                .collect();
+            let b = Budget {
+                ticks: [2, 3, 5][f % 3],
+                max_lag_ticks: 1,
+            };
+            let r = crowd.advance_within(&mut chars, &p, FRAME, &b).unwrap();
+            out.push((r, chars.iter().map(bits).collect::<Vec<_>>()));
+        }
+        out
+    };
+    assert!(run() == run());
+}
+
+#[test]
+fn bad_calls_change_nothing() {
+    let m = model();
+    let mut chars = crowd_of(&m, 4);
+    let before: Vec<_> = chars.iter().map(bits).collect();
+    let mut crowd = Crowd::new(m.clone(), 4).unwrap();
+    let b = Budget::from_seconds(0.001, 0.0001);
+    assert_eq!(b.ticks, 10);
+    for (p, dt) in [
+        (vec![1.0; 3], FRAME),
+        (vec![1.0; 4], f64::NAN),
+        (vec![1.0; 4], -1.0),
+    ] {
+        assert!(matches!(
+            crowd.advance_within(&mut chars, &p, dt, &b),
+            Err(Error::InvalidArgument(_))
+        ));
+    }
+    let mut five = crowd_of(&m, 5);
+    assert!(matches!(
+        crowd.advance_within(&mut five, &[0.0; 5], FRAME, &b),
+        Err(Error::BufferTooSmall { .. })
+    ));
+    assert_eq!(chars.iter().map(bits).collect::<Vec<_>>(), before);
+    assert!(chars.iter().all(|c| c.alpha() == 0.0));
+    for (s, t) in [
+        (f64::NAN, 1.0),
+        (1.0, 0.0),
+        (-1.0, 1.0),
+        (1.0, f64::INFINITY),
+    ] {
+        assert_eq!(Budget::from_seconds(s, t).ticks, 0, "{s} / {t}");
+    }
+}

@@ -298,6 +298,29 @@ typedef struct dfn_trs {
     float scale[3];
 } dfn_trs;
 
+// A per-frame tick budget for `dfn_crowd_advance_within` (a `dfn::Budget`).
+typedef struct dfn_budget {
+    // The most character ticks the frame runs. A count, not a time, so that the schedule
+    // depends only on the inputs: convert a time with `dfn_budget_from_seconds`.
+    uint32_t ticks;
+    // How far a character may fall behind, in ticks (`L`). A character the budget leaves
+    // out keeps the time it owes for a later frame; once it owes `L` ticks it ticks before
+    // every character that does not, and what it still owes after that frame is dropped, so
+    // it ticks at least at `1 / L` of the model rate (its motion then plays slower). 0: time
+    // that does not fit in the frame is dropped at once.
+    uint32_t max_lag_ticks;
+} dfn_budget;
+
+// What `dfn_crowd_advance_within` did in one frame (a `dfn::BudgetReport`).
+typedef struct dfn_budget_report {
+    // Character ticks run (at most the budget's).
+    uint32_t ticks;
+    // Characters that owe at least one tick after the frame.
+    uint32_t behind;
+    // Ticks of time dropped: the characters ran slower by that much.
+    uint32_t dropped_ticks;
+} dfn_budget_report;
+
 #ifdef __cplusplus
 extern "C" {
 #endif // __cplusplus
@@ -1261,6 +1284,33 @@ dfn_status dfn_crowd_advance(struct dfn_crowd *crowd,
                              size_t count,
                              double dt,
                              uint64_t *ticks_run);
+
+// A budget of `seconds` per frame for character ticks of `tick_seconds` each (measured on the
+// target machine): `floor(seconds / tick_seconds)` ticks (0 for non-finite or non-positive
+// values) and a lag of 2 ticks.
+struct dfn_budget dfn_budget_from_seconds(double seconds,
+                                          double tick_seconds);
+
+// Add `dt` seconds to each of the `count` characters and run at most `budget->ticks` of the
+// ticks that became due: overdue characters first (see `dfn_budget`), then the highest
+// `priorities[i]` (one per character, the game's: e.g. the negated distance to the camera;
+// NaN counts as the lowest; ties by position). With enough budget this is
+// `dfn_crowd_advance`. Deterministic: the same inputs give the same schedule and streams.
+// Stores what it did in `*report`. Allocation-free.
+//
+// Errors (no character changes): those of `dfn_crowd_advance`, `DFN_ERR_NULL` (`budget`,
+// `report`, or `priorities` with `count > 0`).
+//
+// # Safety
+// As for `dfn_crowd_tick`; `priorities` an array of `count` floats (NULL when `count` is 0);
+// `budget` valid for a read and `report` for a write.
+dfn_status dfn_crowd_advance_within(struct dfn_crowd *crowd,
+                                    struct dfn_character *const *characters,
+                                    size_t count,
+                                    const float *priorities,
+                                    double dt,
+                                    const struct dfn_budget *budget,
+                                    struct dfn_budget_report *report);
 
 #ifdef __cplusplus
 }  // extern "C"

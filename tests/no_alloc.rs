@@ -260,10 +260,43 @@ fn crowd_ticks_allocate_nothing() {
             dt = if dt > 0.05 { 0.003 } else { dt * 1.37 };
             crowd.advance(&mut chars, dt).unwrap();
             crowd.tick(&mut chars[2..5]).unwrap();
+            let budget = dfn::Budget {
+                ticks: 3,
+                max_lag_ticks: 2,
+            };
+            let p = [dt as f32, 1.0, -2.0, f32::NAN, 0.0, 3.0];
+            crowd.advance_within(&mut chars, &p, dt, &budget).unwrap();
         }
         // Error paths allocate nothing either.
         assert!(crowd.advance(&mut chars, f64::NAN).is_err());
         assert!(small.tick(&mut chars).is_err());
+        let b = dfn::Budget::from_seconds(1e-3, 1e-4);
+        assert!(crowd.advance_within(&mut chars, &[0.0], 0.1, &b).is_err());
     });
     assert_eq!(n, 0, "the crowd tick path allocated {n} times");
+}
+
+#[test]
+fn bf16_ticks_allocate_nothing() {
+    let bytes = fixture::control_model_bytes(
+        fixture::dfn_default_dims(),
+        &fixture::Hidden::dfn_default(),
+        1,
+    );
+    let f = dfn::model::ModelFile::from_bytes(&bytes).unwrap();
+    let bf16 = f
+        .to_bytes_with_weights(&f.manifest, dfn::model::Dtype::Bf16)
+        .unwrap();
+    let model = Arc::new(dfn::Model::from_bytes(&bf16).unwrap());
+    let mut chars: Vec<Character> = (0..4)
+        .map(|i| Character::new(model.clone(), &seeded(i % 2, i as u64)).unwrap())
+        .collect();
+    let mut crowd = dfn::Crowd::new(model.clone(), 4).unwrap();
+    let ((), n) = counted(|| {
+        for _ in 0..200 {
+            chars[0].tick();
+            crowd.tick(&mut chars).unwrap();
+        }
+    });
+    assert_eq!(n, 0, "the bf16 tick path allocated {n} times");
 }

@@ -53,6 +53,10 @@ pub struct EvalArgs {
     /// (on by default, `docs/control.md`).
     #[arg(long)]
     pub no_tracking: bool,
+    /// Another set of RNG seeds for every rollout (0, the default: the standard set). Runs
+    /// under different offsets measure the run-to-run spread of the figures.
+    #[arg(long, default_value_t = 0)]
+    pub seed_offset: u64,
     /// Exit with an error when any target fails.
     #[arg(long)]
     pub strict: bool,
@@ -90,6 +94,7 @@ pub fn run(a: EvalArgs) -> Result<(), String> {
     opts.style_guidance = a.style_guidance;
     opts.foot_lock = !a.no_foot_lock;
     opts.command_tracking = !a.no_tracking;
+    opts.seed_offset = a.seed_offset;
     if let Some(n) = a.threads {
         opts.threads = n.clamp(1, 64);
     }

@@ -188,3 +188,97 @@ pub unsafe extern "C" fn dfn_crowd_advance(
         Ok(())
     })
 }
+
+/// A per-frame tick budget for `dfn_crowd_advance_within` (a `dfn::Budget`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct dfn_budget {
+    /// The most character ticks the frame runs. A count, not a time, so that the schedule
+    /// depends only on the inputs: convert a time with `dfn_budget_from_seconds`.
+    pub ticks: u32,
+    /// How far a character may fall behind, in ticks (`L`). A character the budget leaves
+    /// out keeps the time it owes for a later frame; once it owes `L` ticks it ticks before
+    /// every character that does not, and what it still owes after that frame is dropped, so
+    /// it ticks at least at `1 / L` of the model rate (its motion then plays slower). 0: time
+    /// that does not fit in the frame is dropped at once.
+    pub max_lag_ticks: u32,
+}
+
+/// What `dfn_crowd_advance_within` did in one frame (a `dfn::BudgetReport`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct dfn_budget_report {
+    /// Character ticks run (at most the budget's).
+    pub ticks: u32,
+    /// Characters that owe at least one tick after the frame.
+    pub behind: u32,
+    /// Ticks of time dropped: the characters ran slower by that much.
+    pub dropped_ticks: u32,
+}
+
+/// A budget of `seconds` per frame for character ticks of `tick_seconds` each (measured on the
+/// target machine): `floor(seconds / tick_seconds)` ticks (0 for non-finite or non-positive
+/// values) and a lag of 2 ticks.
+#[unsafe(no_mangle)]
+pub extern "C" fn dfn_budget_from_seconds(seconds: f64, tick_seconds: f64) -> dfn_budget {
+    let b = dfn_rt::Budget::from_seconds(seconds, tick_seconds);
+    dfn_budget {
+        ticks: b.ticks,
+        max_lag_ticks: b.max_lag_ticks,
+    }
+}
+
+/// Add `dt` seconds to each of the `count` characters and run at most `budget->ticks` of the
+/// ticks that became due: overdue characters first (see `dfn_budget`), then the highest
+/// `priorities[i]` (one per character, the game's: e.g. the negated distance to the camera;
+/// NaN counts as the lowest; ties by position). With enough budget this is
+/// `dfn_crowd_advance`. Deterministic: the same inputs give the same schedule and streams.
+/// Stores what it did in `*report`. Allocation-free.
+///
+/// Errors (no character changes): those of `dfn_crowd_advance`, `DFN_ERR_NULL` (`budget`,
+/// `report`, or `priorities` with `count > 0`).
+///
+/// # Safety
+/// As for `dfn_crowd_tick`; `priorities` an array of `count` floats (NULL when `count` is 0);
+/// `budget` valid for a read and `report` for a write.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn dfn_crowd_advance_within(
+    crowd: *mut dfn_crowd,
+    characters: *const *mut dfn_character,
+    count: usize,
+    priorities: *const f32,
+    dt: f64,
+    budget: *const dfn_budget,
+    report: *mut dfn_budget_report,
+) -> dfn_status {
+    run("dfn_crowd_advance_within", || {
+        // SAFETY: the caller's contract above.
+        let (c, b, r) = unsafe {
+            (
+                arg_mut(crowd, "crowd")?,
+                arg(budget, "budget")?,
+                out(report, "report")?,
+            )
+        };
+        let p: &[f32] = match count {
+            0 => &[],
+            // SAFETY: the caller's contract above (an array of `count` floats).
+            _ => unsafe { ptr::slice(priorities, count, "priorities")? },
+        };
+        // SAFETY: the caller's contract above.
+        unsafe { gather(c, characters, count)? };
+        let budget = dfn_rt::Budget {
+            ticks: b.ticks,
+            max_lag_ticks: b.max_lag_ticks,
+        };
+        let done = c.crowd.advance_within(&mut c.chars, p, dt, &budget);
+        c.chars.clear();
+        let done = done?;
+        r.write(dfn_budget_report {
+            ticks: done.ticks,
+            behind: done.behind,
+            dropped_ticks: done.dropped_ticks,
+        });
+        Ok(())
+    })
+}

@@ -227,3 +227,80 @@ fn bad_calls_fail_clearly_and_change_nothing() {
         dfn_model_free(other);
     }
 }
+
+#[test]
+fn a_budget_ticks_the_highest_priorities_and_with_room_equals_advance() {
+    let m = load(&dfn_sized_control_bytes());
+    let (a, b) = (characters(m, 6), characters(m, 6));
+    let k = new_crowd(m, 6);
+    let p = [0.0f32, 5.0, 1.0, f32::NAN, 4.0, 2.0];
+    let room = dfn_budget {
+        ticks: 1000,
+        max_lag_ticks: 2,
+    };
+    let tight = dfn_budget_from_seconds(2e-3, 1e-3);
+    assert_eq!(
+        tight,
+        dfn_budget {
+            ticks: 2,
+            max_lag_ticks: 2
+        }
+    );
+    // SAFETY: live handles; the arrays hold `len` live, distinct characters and priorities.
+    unsafe {
+        for f in 0..40 {
+            let dt = [1.0 / 60.0, 1.0 / 30.0, 0.0][f % 3];
+            let mut ran = 0u64;
+            let mut r = dfn_budget_report::default();
+            assert_eq!(
+                dfn_crowd_advance(k, a.as_ptr(), 6, dt, &mut ran),
+                dfn_status::DFN_OK
+            );
+            let s = dfn_crowd_advance_within(k, b.as_ptr(), 6, p.as_ptr(), dt, &room, &mut r);
+            assert_eq!(s, dfn_status::DFN_OK, "{}", last_error());
+            assert_eq!((r.ticks as u64, r.behind, r.dropped_ticks), (ran, 0, 0));
+            for (&x, &y) in a.iter().zip(&b) {
+                assert_eq!(pose_bits(x), pose_bits(y));
+            }
+        }
+        // Two ticks a frame for six characters due every frame (30 Hz frames): characters 1
+        // and 4, the highest priorities, tick every frame.
+        let before: Vec<Vec<u32>> = b.iter().map(|&c| pose_bits(c)).collect();
+        let mut r = dfn_budget_report::default();
+        let s = dfn_crowd_advance_within(k, b.as_ptr(), 6, p.as_ptr(), 1.0 / 30.0, &tight, &mut r);
+        assert_eq!(s, dfn_status::DFN_OK, "{}", last_error());
+        assert_eq!((r.ticks, r.behind), (2, 4));
+        for (i, (&c, old)) in b.iter().zip(&before).enumerate() {
+            assert_eq!(pose_bits(c) != *old, i == 1 || i == 4, "character {i}");
+        }
+        // Bad calls: a clear status, nothing changed.
+        let before: Vec<Vec<u32>> = b.iter().map(|&c| pose_bits(c)).collect();
+        let bad = [
+            dfn_crowd_advance_within(k, b.as_ptr(), 6, null(), 0.1, &room, &mut r),
+            dfn_crowd_advance_within(k, b.as_ptr(), 6, p.as_ptr(), 0.1, null(), &mut r),
+            dfn_crowd_advance_within(k, b.as_ptr(), 6, p.as_ptr(), 0.1, &room, null_mut()),
+            dfn_crowd_advance_within(null_mut(), b.as_ptr(), 6, p.as_ptr(), 0.1, &room, &mut r),
+            dfn_crowd_advance_within(k, b.as_ptr(), 6, p.as_ptr(), f64::NAN, &room, &mut r),
+            dfn_crowd_advance_within(k, b.as_ptr(), 6, p.as_ptr(), -1.0, &room, &mut r),
+        ];
+        use dfn_status::*;
+        assert_eq!(
+            bad,
+            [
+                DFN_ERR_NULL,
+                DFN_ERR_NULL,
+                DFN_ERR_NULL,
+                DFN_ERR_NULL,
+                DFN_ERR_INVALID_ARG,
+                DFN_ERR_INVALID_ARG
+            ]
+        );
+        let after: Vec<Vec<u32>> = b.iter().map(|&c| pose_bits(c)).collect();
+        assert_eq!(after, before);
+        dfn_crowd_free(k);
+    }
+    free(&a);
+    free(&b);
+    // SAFETY: a live model, freed once.
+    unsafe { dfn_model_free(m) };
+}

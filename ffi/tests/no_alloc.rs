@@ -514,6 +514,17 @@ fn crowd_surface_allocates_nothing() {
                 assert_eq!(dfn_crowd_tick(k, cs.as_ptr(), cs.len()), DFN_OK);
                 let dt = 0.004 + (i % 7) as f64 * 0.01;
                 assert_eq!(dfn_crowd_advance(k, cs.as_ptr(), 3, dt, &mut ran), DFN_OK);
+                let budget = dfn_budget_from_seconds(0.001, 0.0004);
+                let p = [3.0, -1.0, f32::NAN, 0.5, 2.0];
+                let mut r = dfn_budget_report::default();
+                assert_eq!(
+                    dfn_crowd_advance_within(k, cs.as_ptr(), 5, p.as_ptr(), dt, &budget, &mut r),
+                    DFN_OK
+                );
+                assert_eq!(
+                    dfn_crowd_advance_within(k, cs.as_ptr(), 5, null(), dt, &budget, &mut r),
+                    DFN_ERR_NULL
+                );
             }
             assert_eq!(dfn_crowd_tick(k, twice.as_ptr(), 2), DFN_ERR_INVALID_ARG);
             assert_eq!(dfn_crowd_tick(k, null(), 2), DFN_ERR_NULL);

@@ -4,6 +4,7 @@
 //!
 //! A model owns one flat `&[f32]` of parameters; layers own no numbers and are described by float
 //! offsets into it (no alignment required). Every forward function takes that slice as `params`.
+//! A weight matrix may instead hold bf16 values, two a word ([`Precision`]); biases are f32.
 //!
 //! * [`Linear`] `y = W x + b`: `W` is row-major `[output][input]` (PyTorch `nn.Linear.weight`),
 //!   so `W[o][i] = params[weight + o * input + i]`; `b[o] = params[bias + o]`.
@@ -26,9 +27,9 @@
 //! # Contracts
 //!
 //! * **No allocation** in any forward call: callers pass outputs and scratch
-//!   ([`Mlp::scratch_len`], [`GruCell::scratch_len`]). No threads, no locks; `unsafe` only to
-//!   call the AVX2 / AVX-512 builds of the [`Linear`] loops after checking the CPU
-//!   ([`isa`]).
+//!   ([`Mlp::scratch_len`], [`GruCell::scratch_len`]). No threads, no locks; `unsafe` only in
+//!   the AVX2 loops (intrinsics, `nn::avx2`) and to call the AVX2 / AVX-512 builds of the
+//!   [`Linear`] loops after checking the CPU ([`isa`]).
 //! * **Shapes are validated once** by the model loader (`fits_in` on each type, plus buffer
 //!   lengths); the kernels re-check them only with `debug_assert!`. With valid shapes nothing
 //!   panics.

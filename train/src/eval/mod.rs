@@ -114,6 +114,9 @@ pub struct EvalOptions {
     pub command_tracking: bool,
     /// Sizes of the control evaluation (run when the model has control).
     pub control: control::ControlSizes,
+    /// Another set of RNG seeds for every rollout (0: the standard set): evaluations of the
+    /// same model under different offsets measure the run-to-run spread of its figures.
+    pub seed_offset: u64,
 }
 
 impl EvalOptions {
@@ -136,6 +139,7 @@ impl EvalOptions {
             sampling: None,
             free_sampling: None,
             style_guidance: None,
+            seed_offset: 0,
             foot_lock: true,
             command_tracking: true,
             control: control::ControlSizes::full(),

@@ -107,6 +107,8 @@ pub struct OptionsInfo {
     pub foot_lock: bool,
     /// Whether the characters' command tracking ran (`docs/control.md`).
     pub command_tracking: bool,
+    /// The RNG seed set (0: the standard one; `--seed-offset`).
+    pub seed_offset: u64,
 }
 
 impl From<&EvalOptions> for OptionsInfo {
@@ -126,6 +128,7 @@ impl From<&EvalOptions> for OptionsInfo {
             style_guidance: o.style_guidance,
             foot_lock: o.foot_lock,
             command_tracking: o.command_tracking,
+            seed_offset: o.seed_offset,
         }
     }
 }

@@ -60,7 +60,8 @@ impl Start {
         };
         let options = dfn::CharacterOptions {
             start,
-            rng_seed,
+            // Offset 0 keeps the standard seeds; any other moves every rollout to its own.
+            rng_seed: rng_seed ^ opts.seed_offset.wrapping_mul(0x9e37_79b9_7f4a_7c15),
             temperature: opts.temperature,
             foot_lock: opts.foot_lock,
             control,

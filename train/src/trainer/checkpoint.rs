@@ -105,18 +105,14 @@ fn read_ckpt(path: &Path) -> Option<(usize, bool, Tensors)> {
     Some((step, done, file_tensors(&f)))
 }
 
-/// Every tensor of a model file, by name.
+/// Every tensor of a model file, by name, as f32 (bf16 weights widened exactly).
 fn file_tensors(f: &dfn::model::ModelFile) -> Tensors {
     f.manifest
         .tensors
         .iter()
         .map(|e| {
-            let n: usize = e.shape.iter().product();
-            (
-                e.name.clone(),
-                e.shape.clone(),
-                f.data[e.offset..e.offset + n].to_vec(),
-            )
+            let v = f.values(&e.name).unwrap_or_default();
+            (e.name.clone(), e.shape.clone(), v)
         })
         .collect()
 }

@@ -32,6 +32,7 @@ fn with_enough_budget_it_is_advance() {
     let mut crowd = Crowd::new(m.clone(), 9).unwrap();
     let budget = Budget {
         ticks: 1000,
+        rest_ticks: 0,
         max_lag_ticks: 2,
     };
     let p = priorities(9);
@@ -55,9 +56,11 @@ fn the_budget_goes_to_the_highest_priorities_and_each_stays_itself() {
     let mut chars = crowd_of(&m, n);
     let mut alone = crowd_of(&m, n);
     let mut crowd = Crowd::new(m.clone(), n).unwrap();
-    // 12 characters at 30 Hz in 60-fps frames want 6 ticks a frame on average; 4 fit.
+    // 12 characters at 30 Hz in 60-fps frames want 6 ticks a frame on average; 4 fit, 1 of
+    // them kept for the rest.
     let budget = Budget {
         ticks: 4,
+        rest_ticks: 1,
         max_lag_ticks: 2,
     };
     // Shuffled priorities: character i ranks rank[i] (0 first); one NaN, ranked last.
@@ -90,21 +93,24 @@ fn the_budget_goes_to_the_highest_priorities_and_each_stays_itself() {
     eprintln!("ticks in 4 s by character: {ticks:?}, {total} in all, dropped {dropped}");
     assert_eq!(ticks.iter().sum::<u64>(), total);
     assert!(total <= (frames * 4) as u64 && total > (frames * 4 - 8) as u64);
-    // By priority (the NaN last): the first ones at the full 30 Hz (120 ticks in 4 s), every
-    // one at least at half of it (the lag of 2), none frozen.
+    // By priority (the NaN last): the first six at the full 30 Hz (120 ticks in 4 s: 3 ticks
+    // a frame by priority), the other six sharing the rest's tick (10 Hz each), none frozen.
     let mut by_rank: Vec<usize> = (0..n).collect();
     by_rank.sort_by(|&a, &b| {
         let k = |i: usize| if p[i].is_nan() { f32::MIN } else { p[i] };
         k(b).total_cmp(&k(a))
     });
     assert_eq!(by_rank[n - 1], 3);
-    for &i in &by_rank[..4] {
-        assert!(ticks[i] >= 119, "character {i}: {} ticks", ticks[i]);
+    for &i in &by_rank[..6] {
+        assert!(ticks[i] >= 118, "character {i}: {} ticks", ticks[i]);
     }
-    for &i in &by_rank {
-        assert!(ticks[i] >= 58, "character {i}: {} ticks", ticks[i]);
+    for &i in &by_rank[6..] {
+        assert!(
+            (36..=44).contains(&ticks[i]),
+            "character {i}: {} ticks",
+            ticks[i]
+        );
     }
-    assert!(ticks[by_rank[n - 1]] < 100);
     assert!(dropped > 0);
 }
 
@@ -116,6 +122,7 @@ fn the_lag_is_bounded_and_paid_back_when_the_budget_returns() {
     let p = priorities(3);
     let none = Budget {
         ticks: 0,
+        rest_ticks: 0,
         max_lag_ticks: 2,
     };
     let mut last = BudgetReport::default();
@@ -127,29 +134,34 @@ fn the_lag_is_bounded_and_paid_back_when_the_budget_returns() {
     assert_eq!(last.behind, 3);
     let t0: Vec<u64> = chars.iter().map(|c| c.ticks()).collect();
     assert!(chars.iter().all(|c| c.alpha() <= 1.0));
-    // Budget back: the overdue characters catch up (3 ticks each) and are in step again.
+    // Budget back: the characters catch up (3 ticks each) and are in step again.
     let all = Budget {
         ticks: 100,
+        rest_ticks: 0,
         max_lag_ticks: 2,
     };
     let r = crowd.advance_within(&mut chars, &p, FRAME, &all).unwrap();
     assert_eq!((r.ticks, r.behind, r.dropped_ticks), (9, 0, 0), "{r:?}");
     assert!(chars.iter().zip(&t0).all(|(c, t)| c.ticks() == t + 3));
-    // Overdue with room for one tick only: it ticks, and the rest of its debt is dropped.
+    // Room for one tick only: the first by priority takes it, the others stay behind.
     for _ in 0..30 {
         crowd.advance_within(&mut chars, &p, FRAME, &none).unwrap();
     }
     let one = Budget {
         ticks: 1,
+        rest_ticks: 0,
         max_lag_ticks: 2,
     };
     let r = crowd.advance_within(&mut chars, &p, FRAME, &one).unwrap();
-    assert_eq!((r.ticks, r.behind, r.dropped_ticks), (1, 2, 1), "{r:?}");
-    let t0: Vec<u64> = chars.iter().map(|c| c.ticks()).collect();
+    let t1: Vec<u64> = chars.iter().map(|c| c.ticks()).collect();
+    assert_eq!((r.ticks, r.behind), (1, 3), "{r:?}");
+    assert_eq!((t1[0], t1[1], t1[2]), (t0[0] + 4, t0[1] + 3, t0[2] + 3));
+    let t0 = t1;
     // A lag of 0: whatever does not fit is dropped at once; character 0 (first by priority)
     // takes the one tick of every frame.
     let tight = Budget {
         ticks: 1,
+        rest_ticks: 0,
         max_lag_ticks: 0,
     };
     for _ in 0..4 {
@@ -176,6 +188,7 @@ fn the_same_inputs_give_the_same_schedule() {
                 .collect();
             let b = Budget {
                 ticks: [2, 3, 5][f % 3],
+                rest_ticks: 1,
                 max_lag_ticks: 1,
             };
             let r = crowd.advance_within(&mut chars, &p, FRAME, &b).unwrap();

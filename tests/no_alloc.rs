@@ -262,6 +262,7 @@ fn crowd_ticks_allocate_nothing() {
             crowd.tick(&mut chars[2..5]).unwrap();
             let budget = dfn::Budget {
                 ticks: 3,
+                rest_ticks: 1,
                 max_lag_ticks: 2,
             };
             let p = [dt as f32, 1.0, -2.0, f32::NAN, 0.0, 3.0];

@@ -157,3 +157,46 @@ fn inspect_into_a_closed_pipe_exits_cleanly() {
     assert!(out.status.success(), "status {:?}: {err}", out.status);
     assert!(!err.contains("panicked"), "{err}");
 }
+
+#[test]
+fn convert_writes_a_bf16_model_that_loads_and_generates() {
+    let dir = std::env::temp_dir().join(format!("dfn-convert-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let bf16 = dir.join("bf16.dfn");
+    succeeds(
+        dfn()
+            .args(["convert", "--precision", "bf16", "--out"])
+            .arg(&bf16),
+    );
+    let info = dfn().arg("inspect").arg(&bf16).output().unwrap();
+    let text = String::from_utf8_lossy(&info.stdout);
+    assert!(text.contains("weights      bf16"), "{text}");
+    assert!(text.contains("weights converted to bf16"), "{text}");
+    succeeds(
+        dfn()
+            .args(["generate", "--seconds", "1", "--model"])
+            .arg(&bf16)
+            .arg("--out")
+            .arg(dir.join("m.bvh")),
+    );
+    // Back to f32, and the input as the output is refused.
+    let f32 = dir.join("f32.dfn");
+    succeeds(
+        dfn()
+            .arg("convert")
+            .arg(&bf16)
+            .args(["--precision", "f32", "--out"])
+            .arg(&f32),
+    );
+    let same = dfn()
+        .arg("convert")
+        .arg(&f32)
+        .args(["--precision", "bf16", "--out"])
+        .arg(&f32)
+        .output()
+        .unwrap();
+    assert!(!same.status.success());
+    assert!(String::from_utf8_lossy(&same.stderr).contains("is the input file"));
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -196,11 +196,14 @@ pub struct dfn_budget {
     /// The most character ticks the frame runs. A count, not a time, so that the schedule
     /// depends only on the inputs: convert a time with `dfn_budget_from_seconds`.
     pub ticks: u32,
-    /// How far a character may fall behind, in ticks (`L`). A character the budget leaves
-    /// out keeps the time it owes for a later frame; once it owes `L` ticks it ticks before
-    /// every character that does not, and what it still owes after that frame is dropped, so
-    /// it ticks at least at `1 / L` of the model rate (its motion then plays slower). 0: time
-    /// that does not fit in the frame is dropped at once.
+    /// Of those, the ticks kept for the characters the priorities leave out (the rest): they
+    /// share them, the character with the fewest ticks so far first, so each still ticks at
+    /// a lower rate instead of freezing. Used by the priorities when none of the rest is due.
+    pub rest_ticks: u32,
+    /// How far a character may fall behind, in ticks. A character the budget leaves out keeps
+    /// the time it owes for a later frame; time owed beyond this is dropped, so it runs slower
+    /// (one tick is one model period of motion). 0: time that does not fit in the frame is
+    /// dropped at once.
     pub max_lag_ticks: u32,
 }
 
@@ -218,21 +221,22 @@ pub struct dfn_budget_report {
 
 /// A budget of `seconds` per frame for character ticks of `tick_seconds` each (measured on the
 /// target machine): `floor(seconds / tick_seconds)` ticks (0 for non-finite or non-positive
-/// values) and a lag of 2 ticks.
+/// values), a quarter of them (rounded down) for the rest, and a lag of 2 ticks.
 #[unsafe(no_mangle)]
 pub extern "C" fn dfn_budget_from_seconds(seconds: f64, tick_seconds: f64) -> dfn_budget {
     let b = dfn_rt::Budget::from_seconds(seconds, tick_seconds);
     dfn_budget {
         ticks: b.ticks,
+        rest_ticks: b.rest_ticks,
         max_lag_ticks: b.max_lag_ticks,
     }
 }
 
 /// Add `dt` seconds to each of the `count` characters and run at most `budget->ticks` of the
-/// ticks that became due: overdue characters first (see `dfn_budget`), then the highest
-/// `priorities[i]` (one per character, the game's: e.g. the negated distance to the camera;
-/// NaN counts as the lowest; ties by position). With enough budget this is
-/// `dfn_crowd_advance`. Deterministic: the same inputs give the same schedule and streams.
+/// ticks that became due: the highest `priorities[i]` first (one per character, the game's:
+/// e.g. the negated distance to the camera; NaN counts as the lowest; ties by position)
+/// within `ticks - rest_ticks`, then the rest, the fewest ticks so far first (see
+/// `dfn_budget`). With enough budget this is `dfn_crowd_advance`. Deterministic: the same inputs give the same schedule and streams.
 /// Stores what it did in `*report`. Allocation-free.
 ///
 /// Errors (no character changes): those of `dfn_crowd_advance`, `DFN_ERR_NULL` (`budget`,
@@ -269,6 +273,7 @@ pub unsafe extern "C" fn dfn_crowd_advance_within(
         unsafe { gather(c, characters, count)? };
         let budget = dfn_rt::Budget {
             ticks: b.ticks,
+            rest_ticks: b.rest_ticks,
             max_lag_ticks: b.max_lag_ticks,
         };
         let done = c.crowd.advance_within(&mut c.chars, p, dt, &budget);

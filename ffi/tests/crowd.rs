@@ -236,6 +236,7 @@ fn a_budget_ticks_the_highest_priorities_and_with_room_equals_advance() {
     let p = [0.0f32, 5.0, 1.0, f32::NAN, 4.0, 2.0];
     let room = dfn_budget {
         ticks: 1000,
+        rest_ticks: 250,
         max_lag_ticks: 2,
     };
     let tight = dfn_budget_from_seconds(2e-3, 1e-3);
@@ -243,6 +244,7 @@ fn a_budget_ticks_the_highest_priorities_and_with_room_equals_advance() {
         tight,
         dfn_budget {
             ticks: 2,
+            rest_ticks: 0,
             max_lag_ticks: 2
         }
     );

@@ -22,21 +22,11 @@
 /// Number of independent accumulator lanes of [`dot`].
 pub const LANES: usize = 16;
 
-/// A stored weight: an f32, or a bf16 widened exactly to f32 (`model::Dtype`). On x86-64 each
-/// type also has its AVX2 loops (`nn::avx2`).
-pub(crate) trait Weight: Copy + ArchRows {
+/// A stored weight: an f32, or a bf16 widened exactly to f32 (`model::Dtype`).
+pub(crate) trait Weight: Copy {
     /// The weight's f32 value.
     fn widen(self) -> f32;
 }
-
-#[cfg(target_arch = "x86_64")]
-use super::avx2::Rows as ArchRows;
-
-/// Nothing beyond the portable loops on this architecture.
-#[cfg(not(target_arch = "x86_64"))]
-pub(crate) trait ArchRows {}
-#[cfg(not(target_arch = "x86_64"))]
-impl<T> ArchRows for T {}
 
 impl Weight for f32 {
     #[inline(always)]
@@ -63,7 +53,7 @@ fn mac<W: Weight>(acc: &mut [f32; LANES], a: &[W; LANES], b: &[f32; LANES]) {
 
 /// Step 2 and 3 of the module-level order: sequential tail into lane 0, then the lane tree.
 #[inline(always)]
-pub(crate) fn finish<W: Weight>(mut acc: [f32; LANES], a_tail: &[W], b_tail: &[f32]) -> f32 {
+fn finish<W: Weight>(mut acc: [f32; LANES], a_tail: &[W], b_tail: &[f32]) -> f32 {
     let mut t = 0.0f32;
     for (x, y) in a_tail.iter().zip(b_tail) {
         t += x.widen() * y;

@@ -1,14 +1,13 @@
 //! The instruction set the dense kernels run with, chosen at run time.
 //!
 //! The portable build targets the baseline of its architecture (x86-64: SSE2; aarch64: NEON).
-//! On x86-64 the [`Linear`](super::Linear) kernels also exist for AVX2 (written with intrinsics,
-//! four output rows at a time: `nn::avx2`) and compiled for AVX-512F from the portable source.
-//! All of them sum in [`dot`](super::dot)'s one fixed order, only in wider registers (16 lanes
-//! = two 8-wide AVX2 or one 16-wide AVX-512 register instead of four 4-wide SSE2 ones), with
-//! separate multiplies and adds: Rust neither reassociates nor contracts floating-point
-//! operations (no FMA unless asked for), so every instruction set gives the same bits: a
-//! stream is bit-identical whichever the CPU picks, and the tests compare the kernels bit for
-//! bit.
+//! On x86-64 the [`Linear`](super::Linear) kernels also exist compiled for AVX2 and for
+//! AVX-512F, from the same source: the loops of [`dot`](super::dot) with their one fixed
+//! summation order, only wider registers (16 lanes = two 8-wide AVX2 or one 16-wide AVX-512
+//! register instead of four 4-wide SSE2 ones). Rust neither reassociates nor contracts
+//! floating-point operations (no FMA unless asked for), so every instruction set gives the same
+//! bits: a stream is bit-identical whichever the CPU picks, and the tests compare the kernels
+//! bit for bit.
 //!
 //! [`active`] is the instruction set in use: [`Isa::detected`] (found once, a relaxed atomic
 //! load afterwards: no lock, no system call on the tick path), unless [`set_active`] chose

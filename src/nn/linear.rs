@@ -171,7 +171,8 @@ impl Linear {
 }
 
 /// The layer loops, written once (generic over the stored weight type) and compiled for each
-/// instruction set (`nn::isa`).
+/// instruction set (`nn::isa`). (A four-rows-at-a-time AVX2 kernel with intrinsics was tried:
+/// faster on large layers alone, slower for the whole tick; docs/performance.md.)
 #[allow(unsafe_code)]
 mod kernels {
     use super::{Isa, Weight};
@@ -211,11 +212,35 @@ mod kernels {
         }
     }
 
-    /// The same loops with AVX-512F enabled (the AVX2 ones are written with intrinsics:
-    /// `nn::avx2`).
+    /// The same loops with AVX2 and AVX-512F enabled.
     #[cfg(target_arch = "x86_64")]
     pub(super) mod x86 {
         use super::Weight;
+
+        /// # Safety
+        /// The CPU must support AVX2.
+        #[target_feature(enable = "avx2")]
+        pub(in super::super) unsafe fn rows_avx2<W: Weight>(
+            w: &[W],
+            b: &[f32],
+            x: &[f32],
+            y: &mut [f32],
+        ) {
+            super::rows(w, b, x, y)
+        }
+
+        /// # Safety
+        /// The CPU must support AVX2.
+        #[target_feature(enable = "avx2")]
+        pub(in super::super) unsafe fn rows_batch_avx2<W: Weight>(
+            w: &[W],
+            b: &[f32],
+            x: &[f32],
+            y: &mut [f32],
+            batch: usize,
+        ) {
+            super::rows_batch(w, b, x, y, batch)
+        }
 
         /// # Safety
         /// The CPU must support AVX-512F.
@@ -250,7 +275,7 @@ mod kernels {
             // SAFETY: the CPU supports AVX-512F (checked in the guard).
             Isa::Avx512 if isa.is_supported() => return unsafe { x86::rows_avx512(w, b, x, y) },
             // SAFETY: the CPU supports AVX2 (checked in the guard).
-            Isa::Avx2 if isa.is_supported() => return unsafe { W::rows_avx2(w, b, x, y) },
+            Isa::Avx2 if isa.is_supported() => return unsafe { x86::rows_avx2(w, b, x, y) },
             _ => {}
         }
         let _ = isa;
@@ -274,7 +299,7 @@ mod kernels {
             }
             Isa::Avx2 if isa.is_supported() => {
                 // SAFETY: the CPU supports AVX2 (checked in the guard).
-                return unsafe { W::rows_batch_avx2(w, b, x, y, batch) };
+                return unsafe { x86::rows_batch_avx2(w, b, x, y, batch) };
             }
             _ => {}
         }

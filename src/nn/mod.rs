@@ -27,9 +27,9 @@
 //! # Contracts
 //!
 //! * **No allocation** in any forward call: callers pass outputs and scratch
-//!   ([`Mlp::scratch_len`], [`GruCell::scratch_len`]). No threads, no locks; `unsafe` only in
-//!   the AVX2 loops (intrinsics, `nn::avx2`) and to call the AVX2 / AVX-512 builds of the
-//!   [`Linear`] loops after checking the CPU ([`isa`]).
+//!   ([`Mlp::scratch_len`], [`GruCell::scratch_len`]). No threads, no locks; `unsafe` only to
+//!   call the AVX2 / AVX-512 builds of the [`Linear`] loops after checking the CPU
+//!   ([`isa`]).
 //! * **Shapes are validated once** by the model loader (`fits_in` on each type, plus buffer
 //!   lengths); the kernels re-check them only with `debug_assert!`. With valid shapes nothing
 //!   panics.
@@ -45,8 +45,6 @@
 //!   exactly `±1` / `0`, `1` for large `|x|` and never NaN for non-NaN input.
 
 mod activation;
-#[cfg(target_arch = "x86_64")]
-mod avx2;
 mod dot;
 mod gru;
 pub mod isa;

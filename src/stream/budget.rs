@@ -16,29 +16,34 @@ use std::borrow::BorrowMut;
 pub struct Budget {
     /// The most character ticks the frame runs.
     pub ticks: u32,
-    /// How far a character may fall behind, in ticks (`L`, at least 1 to take effect). A
-    /// character the budget leaves out keeps the time it owes and ticks in a later frame; once
-    /// it owes `L` ticks it is *overdue*: it ticks before every character that is not (as
-    /// often as the budget allows), and the time it still owes after the frame is dropped. So
-    /// a character the budget cannot
-    /// keep at full rate still ticks at least at `1 / L` of it: its motion then plays slower,
-    /// since one DFN tick is one model period of motion. Its pose stays interpolated between
-    /// its last two ticks ([`Character::alpha`] stops at 1 while it owes a tick). `0`: no lag,
-    /// time that does not fit in the frame is dropped at once.
+    /// Of those, the ticks kept for the characters the priorities leave out (*the rest*):
+    /// they share them, the character with the fewest ticks so far first, so each of them
+    /// still ticks at a lower rate instead of freezing. When none of the rest is due, the
+    /// characters by priority use them too.
+    pub rest_ticks: u32,
+    /// How far a character may fall behind, in ticks. A character the budget leaves out keeps
+    /// the time it owes and ticks in a later frame; time owed beyond this is dropped, so a
+    /// character the budget cannot keep at full rate runs slower (one DFN tick is one model
+    /// period of motion) rather than falling further behind. Its pose stays interpolated
+    /// between its last two ticks ([`Character::alpha`] stops at 1 while it owes a tick).
+    /// `0`: time that does not fit in the frame is dropped at once.
     pub max_lag_ticks: u32,
 }
 
 impl Budget {
     /// A budget of `seconds` per frame for ticks of `tick_seconds` each: `floor(seconds /
-    /// tick_seconds)` ticks (0 for non-finite or non-positive values), and a lag of 2 ticks.
+    /// tick_seconds)` ticks (0 for non-finite or non-positive values), a quarter of them
+    /// (rounded down) for the rest, and a lag of 2 ticks.
     pub fn from_seconds(seconds: f64, tick_seconds: f64) -> Budget {
         let ticks = seconds / tick_seconds;
+        let ticks = if ticks.is_finite() && ticks > 0.0 {
+            ticks.min(u32::MAX as f64) as u32
+        } else {
+            0
+        };
         Budget {
-            ticks: if ticks.is_finite() && ticks > 0.0 {
-                ticks.min(u32::MAX as f64) as u32
-            } else {
-                0
-            },
+            ticks,
+            rest_ticks: ticks / 4,
             max_lag_ticks: 2,
         }
     }
@@ -51,8 +56,8 @@ pub struct BudgetReport {
     pub ticks: u32,
     /// Characters that owe at least one tick after the frame.
     pub behind: u32,
-    /// Ticks of time dropped (overdue characters, and time beyond the lag): the characters
-    /// ran slower by that much.
+    /// Ticks of time dropped beyond the lag (or the characters' own tick caps): the
+    /// characters ran slower by that much.
     pub dropped_ticks: u32,
 }
 
@@ -62,14 +67,16 @@ fn rank(p: f32) -> f32 {
 }
 
 impl Crowd {
-    /// Add `dt` seconds to every character and run the ticks that became due, at most
-    /// `budget.ticks` of them: overdue characters first ([`Budget::max_lag_ticks`]), then the
-    /// highest `priorities` (one tick per character and round: every due character's first
-    /// tick before anyone's second; equal priorities by index). The characters due in a
-    /// round tick together, each bit-identical to itself ticked alone. A character the budget
-    /// left out keeps the owed time for a later frame, up to the lag; time beyond it, beyond
-    /// an overdue character's tick, and beyond the character's own
-    /// [`max_ticks_per_advance`](Character::max_ticks_per_advance) is dropped.
+    /// Add `dt` seconds to every character and run at most `budget.ticks` of the ticks that
+    /// became due. First by priority: the highest `priorities` tick (one tick per character
+    /// and round, so every due character's first tick comes before anyone's second; equal
+    /// priorities by index) within `budget.ticks - budget.rest_ticks`. Then the rest: the due
+    /// characters that did not tick, the fewest [`ticks`](Character::ticks) first, one tick
+    /// each within what is left; then, with budget left, more rounds by priority. The
+    /// characters of a round tick together, each bit-identical to itself ticked alone. A
+    /// character left out keeps the owed time for a later frame, up to
+    /// `budget.max_lag_ticks`; time beyond it, and beyond the character's own
+    /// [`max_ticks_per_advance`](Character::max_ticks_per_advance), is dropped.
     ///
     /// With enough budget this is [`advance`](Self::advance). The schedule depends only on the
     /// inputs (characters, priorities, `dt`, budget): deterministic. `priorities` are the
@@ -98,26 +105,73 @@ impl Crowd {
         for c in characters.iter_mut() {
             c.borrow_mut().accumulator += dt;
         }
-        let lag = budget.max_lag_ticks;
-        let overdue = |c: &C| lag > 0 && c.borrow().owed_ticks() >= lag as f64;
         self.order.clear();
         self.order.extend(0..n);
         self.order.sort_unstable_by(|&a, &b| {
-            overdue(&characters[b])
-                .cmp(&overdue(&characters[a]))
+            rank(priorities[b])
+                .total_cmp(&rank(priorities[a]))
+                .then(a.cmp(&b))
+        });
+        let total = budget.ticks as usize;
+        let by_priority = total - (budget.rest_ticks as usize).min(total);
+        let mut used = self.priority_rounds(characters, by_priority);
+        // The rest: due characters that have not ticked, the fewest ticks so far first.
+        self.rest.clear();
+        for &i in &self.order {
+            if self.ran[i] == 0 && characters[i].borrow().is_due(0) {
+                self.rest.push(i);
+            }
+        }
+        // (Unstable sorts allocate nothing; ties go by priority, then index.)
+        self.rest.sort_unstable_by(|&a, &b| {
+            let t = |i: usize| characters[i].borrow().ticks();
+            t(a).cmp(&t(b))
                 .then(rank(priorities[b]).total_cmp(&rank(priorities[a])))
                 .then(a.cmp(&b))
         });
-        // Overdue characters (first in the order) drop their owed time after their tick.
-        for (i, c) in characters.iter().enumerate() {
-            self.late[i] = overdue(c);
+        self.rest.truncate(total - used);
+        if !self.rest.is_empty() {
+            std::mem::swap(&mut self.due, &mut self.rest);
+            self.round(characters);
+            for &i in &self.due {
+                characters[i].borrow_mut().spend_tick();
+                self.ran[i] += 1;
+            }
+            used += self.due.len();
+            std::mem::swap(&mut self.due, &mut self.rest);
         }
-        let mut report = BudgetReport::default();
-        let mut left = budget.ticks as usize;
-        while left > 0 {
+        used += self.priority_rounds(characters, total - used);
+        let mut report = BudgetReport {
+            ticks: used as u32,
+            ..BudgetReport::default()
+        };
+        for (i, c) in characters.iter_mut().enumerate() {
+            let c = c.borrow_mut();
+            if self.ran[i] >= c.max_ticks_per_advance() {
+                report.dropped_ticks += c.owed_ticks() as u32;
+                c.settle_time();
+            } else {
+                report.dropped_ticks += c.limit_lag(budget.max_lag_ticks);
+            }
+            if c.owed_ticks() >= 1.0 {
+                report.behind += 1;
+            }
+        }
+        Ok(report)
+    }
+
+    /// Rounds of one tick per due character in priority order (`self.order`), at most
+    /// `limit` ticks in all; the ticks run.
+    fn priority_rounds<C: BorrowMut<Character>>(
+        &mut self,
+        characters: &mut [C],
+        limit: usize,
+    ) -> usize {
+        let mut used = 0;
+        while used < limit {
             self.due.clear();
             for &i in &self.order {
-                if self.due.len() == left {
+                if self.due.len() == limit - used {
                     break;
                 }
                 if characters[i].borrow().is_due(self.ran[i]) {
@@ -132,21 +186,8 @@ impl Crowd {
                 characters[i].borrow_mut().spend_tick();
                 self.ran[i] += 1;
             }
-            left -= self.due.len();
-            report.ticks += self.due.len() as u32;
+            used += self.due.len();
         }
-        for (i, c) in characters.iter_mut().enumerate() {
-            let c = c.borrow_mut();
-            if self.ran[i] >= c.max_ticks_per_advance() || (self.late[i] && self.ran[i] > 0) {
-                report.dropped_ticks += c.owed_ticks() as u32;
-                c.settle_time();
-            } else {
-                report.dropped_ticks += c.limit_lag(lag);
-            }
-            if c.owed_ticks() >= 1.0 {
-                report.behind += 1;
-            }
-        }
-        Ok(report)
+        used
     }
 }

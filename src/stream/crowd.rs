@@ -29,9 +29,9 @@ pub struct Crowd {
     pub(super) ran: Vec<u32>,
     /// Character indices by priority ([`advance_within`](Self::advance_within)).
     pub(super) order: Vec<usize>,
-    /// Per character, whether it is overdue in the current
+    /// The characters beyond the priorities in the current
     /// [`advance_within`](Self::advance_within).
-    pub(super) late: Vec<bool>,
+    pub(super) rest: Vec<usize>,
 }
 
 impl Crowd {
@@ -50,7 +50,7 @@ impl Crowd {
             due: Vec::with_capacity(capacity),
             ran: vec![0; capacity],
             order: Vec::with_capacity(capacity),
-            late: vec![false; capacity],
+            rest: Vec::with_capacity(capacity),
         })
     }
 

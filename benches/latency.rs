@@ -264,29 +264,19 @@ fn sum16(v: &[f32]) -> f32 {
 #[cfg(target_arch = "x86_64")]
 fn peak_mac() -> (f64, f64) {
     use std::arch::x86_64::*;
-    #[target_feature(enable = "avx2")]
-    fn mul_add(n: usize) -> f32 {
-        let mut a = [_mm256_set1_ps(0.0); 10];
-        let x = _mm256_set1_ps(1.000_001);
-        let y = _mm256_set1_ps(0.999_999);
-        for _ in 0..n {
-            for acc in a.iter_mut() {
-                *acc = _mm256_add_ps(*acc, _mm256_mul_ps(x, y));
-            }
-        }
-        let mut s = [0.0f32; 8];
-        // SAFETY: `s` holds 8 floats.
-        unsafe { _mm256_storeu_ps(s.as_mut_ptr(), a[0]) };
-        s[0]
-    }
+    /// `n` rounds of 10 independent 8-wide multiply-adds: separate multiply and add, or FMA.
     #[target_feature(enable = "avx2,fma")]
-    fn fma(n: usize) -> f32 {
+    fn run(n: usize, fused: bool) -> f32 {
         let mut a = [_mm256_set1_ps(0.0); 10];
         let x = _mm256_set1_ps(1.000_001);
         let y = _mm256_set1_ps(0.999_999);
         for _ in 0..n {
             for acc in a.iter_mut() {
-                *acc = _mm256_fmadd_ps(x, y, *acc);
+                *acc = if fused {
+                    _mm256_fmadd_ps(x, y, *acc)
+                } else {
+                    _mm256_add_ps(*acc, _mm256_mul_ps(x, y))
+                };
             }
         }
         let mut s = [0.0f32; 8];
@@ -309,9 +299,9 @@ fn peak_mac() -> (f64, f64) {
         median(t)
     };
     // SAFETY: AVX2 and FMA are present (checked above).
-    let m = rate(&|| unsafe { mul_add(black_box(n)) });
+    let m = rate(&|| unsafe { run(black_box(n), false) });
     // SAFETY: as above.
-    let f = rate(&|| unsafe { fma(black_box(n)) });
+    let f = rate(&|| unsafe { run(black_box(n), true) });
     (m, f)
 }
 

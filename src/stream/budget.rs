@@ -114,7 +114,7 @@ impl Crowd {
         });
         let total = budget.ticks as usize;
         let by_priority = total - (budget.rest_ticks as usize).min(total);
-        let mut used = self.priority_rounds(characters, by_priority);
+        let mut used = self.rounds_in_order(characters, by_priority);
         // The rest: due characters that have not ticked, the fewest ticks so far first.
         self.rest.clear();
         for &i in &self.order {
@@ -140,7 +140,7 @@ impl Crowd {
             used += self.due.len();
             std::mem::swap(&mut self.due, &mut self.rest);
         }
-        used += self.priority_rounds(characters, total - used);
+        used += self.rounds_in_order(characters, total - used);
         let mut report = BudgetReport {
             ticks: used as u32,
             ..BudgetReport::default()
@@ -158,36 +158,5 @@ impl Crowd {
             }
         }
         Ok(report)
-    }
-
-    /// Rounds of one tick per due character in priority order (`self.order`), at most
-    /// `limit` ticks in all; the ticks run.
-    fn priority_rounds<C: BorrowMut<Character>>(
-        &mut self,
-        characters: &mut [C],
-        limit: usize,
-    ) -> usize {
-        let mut used = 0;
-        while used < limit {
-            self.due.clear();
-            for &i in &self.order {
-                if self.due.len() == limit - used {
-                    break;
-                }
-                if characters[i].borrow().is_due(self.ran[i]) {
-                    self.due.push(i);
-                }
-            }
-            if self.due.is_empty() {
-                break;
-            }
-            self.round(characters);
-            for &i in &self.due {
-                characters[i].borrow_mut().spend_tick();
-                self.ran[i] += 1;
-            }
-            used += self.due.len();
-        }
-        used
     }
 }

@@ -27,7 +27,8 @@ pub struct Crowd {
     pub(super) due: Vec<usize>,
     /// Ticks run per character in the current [`advance`](Self::advance).
     pub(super) ran: Vec<u32>,
-    /// Character indices by priority ([`advance_within`](Self::advance_within)).
+    /// The order in which characters tick when a round is cut short (by priority in
+    /// [`advance_within`](Self::advance_within)).
     pub(super) order: Vec<usize>,
     /// The characters beyond the priorities in the current
     /// [`advance_within`](Self::advance_within).
@@ -112,11 +113,31 @@ impl Crowd {
         for c in characters.iter_mut() {
             c.borrow_mut().accumulator += dt;
         }
-        let mut total = 0u64;
-        loop {
+        self.order.clear();
+        self.order.extend(0..n);
+        let total = self.rounds_in_order(characters, usize::MAX);
+        for c in characters.iter_mut() {
+            c.borrow_mut().settle_time();
+        }
+        Ok(total as u64)
+    }
+
+    /// Rounds of one tick per due character, in the order of `self.order`, at most `limit`
+    /// ticks in all (the first due characters in that order tick when the limit cuts a round);
+    /// the ticks run. Counts them in `self.ran`.
+    pub(super) fn rounds_in_order<C: BorrowMut<Character>>(
+        &mut self,
+        characters: &mut [C],
+        limit: usize,
+    ) -> usize {
+        let mut used = 0;
+        while used < limit {
             self.due.clear();
-            for (i, c) in characters.iter().enumerate() {
-                if c.borrow().is_due(self.ran[i]) {
+            for &i in &self.order {
+                if self.due.len() == limit - used {
+                    break;
+                }
+                if characters[i].borrow().is_due(self.ran[i]) {
                     self.due.push(i);
                 }
             }
@@ -128,12 +149,9 @@ impl Crowd {
                 characters[i].borrow_mut().spend_tick();
                 self.ran[i] += 1;
             }
-            total += self.due.len() as u64;
+            used += self.due.len();
         }
-        for c in characters.iter_mut() {
-            c.borrow_mut().settle_time();
-        }
-        Ok(total)
+        used
     }
 
     /// One tick of the characters in `self.due` (checked: this model, within the capacity).

@@ -1,5 +1,6 @@
 //! A per-frame tick budget for a [`Crowd`]: the characters that matter most tick at full rate,
-//! the rest at a lower rate, never frozen (`docs/performance.md`, "A frame budget").
+//! the rest share what is kept for them at a lower rate (`docs/performance.md`, "A frame
+//! budget").
 
 use super::character::Character;
 use super::crowd::Crowd;

@@ -92,22 +92,13 @@ impl Crowd {
         dt: f64,
         budget: &Budget,
     ) -> Result<BudgetReport, Error> {
-        if !(dt.is_finite() && dt >= 0.0) {
-            return Err(Error::InvalidArgument("dt must be finite and >= 0"));
-        }
-        self.check(characters)?;
+        self.check_advance(characters, dt)?;
         if priorities.len() != characters.len() {
             return Err(Error::InvalidArgument(
                 "advance_within takes one priority per character",
             ));
         }
-        let n = characters.len();
-        self.ran[..n].fill(0);
-        for c in characters.iter_mut() {
-            c.borrow_mut().accumulator += dt;
-        }
-        self.order.clear();
-        self.order.extend(0..n);
+        self.start_frame(characters, dt);
         self.order.sort_unstable_by(|&a, &b| {
             rank(priorities[b])
                 .total_cmp(&rank(priorities[a]))

@@ -65,7 +65,7 @@ impl Crowd {
         self.bs.capacity()
     }
 
-    pub(super) fn check<C: BorrowMut<Character>>(&self, characters: &[C]) -> Result<(), Error> {
+    fn check<C: BorrowMut<Character>>(&self, characters: &[C]) -> Result<(), Error> {
         if characters.len() > self.capacity() {
             return Err(Error::BufferTooSmall {
                 needed: characters.len(),
@@ -104,10 +104,30 @@ impl Crowd {
         characters: &mut [C],
         dt: f64,
     ) -> Result<u64, Error> {
+        self.check_advance(characters, dt)?;
+        self.start_frame(characters, dt);
+        let total = self.rounds_in_order(characters, usize::MAX);
+        for c in characters.iter_mut() {
+            c.borrow_mut().settle_time();
+        }
+        Ok(total as u64)
+    }
+
+    /// The checks of an advance: `dt` finite and `>= 0`, and those of [`tick`](Self::tick).
+    pub(super) fn check_advance<C: BorrowMut<Character>>(
+        &self,
+        characters: &[C],
+        dt: f64,
+    ) -> Result<(), Error> {
         if !(dt.is_finite() && dt >= 0.0) {
             return Err(Error::InvalidArgument("dt must be finite and >= 0"));
         }
-        self.check(characters)?;
+        self.check(characters)
+    }
+
+    /// Begin an advance of checked characters: `dt` on every clock, no ticks run yet, the
+    /// order their index.
+    pub(super) fn start_frame<C: BorrowMut<Character>>(&mut self, characters: &mut [C], dt: f64) {
         let n = characters.len();
         self.ran[..n].fill(0);
         for c in characters.iter_mut() {
@@ -115,11 +135,6 @@ impl Crowd {
         }
         self.order.clear();
         self.order.extend(0..n);
-        let total = self.rounds_in_order(characters, usize::MAX);
-        for c in characters.iter_mut() {
-            c.borrow_mut().settle_time();
-        }
-        Ok(total as u64)
     }
 
     /// Rounds of one tick per due character, in the order of `self.order`, at most `limit`

@@ -273,12 +273,8 @@ pub unsafe extern "C" fn dfn_character_new(
 /// be used afterwards.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn dfn_character_free(character: *mut dfn_character) {
-    let _ = std::panic::catch_unwind(|| {
-        if !character.is_null() {
-            // SAFETY: a live handle made by `boxed` (the caller's contract); ownership returns.
-            drop(unsafe { Box::from_raw(character) });
-        }
-    });
+    // SAFETY: NULL or a live handle from its constructor (the caller's contract).
+    unsafe { ptr::free_box(character) }
 }
 
 /// Restart from seed state `seed_state_index` with RNG seed `rng_seed`: GRU state from the

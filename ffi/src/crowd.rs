@@ -77,12 +77,8 @@ pub unsafe extern "C" fn dfn_crowd_new(
 /// afterwards.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn dfn_crowd_free(crowd: *mut dfn_crowd) {
-    let _ = std::panic::catch_unwind(|| {
-        if !crowd.is_null() {
-            // SAFETY: a live handle made by `dfn_crowd_new` (the caller's contract).
-            drop(unsafe { Box::from_raw(crowd) });
-        }
-    });
+    // SAFETY: NULL or a live handle from its constructor (the caller's contract).
+    unsafe { ptr::free_box(crowd) }
 }
 
 /// Check the call's character array and fill `crowd.chars` with it.

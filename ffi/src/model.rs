@@ -146,12 +146,8 @@ pub unsafe extern "C" fn dfn_model_load_bytes(
 /// used afterwards.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn dfn_model_free(model: *mut dfn_model) {
-    let _ = std::panic::catch_unwind(|| {
-        if !model.is_null() {
-            // SAFETY: a live handle made by `boxed` (the caller's contract); ownership returns.
-            drop(unsafe { Box::from_raw(model) });
-        }
-    });
+    // SAFETY: NULL or a live handle from its constructor (the caller's contract).
+    unsafe { ptr::free_box(model) }
 }
 
 /// Store the number of joints of the model's canonical skeleton in `*count`.

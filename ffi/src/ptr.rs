@@ -181,3 +181,18 @@ pub(crate) fn string_buf(buf: *mut c_char, len: usize, name: &'static str) -> Re
     }
     Ok(())
 }
+
+/// Release a handle made by `Box::into_raw`: drop the box. NULL is ignored; a panic in a drop
+/// is caught (nothing unwinds into C).
+///
+/// # Safety
+/// `p` must be NULL or a pointer from `Box::into_raw` not released before; it must not be used
+/// afterwards.
+pub(crate) unsafe fn free_box<T>(p: *mut T) {
+    let _ = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        if !p.is_null() {
+            // SAFETY: a live box (the caller's contract); ownership returns.
+            drop(unsafe { Box::from_raw(p) });
+        }
+    }));
+}

@@ -433,12 +433,8 @@ pub unsafe extern "C" fn dfn_rig_new(
 /// must not be used afterwards.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn dfn_rig_free(rig: *mut dfn_rig) {
-    let _ = std::panic::catch_unwind(|| {
-        if !rig.is_null() {
-            // SAFETY: a live handle made by `bind` (the caller's contract); ownership returns.
-            drop(unsafe { Box::from_raw(rig) });
-        }
-    });
+    // SAFETY: NULL or a live handle from its constructor (the caller's contract).
+    unsafe { ptr::free_box(rig) }
 }
 
 /// Store the number of joints of the rig in `*count` (the length of every per-joint buffer of
@@ -674,13 +670,8 @@ pub unsafe extern "C" fn dfn_rig_scratch_new(
 /// be used afterwards.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn dfn_rig_scratch_free(scratch: *mut dfn_rig_scratch) {
-    let _ = std::panic::catch_unwind(|| {
-        if !scratch.is_null() {
-            // SAFETY: a live handle made by `dfn_rig_scratch_new` (the caller's contract);
-            // ownership returns.
-            drop(unsafe { Box::from_raw(scratch) });
-        }
-    });
+    // SAFETY: NULL or a live handle from its constructor (the caller's contract).
+    unsafe { ptr::free_box(scratch) }
 }
 
 /// Retarget the character's pose onto the rig: write every joint's local transform into

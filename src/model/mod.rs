@@ -350,22 +350,28 @@ impl ModelFile {
         }
     }
 
+    /// Add tensor `e` of this file to `w` as it is stored (f32 or bf16).
+    fn add_stored(&self, w: &mut ModelWriter, e: &TensorEntry) {
+        match e.dtype {
+            Dtype::F32 => w.add(
+                &e.name,
+                &e.shape,
+                self.data[e.offset..][..e.numel()].to_vec(),
+            ),
+            Dtype::Bf16 => w.add_bf16_bits(
+                &e.name,
+                &e.shape,
+                self.bf16_bits(&e.name).unwrap_or_default().to_vec(),
+            ),
+        };
+    }
+
     /// This file's tensors serialised with another manifest (its tensor table is rebuilt):
     /// how a tool edits metadata such as [`Manifest::sampling`] without touching a weight.
     pub fn to_bytes_with(&self, manifest: &Manifest) -> Vec<u8> {
         let mut w = ModelWriter::new();
         for e in &self.manifest.tensors {
-            match e.dtype {
-                Dtype::F32 => w.add(
-                    &e.name,
-                    &e.shape,
-                    self.data[e.offset..][..e.numel()].to_vec(),
-                ),
-                Dtype::Bf16 => {
-                    let bits = self.bf16_bits(&e.name).unwrap_or_default().to_vec();
-                    w.add_bf16_bits(&e.name, &e.shape, bits)
-                }
-            };
+            self.add_stored(&mut w, e);
         }
         w.to_bytes(manifest)
     }
@@ -381,9 +387,14 @@ impl ModelFile {
     ) -> Result<Vec<u8>, ModelError> {
         let mut w = ModelWriter::new();
         for e in &self.manifest.tensors {
+            // Other tensors, and weights already stored so, are copied as they are.
+            if !is_weight_matrix(e) || e.dtype == dtype {
+                self.add_stored(&mut w, e);
+                continue;
+            }
             let values = self.values(&e.name).unwrap_or_default();
-            match (is_weight_matrix(e), dtype) {
-                (true, Dtype::Bf16) => {
+            match dtype {
+                Dtype::Bf16 => {
                     let bits: Vec<u16> = values.iter().map(|&x| f32_to_bf16(x)).collect();
                     if let Some(i) = bits.iter().position(|&b| !bf16_to_f32(b).is_finite()) {
                         return Err(ModelError::NonFinite {
@@ -393,15 +404,7 @@ impl ModelFile {
                     }
                     w.add_bf16_bits(&e.name, &e.shape, bits)
                 }
-                (true, Dtype::F32) => w.add(&e.name, &e.shape, values),
-                (false, _) => match e.dtype {
-                    Dtype::F32 => w.add(&e.name, &e.shape, values),
-                    Dtype::Bf16 => w.add_bf16_bits(
-                        &e.name,
-                        &e.shape,
-                        self.bf16_bits(&e.name).unwrap_or_default().to_vec(),
-                    ),
-                },
+                Dtype::F32 => w.add(&e.name, &e.shape, values),
             };
         }
         Ok(w.to_bytes(manifest))

@@ -101,24 +101,7 @@ impl Model {
                     s.name
                 )));
             }
-            let e = file
-                .entry(&s.tensor)
-                .ok_or_else(|| ModelError::MissingTensor(s.tensor.clone()))?;
-            if e.shape != [d.h_layers, d.h] {
-                return Err(ModelError::ShapeMismatch {
-                    tensor: s.tensor.clone(),
-                    expected: vec![d.h_layers, d.h],
-                    found: e.shape.clone(),
-                });
-            }
-            if e.dtype != crate::model::Dtype::F32 {
-                return Err(ModelError::Invalid(format!(
-                    "seed state tensor {} is stored as {}, it must be f32",
-                    s.tensor,
-                    e.dtype.name()
-                )));
-            }
-            seeds.push(e.offset);
+            seeds.push(super::net::expect(&file, &s.tensor, &[d.h_layers, d.h])?);
         }
         Ok(Model {
             file,

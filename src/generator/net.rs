@@ -61,7 +61,11 @@ fn precision(dtype: Dtype) -> Precision {
 }
 
 /// The offset of f32 tensor `name` of shape `expected` (only weight matrices may be bf16).
-fn expect(file: &ModelFile, name: &str, expected: &[usize]) -> Result<usize, ModelError> {
+pub(super) fn expect(
+    file: &ModelFile,
+    name: &str,
+    expected: &[usize],
+) -> Result<usize, ModelError> {
     let (offset, dtype) = expect_weight(file, name, expected)?;
     if dtype != Dtype::F32 {
         return Err(ModelError::Invalid(format!(

@@ -22,7 +22,7 @@ use dfn::generator::step::{self, StepScratch};
 use dfn::model::{Dims, Dtype, ModelFile, Sampling};
 use dfn::{Character, CharacterOptions, Control, Crowd, Model};
 use dfn_train::config::TrainConfig;
-use dfn_train::nets::{Tensors, tensor2, values};
+use dfn_train::nets::{file_tensors, tensor2, values};
 use dfn_train::stages::Dynamics;
 use rand_core::SeedableRng;
 use rand_pcg::Pcg32;
@@ -84,14 +84,6 @@ impl Burn<'_> {
         self.h = h;
         values(z)
     }
-}
-
-/// Every tensor of a model file as f32 (bf16 weights widened), as the trainer imports them.
-fn file_tensors(f: &ModelFile) -> Tensors {
-    let value = |n: &str| f.values(n).expect("tensor values");
-    let t = f.manifest.tensors.iter();
-    t.map(|e| (e.name.clone(), e.shape.clone(), value(&e.name)))
-        .collect()
 }
 
 /// `pool` noise draws for `b` rows, f's then s's, draw `k` of row `r` from the seed `k b + r`

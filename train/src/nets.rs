@@ -9,6 +9,18 @@ use burn::tensor::activation::{leaky_relu, sigmoid, tanh};
 /// Named tensors in the runtime layout (row-major; linear weights `[out, in]`).
 pub type Tensors = Vec<(String, Vec<usize>, Vec<f32>)>;
 
+/// Every tensor of a model file, by name, as f32 (bf16 weights widened exactly).
+pub fn file_tensors(f: &dfn::model::ModelFile) -> Tensors {
+    f.manifest
+        .tensors
+        .iter()
+        .map(|e| {
+            let v = f.values(&e.name).unwrap_or_default();
+            (e.name.clone(), e.shape.clone(), v)
+        })
+        .collect()
+}
+
 /// Values of a tensor as f32.
 pub fn values<const D: usize>(t: Tensor<D>) -> Vec<f32> {
     t.into_data()

@@ -4,7 +4,7 @@
 //! the `init` model a fine-tuning run starts from (`docs/training.md`).
 
 use crate::config::TrainConfig;
-use crate::nets::Tensors;
+use crate::nets::{Tensors, file_tensors};
 use std::path::{Path, PathBuf};
 
 /// Paths of a run.
@@ -103,18 +103,6 @@ fn read_ckpt(path: &Path) -> Option<(usize, bool, Tensors)> {
         .ok()?;
     let done = notes.contains("done");
     Some((step, done, file_tensors(&f)))
-}
-
-/// Every tensor of a model file, by name, as f32 (bf16 weights widened exactly).
-fn file_tensors(f: &dfn::model::ModelFile) -> Tensors {
-    f.manifest
-        .tensors
-        .iter()
-        .map(|e| {
-            let v = f.values(&e.name).unwrap_or_default();
-            (e.name.clone(), e.shape.clone(), v)
-        })
-        .collect()
 }
 
 /// The tensors of the config's `init` model, if it names one.

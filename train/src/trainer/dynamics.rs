@@ -301,16 +301,11 @@ pub(super) fn stage(
         });
         cx.run.checkpoint_after("dyn", c, step, stop, || {
             let t = exported(|o| model.export(o));
+            // The average, when there is one, is what the stage will export: monitor it.
+            monitor(step + 1, ema.as_ref().and_then(Ema::average).unwrap_or(&t));
             match &ema {
-                // The average is what the stage will export: monitor it.
-                Some(e) => {
-                    monitor(step + 1, e.average().unwrap_or(&t));
-                    e.checkpoint(t)
-                }
-                None => {
-                    monitor(step + 1, &t);
-                    t
-                }
+                Some(e) => e.checkpoint(t),
+                None => t,
             }
         });
     }

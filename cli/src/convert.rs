@@ -52,10 +52,10 @@ pub fn run(a: ConvertArgs) -> Result<(), String> {
         .to_bytes_with_weights(&manifest, dtype)
         .map_err(|e| format!("{name}: {e}"))?;
     // The converted file must load (shapes, finiteness) before it is written.
-    dfn::Model::from_bytes(&bytes).map_err(|e| format!("the converted model: {e}"))?;
+    let converted =
+        dfn::Model::from_bytes(&bytes).map_err(|e| format!("the converted model: {e}"))?;
     std::fs::write(&a.out, &bytes).map_err(|e| format!("{}: {e}", a.out.display()))?;
-    let before: usize = weight_bytes(file);
-    let after = weight_bytes(&ModelFile::from_bytes(&bytes).map_err(|e| e.to_string())?);
+    let (before, after) = (weight_bytes(file), weight_bytes(converted.file()));
     eprintln!(
         "wrote {} ({} B): weight matrices {} ({} -> {} B), from {name}",
         a.out.display(),

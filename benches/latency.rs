@@ -6,7 +6,7 @@
 //! are side by side. Times come from `Instant` around each measured call; a criterion bench
 //! (`benches/tick.rs`) gives the means with their intervals.
 
-use dfn::model::{Dtype, ModelFile};
+use dfn::model::Dtype;
 use dfn::{Budget, Character, CharacterOptions, Crowd, Start};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::hint::black_box;
@@ -37,12 +37,9 @@ unsafe impl GlobalAlloc for Bytes {
 #[global_allocator]
 static GLOBAL: Bytes = Bytes;
 
-fn bundled(dtype: Dtype) -> Arc<dfn::Model> {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/models/dfn-control.dfn");
-    let file = ModelFile::load(std::path::Path::new(path)).expect("the bundled model");
-    let bytes = file.to_bytes_with_weights(&file.manifest, dtype).unwrap();
-    Arc::new(dfn::Model::from_bytes(&bytes).unwrap())
-}
+#[path = "../tests/common/mod.rs"]
+mod common;
+use common::bundled;
 
 fn character(model: &Arc<dfn::Model>, i: usize) -> Character {
     let options = CharacterOptions {

@@ -9,7 +9,7 @@ use std::sync::Arc;
 
 #[path = "../tests/common/mod.rs"]
 mod common;
-use common::seeded;
+use common::{bundled, seeded};
 
 fn bench_tick(c: &mut Criterion) {
     let model = Arc::new(fixture::dfn_sized_model());
@@ -157,19 +157,6 @@ fn bench_isa(c: &mut Criterion) {
     }
     g.finish();
     isa::set_active(Isa::detected());
-}
-
-/// The bundled model's file (its real weights), from the source tree.
-fn bundled_bytes() -> Vec<u8> {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/models/dfn-control.dfn");
-    std::fs::read(path).expect("assets/models/dfn-control.dfn")
-}
-
-/// The bundled model with its weight matrices stored as `dtype`.
-fn bundled(dtype: dfn::model::Dtype) -> Arc<dfn::Model> {
-    let file = dfn::model::ModelFile::from_bytes(&bundled_bytes()).unwrap();
-    let bytes = file.to_bytes_with_weights(&file.manifest, dtype).unwrap();
-    Arc::new(dfn::Model::from_bytes(&bytes).unwrap())
 }
 
 /// The bundled model's tick (an undirected character) with f32 and with bf16 weights, with

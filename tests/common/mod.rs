@@ -28,3 +28,12 @@ pub fn bits(c: &Character) -> Vec<u32> {
     v.extend(c.world_positions().iter().flatten().map(|x| x.to_bits()));
     v
 }
+
+/// The bundled model (`assets/models/dfn-control.dfn`, its real weights) with its weight
+/// matrices stored as `dtype`.
+pub fn bundled(dtype: dfn::model::Dtype) -> std::sync::Arc<dfn::Model> {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/models/dfn-control.dfn");
+    let file = dfn::model::ModelFile::load(std::path::Path::new(path)).expect("the bundled model");
+    let bytes = file.to_bytes_with_weights(&file.manifest, dtype).unwrap();
+    std::sync::Arc::new(dfn::Model::from_bytes(&bytes).unwrap())
+}

@@ -124,12 +124,7 @@ impl Crowd {
         self.rest.truncate(total - used);
         if !self.rest.is_empty() {
             std::mem::swap(&mut self.due, &mut self.rest);
-            self.round(characters);
-            for &i in &self.due {
-                characters[i].borrow_mut().spend_tick();
-                self.ran[i] += 1;
-            }
-            used += self.due.len();
+            used += self.timed_round(characters);
             std::mem::swap(&mut self.due, &mut self.rest);
         }
         used += self.rounds_in_order(characters, total - used);

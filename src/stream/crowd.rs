@@ -159,18 +159,24 @@ impl Crowd {
             if self.due.is_empty() {
                 break;
             }
-            self.round(characters);
-            for &i in &self.due {
-                characters[i].borrow_mut().spend_tick();
-                self.ran[i] += 1;
-            }
-            used += self.due.len();
+            used += self.timed_round(characters);
         }
         used
     }
 
+    /// [`round`](Self::round) as part of an advance: each ticked character's clock pays for
+    /// its tick and the tick is counted in `self.ran`. The number of ticks run.
+    pub(super) fn timed_round<C: BorrowMut<Character>>(&mut self, characters: &mut [C]) -> usize {
+        self.round(characters);
+        for &i in &self.due {
+            characters[i].borrow_mut().spend_tick();
+            self.ran[i] += 1;
+        }
+        self.due.len()
+    }
+
     /// One tick of the characters in `self.due` (checked: this model, within the capacity).
-    pub(super) fn round<C: BorrowMut<Character>>(&mut self, characters: &mut [C]) {
+    fn round<C: BorrowMut<Character>>(&mut self, characters: &mut [C]) {
         let done = generate_batch(&self.model, characters, &self.due, &mut self.bs);
         debug_assert!(done, "crowd: the batch was checked");
         for &i in &self.due {

@@ -73,7 +73,29 @@ pub struct DynamicsConfig {
     /// still spans `stage.steps`); `None` runs them all.
     #[serde(default)]
     pub stop_after: Option<usize>,
+    /// Choose the exported dynamics by evaluation (docs/training.md, "Selection"): several
+    /// candidates trained side by side, their late checkpoints scored by quick evaluations.
+    /// `None` (the default) exports the one run's last weights.
+    #[serde(default)]
+    pub select: Option<SelectConfig>,
 }
+
+/// How the dynamics stage chooses what it exports (docs/training.md, "Selection").
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SelectConfig {
+    /// Dynamics runs trained side by side, one thread each: candidate 0 continues the run's
+    /// random streams, candidate k > 0 starts from seed `seed + k`.
+    pub candidates: usize,
+    /// Every checkpoint from this step on, and the stage's end, is scored.
+    pub from_step: usize,
+    /// Quick evaluations per score, each under its own set of RNG seeds
+    /// ([`SELECT_SEED_OFFSET`] + i, apart from the sets `dfn eval` uses by default); the score
+    /// is their mean count of targets passed.
+    pub evaluations: usize,
+}
+
+/// The first `dfn eval --seed-offset` of the selection's evaluations.
+pub const SELECT_SEED_OFFSET: u64 = 1000;
 
 /// Sizes of the latent variables and the GRU.
 #[derive(Clone, Debug, Serialize, Deserialize)]

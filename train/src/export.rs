@@ -114,18 +114,17 @@ pub fn unseeded_model(
     dfn::Model::from_bytes(&writer(t, p).to_bytes(&man)).map_err(|e| e.to_string())
 }
 
-/// Write the model: tensors + normalisation, then one seed state per class, primed by the
-/// runtime itself on the first `seed_prefix_frames` frames of the longest training clip of
+/// The model file's bytes: tensors + normalisation, then one seed state per class, primed by
+/// the runtime itself on the first `seed_prefix_frames` frames of the longest training clip of
 /// that class (so seed states are exactly what `Character::prime` produces).
-pub fn export(
+pub fn seeded_bytes(
     c: &TrainConfig,
     p: &Prepared,
     control: Option<&ControlSpec>,
     t: &Tensors,
     command: &str,
     wall_s: f64,
-    out: &Path,
-) -> Result<(), String> {
+) -> Result<Vec<u8>, String> {
     let man = manifest(c, p, control, command, wall_s);
     let bytes = writer(t, p).to_bytes(&man);
     let model = Arc::new(dfn::Model::from_bytes(&bytes).map_err(|e| e.to_string())?);
@@ -158,11 +157,24 @@ pub fn export(
     }
     let mut man = man;
     man.seed_states = seeds;
+    Ok(w.to_bytes(&man))
+}
+
+/// Write the model ([`seeded_bytes`]) to `out` and check that it loads.
+pub fn export(
+    c: &TrainConfig,
+    p: &Prepared,
+    control: Option<&ControlSpec>,
+    t: &Tensors,
+    command: &str,
+    wall_s: f64,
+    out: &Path,
+) -> Result<(), String> {
+    let bytes = seeded_bytes(c, p, control, t, command, wall_s)?;
     if let Some(dir) = out.parent() {
         std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     }
-    w.write(&man, out)
-        .map_err(|e| format!("{}: {e}", out.display()))?;
+    std::fs::write(out, &bytes).map_err(|e| format!("{}: {e}", out.display()))?;
     dfn::Model::load(out).map_err(|e| e.to_string())?;
     Ok(())
 }

@@ -54,6 +54,7 @@ fn smoke_training_losses_fall_and_model_streams() {
     let again = dfn_train::trainer::train(&c, "smoke test", true).unwrap();
     assert!(dfn::Model::load(&again).is_ok());
     fine_tune_keeps_frozen_stages(&c, &out, &work);
+    selection_exports_the_best_scored_candidate(&c, &work);
     let _ = std::fs::remove_dir_all(&work);
 }
 
@@ -108,4 +109,57 @@ fn fine_tune_keeps_frozen_stages(
         let last: f64 = last.parse().unwrap();
         assert!(last.is_finite() && last > 0.0, "{name} {last}");
     }
+}
+
+/// Selection: two candidates side by side, scored at steps 20 and 30 by one quick evaluation
+/// each; the model carries the dynamics of the best-scored checkpoint, a resumed run exports
+/// the same, and a second run from scratch gives the same tensors (the threads' timing does
+/// not enter).
+fn selection_exports_the_best_scored_candidate(base: &TrainConfig, work: &std::path::Path) {
+    let run = |dir: &std::path::Path, resume: bool| {
+        let mut c = base.clone();
+        c.work_dir = dir.display().to_string();
+        c.out = dir.join("select.dfn").display().to_string();
+        c.dynamics.select = Some(dfn_train::config::SelectConfig {
+            candidates: 2,
+            from_step: 20,
+            evaluations: 1,
+        });
+        let out = dfn_train::trainer::train(&c, "selection test", resume).unwrap();
+        dfn::model::ModelFile::load(&out).unwrap()
+    };
+    let dir = work.join("select");
+    let model = run(&dir, false);
+    let best = |name: &str| {
+        let f = dfn::model::ModelFile::load(&dir.join(format!("{name}.ckpt"))).unwrap();
+        let notes = f.manifest.provenance.notes.clone();
+        let score: f64 = notes.split("score=").nth(1).unwrap().parse().unwrap();
+        (score, f)
+    };
+    let (s0, f0) = best("dyn-best");
+    let (s1, f1) = best("dyn1-best");
+    eprintln!("selection scores: {s0} {s1}");
+    let chosen = if s1 > s0 { &f1 } else { &f0 };
+    let other = if s1 > s0 { &f0 } else { &f1 };
+    let mut differs = false;
+    for e in &chosen.manifest.tensors {
+        let x = chosen.tensor(&e.name).unwrap();
+        assert_eq!(model.tensor(&e.name).unwrap(), x, "{}", e.name);
+        differs |= other.tensor(&e.name).unwrap() != x;
+    }
+    assert!(differs, "the two candidates trained the same weights");
+    let same_tensors = |a: &dfn::model::ModelFile, b: &dfn::model::ModelFile| {
+        a.manifest
+            .tensors
+            .iter()
+            .all(|e| a.tensor(&e.name).unwrap() == b.tensor(&e.name).unwrap())
+    };
+    assert!(
+        same_tensors(&model, &run(&dir, true)),
+        "resume exported other tensors"
+    );
+    assert!(
+        same_tensors(&model, &run(&work.join("select-again"), false)),
+        "a second run from scratch differs"
+    );
 }

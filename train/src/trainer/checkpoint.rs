@@ -3,6 +3,7 @@
 //! `--resume` skips finished stages and restarts one in progress at its last checkpoint. Also
 //! the `init` model a fine-tuning run starts from (`docs/training.md`).
 
+use super::select::Scored;
 use crate::config::TrainConfig;
 use crate::nets::{Tensors, file_tensors};
 use std::path::{Path, PathBuf};
@@ -68,6 +69,38 @@ impl Run {
     /// Write the checkpoint of `stage` at `step` (`done`: the stage is finished). A failed
     /// write leaves the previous checkpoint in place.
     pub(super) fn save(&self, stage: &str, c: &TrainConfig, t: &Tensors, step: usize, done: bool) {
+        let notes = format!("step={step}{}", if done { ";done" } else { "" });
+        self.write(stage, c, t, notes);
+    }
+
+    /// Write the scored checkpoint `name` (the best of a selection, `docs/training.md`).
+    pub(super) fn save_scored(&self, name: &str, c: &TrainConfig, t: &Tensors, s: Scored) {
+        let notes = format!("step={};score={}", s.step, s.score);
+        self.write(name, c, t, notes);
+    }
+
+    /// The scored checkpoint `name`, if there is a readable one.
+    pub(super) fn scored(&self, name: &str) -> Option<(Scored, Tensors)> {
+        let f = dfn::model::ModelFile::load(&self.ckpt(name)).ok()?;
+        let notes = &f.manifest.provenance.notes;
+        let field = |key: &str| {
+            notes
+                .split(';')
+                .find_map(|kv| kv.strip_prefix(key)?.strip_prefix('='))
+        };
+        let s = Scored {
+            step: field("step")?.parse().ok()?,
+            score: field("score")?.parse().ok()?,
+        };
+        Some((s, file_tensors(&f)))
+    }
+
+    /// Remove the checkpoint `name` (a stale one of an earlier run), if there is one.
+    pub(super) fn remove(&self, name: &str) {
+        let _ = std::fs::remove_file(self.ckpt(name));
+    }
+
+    fn write(&self, stage: &str, c: &TrainConfig, t: &Tensors, notes: String) {
         let path = self.ckpt(stage);
         let mut w = dfn::model::ModelWriter::new();
         for (n, s, v) in t {
@@ -76,7 +109,7 @@ impl Run {
         let dims = c.dims.dims(dfn::skeleton::canonical::NAMES.len(), 0);
         let mut man = dfn::fixture::manifest(dims, &[]);
         man.name = format!("checkpoint of {}", c.name);
-        man.provenance.notes = format!("step={step}{}", if done { ";done" } else { "" });
+        man.provenance.notes = notes;
         let tmp = path.with_extension("tmp");
         if w.write(&man, &tmp).is_ok() {
             let _ = std::fs::rename(&tmp, &path);

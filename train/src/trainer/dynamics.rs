@@ -9,6 +9,7 @@ use super::ema::Ema;
 use super::log::Log;
 use super::optim::{adam, cosine_lr, descend};
 use super::prepared::WindowWalk;
+use super::select::Scored;
 use super::{Ctx, delta_std, moments};
 use crate::config::DynamicsConfig;
 use crate::nets::{Tensors, tensor2, values};
@@ -41,39 +42,86 @@ struct Trace {
     qs: Vec<(Tensor<2>, Tensor<2>)>,
 }
 
-/// Train (or resume, or take from the init model) the dynamics model on the latent frames
-/// `z_all` and future summaries `m_all` of every training frame; its tensors.
+/// A new dynamics model, its weights drawn from the device's generator.
+pub(super) fn new_model(cx: &Ctx) -> Dynamics {
+    Dynamics::new(cx.c, cx.control.map_or(0, |k| k.len()), cx.ad)
+}
+
+/// What the stage reports at its checkpoints.
+pub(super) struct Watch<'a> {
+    /// Rollout health of the networks of the run named so at a step (warnings on stderr).
+    pub monitor: &'a (dyn Fn(&str, usize, &Tensors) + Sync),
+    /// With selection (`docs/training.md`): from this step on, the score of the networks.
+    pub score: Option<(usize, &'a (dyn Fn(&Tensors) -> Result<f64, String> + Sync))>,
+}
+
+/// Train (or resume, or take from the init model) the dynamics `model` on the latent frames
+/// `z_all` and future summaries `m_all` of every training frame, its checkpoints and log
+/// named `name`; its tensors (with selection, those of the best-scored checkpoint) and their
+/// score.
 pub(super) fn stage(
     cx: &Ctx,
+    name: &str,
+    mut model: Dynamics,
     z_all: &[f32],
     m_all: &[f32],
     rng: &mut Pcg32,
-    monitor: &dyn Fn(usize, &Tensors),
-) -> Result<Tensors, String> {
+    watch: &Watch,
+) -> Result<(Tensors, Option<Scored>), String> {
     let (c, p, ad) = (cx.c, cx.p, cx.ad);
     let d = &c.dims;
     let dc = &c.dynamics;
     let ctl = cx.control;
-    let mut model = Dynamics::new(c, ctl.map_or(0, |k| k.len()), ad);
     let mut ema = dc.ema.map(Ema::new).transpose()?;
-    let start = match cx.run.resume("dyn", cx.resume, |t| {
+    let best_name = format!("{name}-best");
+    let start = match cx.run.resume(name, cx.resume, |t| {
         if let Some(e) = &mut ema {
             e.restore(t);
         }
         model.import(t, ad)
     })? {
-        Some(Resumed::Finished(t)) => return Ok(t),
+        Some(Resumed::Finished(t)) => {
+            return Ok((t, cx.run.scored(&best_name).map(|(s, _)| s)));
+        }
         Some(Resumed::At(step)) => step,
         None => {
             if let Some(t) = cx.init {
                 model.import(t, ad)?;
                 if dc.stage.steps == 0 {
-                    eprintln!("[dyn] 0 steps: the init model's dynamics");
-                    return Ok(exported(|o| model.export(o)));
+                    eprintln!("[{name}] 0 steps: the init model's dynamics");
+                    return Ok((exported(|o| model.export(o)), None));
                 }
-                eprintln!("[dyn] fine-tuning the init model's dynamics");
+                eprintln!("[{name}] fine-tuning the init model's dynamics");
             }
             0
+        }
+    };
+    // The best-scored checkpoint so far (kept on disk for a resumed run).
+    let mut best: Option<(Scored, Tensors)> = match start {
+        0 => {
+            cx.run.remove(&best_name);
+            None
+        }
+        _ => cx.run.scored(&best_name),
+    };
+    let mut consider = |step: usize, t: &Tensors| {
+        let Some((from, score)) = watch.score else {
+            return;
+        };
+        if step < from {
+            return;
+        }
+        let s = match score(t) {
+            Ok(v) => Scored { step, score: v },
+            Err(e) => {
+                eprintln!("\nwarning: [{name}] step {step}: not scored: {e}");
+                return;
+            }
+        };
+        eprintln!("\n[{name}] step {step}: selection score {:.2}", s.score);
+        if s.beats(best.as_ref().map(|b| &b.0)) {
+            cx.run.save_scored(&best_name, c, t, s);
+            best = Some((s, t.clone()));
         }
     };
     let zd = d.z_pose + d.z_vel;
@@ -95,7 +143,7 @@ pub(super) fn stage(
     });
     let mut optim = adam(c);
     let mut log = Log::new(
-        &cx.run.dir.join("loss_dyn.csv"),
+        &cx.run.dir.join(format!("loss_{name}.csv")),
         "step,loss,nll_z,nll_m,kl_s,kl_f,td,beta,nll_dz,nll_prior,nll_rollout",
         start > 0,
     )?;
@@ -284,7 +332,7 @@ pub(super) fn stage(
         if let Some(e) = &mut ema {
             e.update(step, exported(|o| model.export(o)));
         }
-        log.report("dyn", step, steps, t0, || {
+        log.report(name, step, steps, t0, || {
             vec![
                 step as f64,
                 lv,
@@ -299,10 +347,12 @@ pub(super) fn stage(
                 values(nll_r)[0] as f64,
             ]
         });
-        cx.run.checkpoint_after("dyn", c, step, stop, || {
+        cx.run.checkpoint_after(name, c, step, stop, || {
             let t = exported(|o| model.export(o));
             // The average, when there is one, is what the stage will export: monitor it.
-            monitor(step + 1, ema.as_ref().and_then(Ema::average).unwrap_or(&t));
+            let watched = ema.as_ref().and_then(Ema::average).unwrap_or(&t);
+            (watch.monitor)(name, step + 1, watched);
+            consider(step + 1, watched);
             match &ema {
                 Some(e) => e.checkpoint(t),
                 None => t,
@@ -310,10 +360,24 @@ pub(super) fn stage(
         });
     }
     let live = exported(|o| model.export(o));
-    let out = match ema.as_ref().and_then(Ema::average) {
+    let mut out = match ema.as_ref().and_then(Ema::average) {
         Some(avg) => avg.clone(),
         None => live.clone(),
     };
+    if stop == steps {
+        consider(steps, &out);
+    }
+    let mut scored = None;
+    if let Some((s, t)) = best.filter(|_| stop == steps) {
+        if s.step != steps {
+            eprintln!(
+                "[{name}] exporting step {} (score {:.2}), not the last",
+                s.step, s.score
+            );
+        }
+        out = t;
+        scored = Some(s);
+    }
     // A finished stage keeps what it exports; one stopped early keeps the live weights (and
     // the average) to resume from.
     let ck = match &ema {
@@ -321,8 +385,8 @@ pub(super) fn stage(
         Some(e) => e.checkpoint(live),
         None => live,
     };
-    cx.run.save("dyn", c, &ck, stop, stop == steps);
-    Ok(out)
+    cx.run.save(name, c, &ck, stop, stop == steps);
+    Ok((out, scored))
 }
 
 /// The TD term (TD-VAE style, `docs/dfn-model.md` §5.4) of one window, on the pairs

@@ -15,6 +15,7 @@ mod log;
 pub mod monitor;
 mod optim;
 mod prepared;
+mod select;
 mod stats;
 mod traj;
 
@@ -44,6 +45,108 @@ struct Ctx<'a> {
     init: Option<&'a Tensors>,
     /// Control targets (`None`: an unconditioned model).
     control: Option<&'a control::ControlData>,
+}
+
+/// The dynamics stage: one run, or with selection (`docs/training.md`) every candidate side by
+/// side, one thread each, and the best-scored one's tensors.
+fn dynamics_stage(
+    cx: &Ctx,
+    device: &Device,
+    z_all: &[f32],
+    m_all: &[f32],
+    rng: &mut Pcg32,
+    monitor: &(dyn Fn(&str, usize, &Tensors) + Sync),
+    with_dynamics: &(dyn Fn(&Tensors) -> Tensors + Sync),
+) -> Result<Tensors, String> {
+    let c = cx.c;
+    let spec = cx.control.map(|k| &k.spec);
+    let Some(sel) = &c.dynamics.select else {
+        let watch = dynamics::Watch {
+            monitor,
+            score: None,
+        };
+        let model = dynamics::new_model(cx);
+        return Ok(dynamics::stage(cx, "dyn", model, z_all, m_all, rng, &watch)?.0);
+    };
+    let n = sel.candidates.max(1);
+    // Weights drawn in candidate order on this thread (burn draws a parameter's initial value
+    // when it is first read: reading them all here keeps the threads' timing out of it):
+    // candidate 0 from the generator as it stands, k > 0 from seed + k.
+    let mut models = Vec::with_capacity(n);
+    let mut rngs = Vec::with_capacity(n);
+    for k in 0..n {
+        if k > 0 {
+            device.seed(c.seed.wrapping_add(k as u64));
+            rngs.push(Pcg32::new(c.seed.wrapping_add(k as u64), 0xd1a0));
+        }
+        let model = dynamics::new_model(cx);
+        model.export(&mut Tensors::new());
+        models.push(model);
+    }
+    let names: Vec<String> = (0..n)
+        .map(|k| match k {
+            0 => "dyn".to_string(),
+            _ => format!("dyn{k}"),
+        })
+        .collect();
+    let score_of = |name: &str| {
+        let dir = cx.run.dir.join("select").join(name);
+        move |dy: &Tensors| -> Result<f64, String> {
+            select::score(c, cx.p, spec, &with_dynamics(dy), sel, &dir)
+        }
+    };
+    let scorers: Vec<_> = names.iter().map(|k| score_of(k)).collect();
+    let results: Vec<Result<(Tensors, Option<select::Scored>), String>> =
+        std::thread::scope(|scope| {
+            let mut rng0 = Some(rng);
+            let handles: Vec<_> = models
+                .into_iter()
+                .zip(&names)
+                .zip(&scorers)
+                .enumerate()
+                .map(|(k, ((model, name), scorer))| {
+                    let mut own = (k > 0).then(|| rngs[k - 1].clone());
+                    let first = if k == 0 { rng0.take() } else { None };
+                    scope.spawn(move || {
+                        let rng = match first {
+                            Some(r) => r,
+                            None => own.as_mut().expect("candidate rng"),
+                        };
+                        let watch = dynamics::Watch {
+                            monitor,
+                            score: Some((sel.from_step, scorer)),
+                        };
+                        dynamics::stage(cx, name, model, z_all, m_all, rng, &watch)
+                    })
+                })
+                .collect();
+            handles
+                .into_iter()
+                .map(|h| {
+                    h.join()
+                        .unwrap_or_else(|_| Err("a candidate panicked".into()))
+                })
+                .collect()
+        });
+    let mut tensors = Vec::with_capacity(n);
+    let mut scores = Vec::with_capacity(n);
+    for (k, r) in results.into_iter().enumerate() {
+        let (t, s) = r?;
+        match s {
+            Some(s) => eprintln!(
+                "[select] candidate {k} (seed {}): step {} scored {:.2}",
+                c.seed.wrapping_add(k as u64),
+                s.step,
+                s.score
+            ),
+            None => eprintln!("[select] candidate {k}: not scored"),
+        }
+        tensors.push(t);
+        scores.push(s);
+    }
+    let k = select::best_candidate(&scores).unwrap_or(0);
+    eprintln!("[select] exporting candidate {k}");
+    Ok(tensors.swap_remove(k))
 }
 
 /// Train all stages (resuming from checkpoints in the work dir when `resume`) and export.
@@ -127,7 +230,7 @@ pub fn train(c: &TrainConfig, command: &str, resume: bool) -> Result<PathBuf, St
     // Rollout health at every checkpoint: warn when the run heads for a frozen or exploding
     // model (docs/training.md).
     let spec = ctl.as_ref().map(|k| &k.spec);
-    let monitor = |step: usize, dy: &Tensors| {
+    let with_dynamics = |dy: &Tensors| -> Tensors {
         let mut t = ae_t.clone();
         t.extend(
             tr_t.iter()
@@ -135,18 +238,32 @@ pub fn train(c: &TrainConfig, command: &str, resume: bool) -> Result<PathBuf, St
                 .cloned(),
         );
         t.extend(dy.iter().cloned());
-        match export::unseeded_model(c, &p, spec, &t) {
-            Ok(m) => {
-                for h in monitor::check(std::sync::Arc::new(m), &p, c.seed_prefix_frames) {
-                    if let Some(w) = h.warning() {
-                        eprintln!("\nwarning: [dyn] step {step}: {w}");
-                    }
+        t
+    };
+    let monitor = |name: &str, step: usize, dy: &Tensors| match export::unseeded_model(
+        c,
+        &p,
+        spec,
+        &with_dynamics(dy),
+    ) {
+        Ok(m) => {
+            for h in monitor::check(std::sync::Arc::new(m), &p, c.seed_prefix_frames) {
+                if let Some(w) = h.warning() {
+                    eprintln!("\nwarning: [{name}] step {step}: {w}");
                 }
             }
-            Err(e) => eprintln!("\nwarning: [dyn] step {step}: the networks make no model: {e}"),
         }
+        Err(e) => eprintln!("\nwarning: [{name}] step {step}: the networks make no model: {e}"),
     };
-    let dy_t = dynamics::stage(&cx, &z_all, &m_all, &mut rng, &monitor)?;
+    let dy_t = dynamics_stage(
+        &cx,
+        &device,
+        &z_all,
+        &m_all,
+        &mut rng,
+        &monitor,
+        &with_dynamics,
+    )?;
     let mut all = ae_t.clone();
     all.extend(tr_t.into_iter().filter(|t| t.0.starts_with("traj_enc.")));
     all.extend(dy_t);

@@ -1,0 +1,96 @@
+//! Selection (`docs/training.md`): the score a checkpoint of the dynamics stage gets, the mean
+//! count of targets a quick `dfn eval` of the model it makes passes under several sets of RNG
+//! seeds, and the choice among candidates.
+
+use super::Prepared;
+use crate::config::{SELECT_SEED_OFFSET, SelectConfig, TrainConfig};
+use crate::eval::{self, EvalOptions};
+use crate::export;
+use crate::nets::Tensors;
+use dfn::model::ControlSpec;
+use std::path::Path;
+use std::sync::Arc;
+
+/// A scored checkpoint: its step and score.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Scored {
+    /// Dynamics step of the checkpoint.
+    pub step: usize,
+    /// Mean targets passed over the selection's evaluations.
+    pub score: f64,
+}
+
+impl Scored {
+    /// Whether `self` is to be kept over `best` (the later of equal scores: it trained longer).
+    pub fn beats(&self, best: Option<&Scored>) -> bool {
+        best.is_none_or(|b| self.score >= b.score)
+    }
+}
+
+/// Score the networks `t` (every stage's tensors) as the model they export: quick evaluations
+/// on one thread, under `sel.evaluations` seed sets, in `dir` (their `eval.json` is kept, the
+/// last one's).
+pub fn score(
+    c: &TrainConfig,
+    p: &Prepared,
+    control: Option<&ControlSpec>,
+    t: &Tensors,
+    sel: &SelectConfig,
+    dir: &Path,
+) -> Result<f64, String> {
+    let bytes = export::seeded_bytes(c, p, control, t, "selection", 0.0)?;
+    let model = Arc::new(dfn::Model::from_bytes(&bytes).map_err(|e| e.to_string())?);
+    let data_dir = crate::data::data_dir();
+    let n = sel.evaluations.max(1);
+    let mut passed = 0usize;
+    for i in 0..n {
+        let opts = EvalOptions {
+            threads: 1,
+            plots: false,
+            seed_offset: SELECT_SEED_OFFSET + i as u64,
+            ..EvalOptions::quick(dir)
+        };
+        let rep = eval::run(
+            model.clone(),
+            Path::new("selection"),
+            &p.data,
+            &data_dir,
+            &opts,
+        )?;
+        passed += rep.targets.iter().filter(|t| t.pass).count();
+    }
+    Ok(passed as f64 / n as f64)
+}
+
+/// The candidate to export: the highest score, the lowest index among equals. `None` when
+/// there is no candidate.
+pub fn best_candidate(scores: &[Option<Scored>]) -> Option<usize> {
+    let mut best: Option<(usize, f64)> = None;
+    for (k, s) in scores.iter().enumerate() {
+        let v = s.map_or(f64::NEG_INFINITY, |s| s.score);
+        if best.is_none_or(|(_, b)| v > b) {
+            best = Some((k, v));
+        }
+    }
+    best.map(|(k, _)| k)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn s(step: usize, score: f64) -> Option<Scored> {
+        Some(Scored { step, score })
+    }
+
+    #[test]
+    fn later_checkpoints_win_ties_and_earlier_candidates_win_ties() {
+        assert!(s(3000, 60.0).unwrap().beats(None));
+        assert!(s(3250, 60.0).unwrap().beats(s(3000, 60.0).as_ref()));
+        assert!(!s(3250, 59.5).unwrap().beats(s(3000, 60.0).as_ref()));
+        assert_eq!(best_candidate(&[s(5000, 61.0), s(4750, 63.0)]), Some(1));
+        assert_eq!(best_candidate(&[s(5000, 63.0), s(4750, 63.0)]), Some(0));
+        assert_eq!(best_candidate(&[None, s(4750, 1.0)]), Some(1));
+        assert_eq!(best_candidate(&[]), None);
+    }
+}

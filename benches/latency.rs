@@ -167,11 +167,27 @@ fn crowds(models: &[(Dtype, Arc<dfn::Model>)]) -> f64 {
     at_256
 }
 
+/// How [`frame_budget`] bounds a frame.
+#[derive(Clone, Copy, PartialEq)]
+enum Bound {
+    /// `advance_within` with the ticks of 1 ms at the measured cost.
+    Ticks,
+    /// `advance_until` with twice those ticks and the game's clock: ticks that still fit are
+    /// the time left to the 1 ms deadline over the measured cost.
+    Clock,
+}
+
 /// 256 characters at 60 fps under a 1 ms budget of ticks at `cost` µs each: how many tick at
-/// the full 30 Hz, and the frame times against the budget.
-fn frame_budget(model: &Arc<dfn::Model>, dtype: Dtype, cost: f64) {
+/// the full 30 Hz, the frame times, and how many frames overran the budget by more than one
+/// tick's cost.
+fn frame_budget(model: &Arc<dfn::Model>, dtype: Dtype, cost: f64, bound: Bound) {
     let n = 256;
-    let budget = Budget::from_seconds(1e-3, cost * 1e-6);
+    let limit = 1e-3;
+    let mut budget = Budget::from_seconds(limit, cost * 1e-6);
+    if bound == Bound::Clock {
+        budget.ticks *= 2;
+        budget.rest_ticks *= 2;
+    }
     let mut chars: Vec<Character> = (0..n).map(|i| character(model, i)).collect();
     let mut crowd = Crowd::new(model.clone(), n).unwrap();
     // Priority: the negated distance to a camera at character 0.
@@ -181,9 +197,22 @@ fn frame_budget(model: &Arc<dfn::Model>, dtype: Dtype, cost: f64) {
     let mut t = Vec::with_capacity(frames);
     for _ in 0..frames {
         let t0 = Instant::now();
-        crowd
-            .advance_within(&mut chars, &p, 1.0 / 60.0, &budget)
-            .unwrap();
+        match bound {
+            Bound::Ticks => {
+                crowd
+                    .advance_within(&mut chars, &p, 1.0 / 60.0, &budget)
+                    .unwrap();
+            }
+            Bound::Clock => {
+                let mut left = || {
+                    let rest = limit - t0.elapsed().as_secs_f64();
+                    (rest / (cost * 1e-6)).max(0.0) as u32
+                };
+                crowd
+                    .advance_until(&mut chars, &p, 1.0 / 60.0, &budget, &mut left)
+                    .unwrap();
+            }
+        }
         t.push(t0.elapsed().as_secs_f64() * 1e3);
     }
     let ticks: Vec<u64> = chars
@@ -194,17 +223,26 @@ fn frame_budget(model: &Arc<dfn::Model>, dtype: Dtype, cost: f64) {
     // Full rate: 30 Hz over 10 s, give or take one tick.
     let full = ticks.iter().filter(|&&k| k + 1 >= 300).count();
     let slowest = ticks.iter().min().unwrap();
+    let over = t
+        .iter()
+        .filter(|&&ms| ms > limit * 1e3 + cost * 1e-3)
+        .count();
     t.sort_by(f64::total_cmp);
     println!(
-        "| {} | {:.1} | {} | {} | {} | {:.3} | {:.3} | {:.3} |",
+        "| {} | {} | {:.1} | {} | {} | {} | {:.3} | {:.3} | {:.3} | {} |",
         dtype.name(),
+        match bound {
+            Bound::Ticks => "ticks (advance_within)",
+            Bound::Clock => "clock (advance_until)",
+        },
         cost,
         budget.ticks,
         full,
         slowest,
         quantile(&t, 0.5),
         quantile(&t, 0.99),
-        t[frames - 1]
+        t[frames - 1],
+        over
     );
 }
 
@@ -332,14 +370,15 @@ fn main() {
     );
     single_tick(&models);
     crowds(&models);
-    println!("\n## 256 characters at 60 fps inside 1 ms per frame (Crowd::advance_within)");
+    println!("\n## 256 characters at 60 fps inside 1 ms per frame");
     println!(
-        "| weights | tick cost used (µs) | budget (ticks/frame) | at full rate | fewest ticks in 10 s | frame p50 (ms) | p99 | max |"
+        "| weights | bound | tick cost used (µs) | budget (ticks/frame) | at full rate | fewest ticks in 10 s | frame p50 (ms) | p99 | max | frames over 1 ms + 1 tick (of 600) |"
     );
-    println!("|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
     for (dtype, m) in &models {
         let cost = median((0..RUNS).map(|_| crowd_cost(m, 256, 8)).collect());
-        frame_budget(m, *dtype, cost);
+        frame_budget(m, *dtype, cost, Bound::Ticks);
+        frame_budget(m, *dtype, cost, Bound::Clock);
     }
     memory(&models[0].1);
 }

@@ -79,6 +79,8 @@
 // style's speed range then clamps it.
 #define DFN_STEERING_MAX_SPEED 20.0
 
+
+
 // Result of every fallible `dfn_*` call. `DFN_OK` is 0; every other value is an error, and the
 // call that returned it has recorded a message for `dfn_last_error_message` on the calling
 // thread. The type is a `uint32_t` in C, so its size does not depend on the compiler's enum
@@ -314,15 +316,27 @@ typedef struct dfn_budget {
     uint32_t max_lag_ticks;
 } dfn_budget;
 
-// What `dfn_crowd_advance_within` did in one frame (a `dfn::BudgetReport`).
+// What `dfn_crowd_advance_within` (or `dfn_crowd_advance_until`) did in one frame (a
+// `dfn::BudgetReport`).
 typedef struct dfn_budget_report {
     // Character ticks run (at most the budget's).
     uint32_t ticks;
+    // Of those, the ticks of the first rounds by priority (before the rest's share).
+    uint32_t priority_ticks;
     // Characters that owe at least one tick after the frame.
     uint32_t behind;
     // Ticks of time dropped: the characters ran slower by that much.
     uint32_t dropped_ticks;
+    // `dfn_crowd_advance_until` only: 1 when the game's count ended the frame before the
+    // budget did, else 0.
+    uint32_t cut;
 } dfn_budget_report;
+
+// The game's count of character ticks that still fit the frame, for
+// `dfn_crowd_advance_until`: called with the `user` pointer given there, on the calling
+// thread, before every batch of at most `DFN_MAX_GATED_BATCH` characters. It must not call
+// back into the crowd or its characters.
+typedef uint32_t (*dfn_ticks_left)(void *user);
 
 #ifdef __cplusplus
 extern "C" {
@@ -1288,6 +1302,17 @@ dfn_status dfn_crowd_advance(struct dfn_crowd *crowd,
                              double dt,
                              uint64_t *ticks_run);
 
+// The budget under which `dfn_crowd_advance_within` runs exactly the ticks of the frame
+// `report` describes, from the same characters, priorities and `dt` (`budget` is that frame's
+// own): how a replay or a rollback reproduces a frame `dfn_crowd_advance_until` cut by the
+// clock. A `report` whose `priority_ticks` exceeds its `ticks` (not one the runtime wrote)
+// gives `rest_ticks` 0.
+//
+// # Safety
+// `report` and `budget` valid for reads, or NULL (then the zero budget).
+struct dfn_budget dfn_budget_replay(const struct dfn_budget_report *report,
+                                    const struct dfn_budget *budget);
+
 // A budget of `seconds` per frame for character ticks of `tick_seconds` each (measured on the
 // target machine): `floor(seconds / tick_seconds)` ticks (0 for non-finite or non-positive
 // values), a quarter of them (rounded down) for the rest, and a lag of 2 ticks.
@@ -1314,6 +1339,30 @@ dfn_status dfn_crowd_advance_within(struct dfn_crowd *crowd,
                                     double dt,
                                     const struct dfn_budget *budget,
                                     struct dfn_budget_report *report);
+
+// `dfn_crowd_advance_within` that also stops when the frame's time is up: before every batch
+// of at most `DFN_MAX_GATED_BATCH` characters it calls `ticks_left(user)`, the game's count of
+// character ticks that still fit (e.g. the time left divided by the cost of one tick), runs
+// at most that many next, and ends the frame when it returns 0 (`report->cut`). The ticks run
+// are the first ones of the schedule `dfn_crowd_advance_within` would run. The clock makes the
+// frame depend on the machine: `dfn_budget_replay` gives the budget under which
+// `dfn_crowd_advance_within` runs the same ticks, bit for bit. The runtime reads no clock
+// itself. Allocation-free.
+//
+// Errors (no character changes, `ticks_left` not called): those of
+// `dfn_crowd_advance_within`, `DFN_ERR_NULL` for a NULL `ticks_left`.
+//
+// # Safety
+// As for `dfn_crowd_advance_within`; `ticks_left` safe to call with `user`.
+dfn_status dfn_crowd_advance_until(struct dfn_crowd *crowd,
+                                   struct dfn_character *const *characters,
+                                   size_t count,
+                                   const float *priorities,
+                                   double dt,
+                                   const struct dfn_budget *budget,
+                                   dfn_ticks_left ticks_left,
+                                   void *user,
+                                   struct dfn_budget_report *report);
 
 #ifdef __cplusplus
 }  // extern "C"

@@ -1,6 +1,7 @@
-//! The frame budget (`Crowd::advance_within`): at most the budget's ticks per frame, the highest
-//! priorities first and at full rate, the rest behind by a bounded lag, every character still
-//! bit-identical to itself ticked alone as often, and the same inputs give the same streams.
+//! The frame budget (`Crowd::advance_within`, and `advance_until` with the game's clock): at
+//! most the budget's ticks per frame, the highest priorities first and at full rate, the rest
+//! behind by a bounded lag, every character still bit-identical to itself ticked alone as
+//! often, the same inputs give the same streams, and a frame the clock cut replays.
 
 use dfn::{Budget, BudgetReport, Character, Crowd, Error, fixture};
 use std::sync::Arc;
@@ -232,4 +233,122 @@ fn bad_calls_change_nothing() {
     ] {
         assert_eq!(Budget::from_seconds(s, t).ticks, 0, "{s} / {t}");
     }
+}
+
+/// `advance_until` with a count that never runs out is `advance_within`, batch by batch of
+/// at most `MAX_GATED_BATCH` characters.
+#[test]
+fn a_count_that_never_runs_out_changes_nothing() {
+    let m = model();
+    let n = 30;
+    let (mut a, mut b) = (crowd_of(&m, n), crowd_of(&m, n));
+    let mut crowd = Crowd::new(m.clone(), n).unwrap();
+    let budget = Budget {
+        ticks: 20,
+        rest_ticks: 5,
+        max_lag_ticks: 2,
+    };
+    let p = priorities(n);
+    for f in 0..60 {
+        let dt = FRAME * [1.0, 2.5, 0.5][f % 3];
+        let want = crowd.advance_within(&mut a, &p, dt, &budget).unwrap();
+        let mut asked = 0;
+        let mut plenty = || {
+            asked += 1;
+            1000
+        };
+        let got = crowd
+            .advance_until(&mut b, &p, dt, &budget, &mut plenty)
+            .unwrap();
+        assert_eq!(got, want, "frame {f}");
+        assert!(!got.cut);
+        assert!(asked >= (got.ticks as usize).div_ceil(dfn::MAX_GATED_BATCH));
+        for (x, y) in a.iter().zip(&b) {
+            assert_eq!(bits(x), bits(y), "frame {f}");
+        }
+    }
+}
+
+/// A count that runs out cuts the frame after exactly the ticks it allowed, never more than
+/// it said fit at any call; `advance_within` under the report's `replay` budget runs the same
+/// frame bit for bit, wherever the cut fell (by priority, in the rest, in the last rounds).
+#[test]
+fn a_cut_frame_is_a_prefix_of_the_schedule_and_replays() {
+    let m = model();
+    let n = 12;
+    let (mut live, mut replayed) = (crowd_of(&m, n), crowd_of(&m, n));
+    let mut crowd = Crowd::new(m.clone(), n).unwrap();
+    let budget = Budget {
+        ticks: 10,
+        rest_ticks: 3,
+        max_lag_ticks: 2,
+    };
+    let mut cuts = 0;
+    for f in 0..150 {
+        let p: Vec<f32> = (0..n).map(|i| ((i * 7 + f) % n) as f32).collect();
+        let allowed = [0u32, 1, 3, 7, 8, 9, 11, 40][f % 8];
+        let mut left = allowed;
+        let mut count = || {
+            let now = left;
+            // What the game's clock says before each batch: what is left of its allowance.
+            left = left.saturating_sub(left.min(dfn::MAX_GATED_BATCH as u32));
+            now
+        };
+        let r = crowd
+            .advance_until(&mut live, &p, 2.0 * FRAME, &budget, &mut count)
+            .unwrap();
+        assert!(r.ticks <= allowed.min(budget.ticks), "frame {f}: {r:?}");
+        match allowed {
+            0 => assert!(r.cut && r.ticks == 0),
+            40 => assert!(!r.cut, "frame {f}: more than the budget fits"),
+            _ => {}
+        }
+        cuts += r.cut as usize;
+        let again = crowd
+            .advance_within(&mut replayed, &p, 2.0 * FRAME, &r.replay(&budget))
+            .unwrap();
+        assert_eq!(
+            (
+                again.ticks,
+                again.priority_ticks,
+                again.behind,
+                again.dropped_ticks
+            ),
+            (r.ticks, r.priority_ticks, r.behind, r.dropped_ticks),
+            "frame {f}"
+        );
+        for (x, y) in live.iter().zip(&replayed) {
+            assert_eq!(bits(x), bits(y), "frame {f}");
+            assert_eq!(x.alpha(), y.alpha());
+        }
+    }
+    assert!(cuts > 50, "{cuts} cut frames");
+}
+
+/// A count of 0 from the start: nothing ticks, the time is owed (up to the lag).
+#[test]
+fn no_time_no_ticks() {
+    let m = model();
+    let mut chars = crowd_of(&m, 4);
+    let before: Vec<_> = chars.iter().map(bits).collect();
+    let mut crowd = Crowd::new(m.clone(), 4).unwrap();
+    let b = Budget::from_seconds(0.001, 0.0001);
+    let r = crowd
+        .advance_until(&mut chars, &[0.0; 4], 0.1, &b, &mut || 0)
+        .unwrap();
+    assert_eq!((r.ticks, r.cut, r.behind), (0, true, 4));
+    // 0.1 s at 30 Hz is 3 ticks owed each: 2 kept (the lag), 1 dropped.
+    assert_eq!(r.dropped_ticks, 4);
+    assert_eq!(chars.iter().map(bits).collect::<Vec<_>>(), before);
+    // Bad calls are refused before the count is asked.
+    let mut asked = false;
+    assert!(
+        crowd
+            .advance_until(&mut chars, &[0.0; 3], 0.1, &b, &mut || {
+                asked = true;
+                9
+            })
+            .is_err()
+    );
+    assert!(!asked);
 }

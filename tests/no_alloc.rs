@@ -267,6 +267,14 @@ fn crowd_ticks_allocate_nothing() {
             };
             let p = [dt as f32, 1.0, -2.0, f32::NAN, 0.0, 3.0];
             crowd.advance_within(&mut chars, &p, dt, &budget).unwrap();
+            let mut left = 2u32;
+            let mut count = || {
+                left = left.saturating_sub(1);
+                left
+            };
+            crowd
+                .advance_until(&mut chars, &p, dt, &budget, &mut count)
+                .unwrap();
         }
         // Error paths allocate nothing either.
         assert!(crowd.advance(&mut chars, f64::NAN).is_err());

@@ -7,6 +7,11 @@ use crate::ptr::{self, arg, arg_mut, out};
 use crate::run;
 use dfn_rt::{Character, Crowd};
 use std::borrow::{Borrow, BorrowMut};
+use std::ffi::c_void;
+
+/// The most characters `dfn_crowd_advance_until` ticks between two calls of the game's
+/// `dfn_ticks_left` (`dfn::MAX_GATED_BATCH`).
+pub const DFN_MAX_GATED_BATCH: u32 = dfn_rt::MAX_GATED_BATCH as u32;
 
 /// Working memory to tick up to `capacity` characters of one model together (opaque; a
 /// `dfn::Crowd`): each network layer runs once for all of them, and every character comes out
@@ -203,16 +208,73 @@ pub struct dfn_budget {
     pub max_lag_ticks: u32,
 }
 
-/// What `dfn_crowd_advance_within` did in one frame (a `dfn::BudgetReport`).
+/// What `dfn_crowd_advance_within` (or `dfn_crowd_advance_until`) did in one frame (a
+/// `dfn::BudgetReport`).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct dfn_budget_report {
     /// Character ticks run (at most the budget's).
     pub ticks: u32,
+    /// Of those, the ticks of the first rounds by priority (before the rest's share).
+    pub priority_ticks: u32,
     /// Characters that owe at least one tick after the frame.
     pub behind: u32,
     /// Ticks of time dropped: the characters ran slower by that much.
     pub dropped_ticks: u32,
+    /// `dfn_crowd_advance_until` only: 1 when the game's count ended the frame before the
+    /// budget did, else 0.
+    pub cut: u32,
+}
+
+impl From<dfn_rt::BudgetReport> for dfn_budget_report {
+    fn from(r: dfn_rt::BudgetReport) -> Self {
+        dfn_budget_report {
+            ticks: r.ticks,
+            priority_ticks: r.priority_ticks,
+            behind: r.behind,
+            dropped_ticks: r.dropped_ticks,
+            cut: r.cut as u32,
+        }
+    }
+}
+
+impl From<&dfn_budget> for dfn_rt::Budget {
+    fn from(b: &dfn_budget) -> Self {
+        dfn_rt::Budget {
+            ticks: b.ticks,
+            rest_ticks: b.rest_ticks,
+            max_lag_ticks: b.max_lag_ticks,
+        }
+    }
+}
+
+/// The budget under which `dfn_crowd_advance_within` runs exactly the ticks of the frame
+/// `report` describes, from the same characters, priorities and `dt` (`budget` is that frame's
+/// own): how a replay or a rollback reproduces a frame `dfn_crowd_advance_until` cut by the
+/// clock. A `report` whose `priority_ticks` exceeds its `ticks` (not one the runtime wrote)
+/// gives `rest_ticks` 0.
+///
+/// # Safety
+/// `report` and `budget` valid for reads, or NULL (then the zero budget).
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn dfn_budget_replay(
+    report: *const dfn_budget_report,
+    budget: *const dfn_budget,
+) -> dfn_budget {
+    // SAFETY: the caller's contract above (valid for reads or NULL).
+    let (r, b) = unsafe { (report.as_ref(), budget.as_ref()) };
+    match (r, b) {
+        (Some(r), Some(b)) => dfn_budget {
+            ticks: r.ticks,
+            rest_ticks: r.ticks.saturating_sub(r.priority_ticks),
+            max_lag_ticks: b.max_lag_ticks,
+        },
+        _ => dfn_budget {
+            ticks: 0,
+            rest_ticks: 0,
+            max_lag_ticks: 0,
+        },
+    }
 }
 
 /// A budget of `seconds` per frame for character ticks of `tick_seconds` each (measured on the
@@ -267,19 +329,74 @@ pub unsafe extern "C" fn dfn_crowd_advance_within(
         };
         // SAFETY: the caller's contract above.
         unsafe { gather(c, characters, count)? };
-        let budget = dfn_rt::Budget {
-            ticks: b.ticks,
-            rest_ticks: b.rest_ticks,
-            max_lag_ticks: b.max_lag_ticks,
-        };
-        let done = c.crowd.advance_within(&mut c.chars, p, dt, &budget);
+        let done = c.crowd.advance_within(&mut c.chars, p, dt, &b.into());
         c.chars.clear();
-        let done = done?;
-        r.write(dfn_budget_report {
-            ticks: done.ticks,
-            behind: done.behind,
-            dropped_ticks: done.dropped_ticks,
-        });
+        r.write(done?.into());
+        Ok(())
+    })
+}
+
+/// The game's count of character ticks that still fit the frame, for
+/// `dfn_crowd_advance_until`: called with the `user` pointer given there, on the calling
+/// thread, before every batch of at most `DFN_MAX_GATED_BATCH` characters. It must not call
+/// back into the crowd or its characters.
+pub type dfn_ticks_left = Option<unsafe extern "C" fn(user: *mut c_void) -> u32>;
+
+/// `dfn_crowd_advance_within` that also stops when the frame's time is up: before every batch
+/// of at most `DFN_MAX_GATED_BATCH` characters it calls `ticks_left(user)`, the game's count of
+/// character ticks that still fit (e.g. the time left divided by the cost of one tick), runs
+/// at most that many next, and ends the frame when it returns 0 (`report->cut`). The ticks run
+/// are the first ones of the schedule `dfn_crowd_advance_within` would run. The clock makes the
+/// frame depend on the machine: `dfn_budget_replay` gives the budget under which
+/// `dfn_crowd_advance_within` runs the same ticks, bit for bit. The runtime reads no clock
+/// itself. Allocation-free.
+///
+/// Errors (no character changes, `ticks_left` not called): those of
+/// `dfn_crowd_advance_within`, `DFN_ERR_NULL` for a NULL `ticks_left`.
+///
+/// # Safety
+/// As for `dfn_crowd_advance_within`; `ticks_left` safe to call with `user`.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn dfn_crowd_advance_until(
+    crowd: *mut dfn_crowd,
+    characters: *const *mut dfn_character,
+    count: usize,
+    priorities: *const f32,
+    dt: f64,
+    budget: *const dfn_budget,
+    ticks_left: dfn_ticks_left,
+    user: *mut c_void,
+    report: *mut dfn_budget_report,
+) -> dfn_status {
+    run("dfn_crowd_advance_until", || {
+        // SAFETY: the caller's contract above.
+        let (c, b, r) = unsafe {
+            (
+                arg_mut(crowd, "crowd")?,
+                arg(budget, "budget")?,
+                out(report, "report")?,
+            )
+        };
+        let Some(f) = ticks_left else {
+            return Err(fail(
+                dfn_status::DFN_ERR_NULL,
+                format_args!("argument 'ticks_left' is NULL"),
+            ));
+        };
+        let p: &[f32] = match count {
+            0 => &[],
+            // SAFETY: the caller's contract above (an array of `count` floats).
+            _ => unsafe { ptr::slice(priorities, count, "priorities")? },
+        };
+        // SAFETY: the caller's contract above.
+        unsafe { gather(c, characters, count)? };
+        // SAFETY: the caller's contract above: `ticks_left` may be called with `user`.
+        let mut count_left = || unsafe { f(user) };
+        let done = c
+            .crowd
+            .advance_until(&mut c.chars, p, dt, &b.into(), &mut count_left);
+        c.chars.clear();
+        r.write(done?.into());
         Ok(())
     })
 }

@@ -306,3 +306,137 @@ fn a_budget_ticks_the_highest_priorities_and_with_room_equals_advance() {
     // SAFETY: a live model, freed once.
     unsafe { dfn_model_free(m) };
 }
+
+/// The game's count for `dfn_crowd_advance_until`: `*user` ticks left, spent a batch at a time.
+unsafe extern "C" fn batches_left(user: *mut std::ffi::c_void) -> u32 {
+    // SAFETY: the tests pass a live `u32`.
+    let left = unsafe { &mut *(user as *mut u32) };
+    let now = *left;
+    *left = left.saturating_sub(DFN_MAX_GATED_BATCH);
+    now
+}
+
+#[test]
+fn the_clock_cuts_a_frame_that_the_replay_budget_reproduces() {
+    let m = load(&dfn_sized_control_bytes());
+    let (a, b) = (characters(m, 6), characters(m, 6));
+    let k = new_crowd(m, 6);
+    let p = [0.0f32, 5.0, 1.0, f32::NAN, 4.0, 2.0];
+    let budget = dfn_budget {
+        ticks: 5,
+        rest_ticks: 2,
+        max_lag_ticks: 2,
+    };
+    // SAFETY: live handles; the arrays hold `len` live, distinct characters and priorities;
+    // `left` outlives each call.
+    unsafe {
+        let mut cuts = 0;
+        for f in 0..40u32 {
+            let mut left = [0u32, 1, 2, 3, 4, 9][f as usize % 6];
+            let allowed = left;
+            let mut r = dfn_budget_report::default();
+            let user = &mut left as *mut u32 as *mut std::ffi::c_void;
+            let s = dfn_crowd_advance_until(
+                k,
+                a.as_ptr(),
+                6,
+                p.as_ptr(),
+                1.0 / 30.0,
+                &budget,
+                Some(batches_left),
+                user,
+                &mut r,
+            );
+            assert_eq!(s, dfn_status::DFN_OK, "{}", last_error());
+            assert!(r.ticks <= allowed.min(budget.ticks));
+            cuts += r.cut;
+            let replay = dfn_budget_replay(&r, &budget);
+            let mut again = dfn_budget_report::default();
+            let s = dfn_crowd_advance_within(
+                k,
+                b.as_ptr(),
+                6,
+                p.as_ptr(),
+                1.0 / 30.0,
+                &replay,
+                &mut again,
+            );
+            assert_eq!(s, dfn_status::DFN_OK, "{}", last_error());
+            assert_eq!((again.ticks, again.behind), (r.ticks, r.behind));
+            for (&x, &y) in a.iter().zip(&b) {
+                assert_eq!(pose_bits(x), pose_bits(y), "frame {f}");
+            }
+        }
+        assert!(cuts > 10, "{cuts} cut frames");
+        // Bad calls: a clear status, nothing changed, the count not asked.
+        let before: Vec<Vec<u32>> = a.iter().map(|&c| pose_bits(c)).collect();
+        let mut left = 100u32;
+        let user = &mut left as *mut u32 as *mut std::ffi::c_void;
+        let mut r = dfn_budget_report::default();
+        use dfn_status::*;
+        let bad = [
+            dfn_crowd_advance_until(
+                k,
+                a.as_ptr(),
+                6,
+                p.as_ptr(),
+                0.1,
+                &budget,
+                None,
+                user,
+                &mut r,
+            ),
+            dfn_crowd_advance_until(
+                k,
+                a.as_ptr(),
+                6,
+                null(),
+                0.1,
+                &budget,
+                Some(batches_left),
+                user,
+                &mut r,
+            ),
+            dfn_crowd_advance_until(
+                k,
+                a.as_ptr(),
+                6,
+                p.as_ptr(),
+                0.1,
+                null(),
+                Some(batches_left),
+                user,
+                &mut r,
+            ),
+            dfn_crowd_advance_until(
+                k,
+                a.as_ptr(),
+                6,
+                p.as_ptr(),
+                f64::NAN,
+                &budget,
+                Some(batches_left),
+                user,
+                &mut r,
+            ),
+        ];
+        assert_eq!(
+            bad,
+            [
+                DFN_ERR_NULL,
+                DFN_ERR_NULL,
+                DFN_ERR_NULL,
+                DFN_ERR_INVALID_ARG
+            ]
+        );
+        assert_eq!(left, 100);
+        let after: Vec<Vec<u32>> = a.iter().map(|&c| pose_bits(c)).collect();
+        assert_eq!(after, before);
+        assert_eq!(dfn_budget_replay(null(), &budget).ticks, 0);
+        dfn_crowd_free(k);
+    }
+    free(&a);
+    free(&b);
+    // SAFETY: a live model, freed once.
+    unsafe { dfn_model_free(m) };
+}

@@ -498,6 +498,14 @@ fn control_surface_allocates_nothing() {
     }
 }
 
+/// A count of ticks left that loses one per call.
+unsafe extern "C" fn one_less(user: *mut std::ffi::c_void) -> u32 {
+    // SAFETY: the test passes a live `u32`.
+    let left = unsafe { &mut *(user as *mut u32) };
+    *left = left.saturating_sub(1);
+    *left
+}
+
 #[test]
 fn crowd_surface_allocates_nothing() {
     let m = load(&dfn_sized_control_bytes());
@@ -523,6 +531,36 @@ fn crowd_surface_allocates_nothing() {
                 );
                 assert_eq!(
                     dfn_crowd_advance_within(k, cs.as_ptr(), 5, null(), dt, &budget, &mut r),
+                    DFN_ERR_NULL
+                );
+                let mut left = 3u32;
+                let user = &mut left as *mut u32 as *mut std::ffi::c_void;
+                assert_eq!(
+                    dfn_crowd_advance_until(
+                        k,
+                        cs.as_ptr(),
+                        5,
+                        p.as_ptr(),
+                        dt,
+                        &budget,
+                        Some(one_less),
+                        user,
+                        &mut r,
+                    ),
+                    DFN_OK
+                );
+                assert_eq!(
+                    dfn_crowd_advance_until(
+                        k,
+                        cs.as_ptr(),
+                        5,
+                        p.as_ptr(),
+                        dt,
+                        &budget,
+                        None,
+                        user,
+                        &mut r,
+                    ),
                     DFN_ERR_NULL
                 );
             }

@@ -3,7 +3,7 @@
 //! budget").
 
 use super::character::Character;
-use super::crowd::Crowd;
+use super::crowd::{Crowd, Gate};
 use crate::Error;
 use std::borrow::BorrowMut;
 
@@ -50,16 +50,34 @@ impl Budget {
     }
 }
 
-/// What [`Crowd::advance_within`] did in one frame.
+/// What [`Crowd::advance_within`] (or [`Crowd::advance_until`]) did in one frame.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct BudgetReport {
     /// Character ticks run (at most [`Budget::ticks`]).
     pub ticks: u32,
+    /// Of those, the ticks of the first rounds by priority (before the rest's share).
+    pub priority_ticks: u32,
     /// Characters that owe at least one tick after the frame.
     pub behind: u32,
     /// Ticks of time dropped beyond the lag (or the characters' own tick caps): the
     /// characters ran slower by that much.
     pub dropped_ticks: u32,
+    /// [`Crowd::advance_until`] only: the game's count ended the frame before the budget did.
+    pub cut: bool,
+}
+
+impl BudgetReport {
+    /// The budget under which [`Crowd::advance_within`] runs exactly the ticks this frame
+    /// ran, from the same characters, priorities and `dt` (`budget` is the frame's own): how
+    /// a replay or a rollback reproduces a frame that [`Crowd::advance_until`] cut by the
+    /// clock.
+    pub fn replay(&self, budget: &Budget) -> Budget {
+        Budget {
+            ticks: self.ticks,
+            rest_ticks: self.ticks - self.priority_ticks,
+            max_lag_ticks: budget.max_lag_ticks,
+        }
+    }
 }
 
 /// The priority used for ordering: NaN counts as the lowest.
@@ -92,6 +110,48 @@ impl Crowd {
         dt: f64,
         budget: &Budget,
     ) -> Result<BudgetReport, Error> {
+        self.schedule(characters, priorities, dt, budget, &mut Gate::open())
+    }
+
+    /// [`advance_within`](Self::advance_within) that also stops when the frame's time is up:
+    /// before every batch of at most [`MAX_GATED_BATCH`](crate::MAX_GATED_BATCH)
+    /// characters it calls `ticks_left`, the game's count of character ticks that still fit
+    /// the frame (e.g. the time left over the cost of one tick: `docs/performance.md`, "A
+    /// frame budget"), runs at most that many next, and ends the frame when it says 0
+    /// ([`BudgetReport::cut`]). The ticks run are the first ones of the schedule
+    /// `advance_within` would run, so the priorities keep their order and the characters left
+    /// out owe the time as they would there.
+    ///
+    /// The clock makes the frame depend on the machine; [`BudgetReport::replay`] gives the
+    /// budget under which `advance_within` runs the same ticks, bit for bit (a replay or a
+    /// rollback records it). The runtime reads no clock itself: `ticks_left` is the game's and
+    /// runs on the calling thread. Errors and allocations as `advance_within`.
+    pub fn advance_until<C: BorrowMut<Character>>(
+        &mut self,
+        characters: &mut [C],
+        priorities: &[f32],
+        dt: f64,
+        budget: &Budget,
+        ticks_left: &mut dyn FnMut() -> u32,
+    ) -> Result<BudgetReport, Error> {
+        self.schedule(
+            characters,
+            priorities,
+            dt,
+            budget,
+            &mut Gate::new(ticks_left),
+        )
+    }
+
+    /// The schedule of [`advance_within`](Self::advance_within), as far as `gate` lets it go.
+    fn schedule<C: BorrowMut<Character>>(
+        &mut self,
+        characters: &mut [C],
+        priorities: &[f32],
+        dt: f64,
+        budget: &Budget,
+        gate: &mut Gate,
+    ) -> Result<BudgetReport, Error> {
         self.check_advance(characters, dt)?;
         if priorities.len() != characters.len() {
             return Err(Error::InvalidArgument(
@@ -106,7 +166,8 @@ impl Crowd {
         });
         let total = budget.ticks as usize;
         let by_priority = total - (budget.rest_ticks as usize).min(total);
-        let mut used = self.rounds_in_order(characters, by_priority);
+        let mut used = self.rounds_in_order(characters, by_priority, gate);
+        let priority_ticks = used;
         // The rest: due characters that have not ticked, the fewest ticks so far first.
         self.rest.clear();
         for &i in &self.order {
@@ -124,12 +185,14 @@ impl Crowd {
         self.rest.truncate(total - used);
         if !self.rest.is_empty() {
             std::mem::swap(&mut self.due, &mut self.rest);
-            used += self.timed_round(characters);
+            used += self.timed_round(characters, gate);
             std::mem::swap(&mut self.due, &mut self.rest);
         }
-        used += self.rounds_in_order(characters, total - used);
+        used += self.rounds_in_order(characters, total - used, gate);
         let mut report = BudgetReport {
             ticks: used as u32,
+            priority_ticks: priority_ticks as u32,
+            cut: gate.is_closed(),
             ..BudgetReport::default()
         };
         for (i, c) in characters.iter_mut().enumerate() {

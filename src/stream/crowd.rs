@@ -106,7 +106,7 @@ impl Crowd {
     ) -> Result<u64, Error> {
         self.check_advance(characters, dt)?;
         self.start_frame(characters, dt);
-        let total = self.rounds_in_order(characters, usize::MAX);
+        let total = self.rounds_in_order(characters, usize::MAX, &mut Gate::open());
         for c in characters.iter_mut() {
             c.borrow_mut().settle_time();
         }
@@ -138,12 +138,13 @@ impl Crowd {
     }
 
     /// Rounds of one tick per due character, in the order of `self.order`, at most `limit`
-    /// ticks in all (the first due characters in that order tick when the limit cuts a round);
-    /// the ticks run. Counts them in `self.ran`.
+    /// ticks in all (the first due characters in that order tick when the limit cuts a round)
+    /// and as far as `gate` lets them; the ticks run. Counts them in `self.ran`.
     pub(super) fn rounds_in_order<C: BorrowMut<Character>>(
         &mut self,
         characters: &mut [C],
         limit: usize,
+        gate: &mut Gate,
     ) -> usize {
         let mut used = 0;
         while used < limit {
@@ -159,20 +160,41 @@ impl Crowd {
             if self.due.is_empty() {
                 break;
             }
-            used += self.timed_round(characters);
+            let ran = self.timed_round(characters, gate);
+            used += ran;
+            if ran < self.due.len() {
+                break;
+            }
         }
         used
     }
 
-    /// [`round`](Self::round) as part of an advance: each ticked character's clock pays for
-    /// its tick and the tick is counted in `self.ran`. The number of ticks run.
-    pub(super) fn timed_round<C: BorrowMut<Character>>(&mut self, characters: &mut [C]) -> usize {
-        self.round(characters);
-        for &i in &self.due {
-            characters[i].borrow_mut().spend_tick();
-            self.ran[i] += 1;
+    /// [`round`](Self::round) as part of an advance, in batches as far as `gate` lets them: each
+    /// ticked character's clock pays for its tick and the tick is counted in `self.ran`. The
+    /// number of ticks run (the first of `self.due`).
+    pub(super) fn timed_round<C: BorrowMut<Character>>(
+        &mut self,
+        characters: &mut [C],
+        gate: &mut Gate,
+    ) -> usize {
+        let mut done = 0;
+        while done < self.due.len() {
+            let n = gate.allow(self.due.len() - done);
+            if n == 0 {
+                break;
+            }
+            let batch = &self.due[done..done + n];
+            let ok = generate_batch(&self.model, characters, batch, &mut self.bs);
+            debug_assert!(ok, "crowd: the batch was checked");
+            for &i in batch {
+                let c = characters[i].borrow_mut();
+                c.finish_tick();
+                c.spend_tick();
+                self.ran[i] += 1;
+            }
+            done += n;
         }
-        self.due.len()
+        done
     }
 
     /// One tick of the characters in `self.due` (checked: this model, within the capacity).
@@ -184,3 +206,54 @@ impl Crowd {
         }
     }
 }
+
+/// How far the ticks of an advance may go: everywhere ([`Gate::open`]), or as far as the
+/// game's count of character ticks that still fit the frame ([`Crowd::advance_until`]).
+pub(super) struct Gate<'a> {
+    /// The game's count, asked before every batch.
+    ticks_left: Option<&'a mut dyn FnMut() -> u32>,
+    /// The count said 0: nothing more runs this frame.
+    closed: bool,
+}
+
+impl<'a> Gate<'a> {
+    /// No limit.
+    pub(super) fn open() -> Gate<'static> {
+        Gate {
+            ticks_left: None,
+            closed: false,
+        }
+    }
+
+    /// Limited by `ticks_left`.
+    pub(super) fn new(ticks_left: &'a mut dyn FnMut() -> u32) -> Gate<'a> {
+        Gate {
+            ticks_left: Some(ticks_left),
+            closed: false,
+        }
+    }
+
+    /// How many of the next `want` ticks run now as one batch: all of them without a count,
+    /// else at most the count and [`MAX_GATED_BATCH`]; 0 (for good) once the count says 0.
+    fn allow(&mut self, want: usize) -> usize {
+        if self.closed {
+            return 0;
+        }
+        let Some(f) = self.ticks_left.as_mut() else {
+            return want;
+        };
+        let n = (f() as usize).min(want).min(MAX_GATED_BATCH);
+        self.closed = n == 0;
+        n
+    }
+
+    /// Whether the count has ended the frame.
+    pub(super) fn is_closed(&self) -> bool {
+        self.closed
+    }
+}
+
+/// The most characters [`Crowd::advance_until`] ticks between two looks at the game's count:
+/// beyond 8 a batch reads its weights no faster per character (`docs/performance.md`,
+/// "Crowds"), and a frame then overruns by at most one batch's worth of misjudged ticks.
+pub const MAX_GATED_BATCH: usize = 8;

@@ -15,7 +15,7 @@ mod tracking;
 pub use budget::{Budget, BudgetReport};
 pub use character::{Character, DEFAULT_MAX_TICKS_PER_ADVANCE};
 pub use control::{Control, Steering};
-pub use crowd::{Crowd, MAX_CROWD};
+pub use crowd::{Crowd, MAX_CROWD, MAX_GATED_BATCH};
 pub use options::{CharacterOptions, MAX_PREFIX_FRAMES, Start};
 pub use pose::Transform;
 pub use tracking::{TRACKING_GAIN, TRACKING_LIMIT};

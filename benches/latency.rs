@@ -167,13 +167,18 @@ fn crowds(models: &[(Dtype, Arc<dfn::Model>)]) -> f64 {
     at_256
 }
 
+/// The game's margin on the tick cost when it counts the ticks that still fit: a tick in a
+/// frame's last small batch costs more than the median of a batch of 256 (and a tick's p99 is
+/// about twice its median).
+const CLOCK_MARGIN: f64 = 1.25;
+
 /// How [`frame_budget`] bounds a frame.
 #[derive(Clone, Copy, PartialEq)]
 enum Bound {
     /// `advance_within` with the ticks of 1 ms at the measured cost.
     Ticks,
-    /// `advance_until` with twice those ticks and the game's clock: ticks that still fit are
-    /// the time left to the 1 ms deadline over the measured cost.
+    /// `advance_until` with the same budget and the game's clock: ticks that still fit are the
+    /// time left to the 1 ms deadline over [`CLOCK_MARGIN`] times the measured cost.
     Clock,
 }
 
@@ -183,11 +188,7 @@ enum Bound {
 fn frame_budget(model: &Arc<dfn::Model>, dtype: Dtype, cost: f64, bound: Bound) {
     let n = 256;
     let limit = 1e-3;
-    let mut budget = Budget::from_seconds(limit, cost * 1e-6);
-    if bound == Bound::Clock {
-        budget.ticks *= 2;
-        budget.rest_ticks *= 2;
-    }
+    let budget = Budget::from_seconds(limit, cost * 1e-6);
     let mut chars: Vec<Character> = (0..n).map(|i| character(model, i)).collect();
     let mut crowd = Crowd::new(model.clone(), n).unwrap();
     // Priority: the negated distance to a camera at character 0.
@@ -206,7 +207,7 @@ fn frame_budget(model: &Arc<dfn::Model>, dtype: Dtype, cost: f64, bound: Bound) 
             Bound::Clock => {
                 let mut left = || {
                     let rest = limit - t0.elapsed().as_secs_f64();
-                    (rest / (cost * 1e-6)).max(0.0) as u32
+                    (rest / (CLOCK_MARGIN * cost * 1e-6)).max(0.0) as u32
                 };
                 crowd
                     .advance_until(&mut chars, &p, 1.0 / 60.0, &budget, &mut left)

@@ -52,8 +52,11 @@ pub(super) struct Watch<'a> {
     /// Rollout health of the networks of the run named so at a step (warnings on stderr).
     pub monitor: &'a (dyn Fn(&str, usize, &Tensors) + Sync),
     /// With selection (`docs/training.md`): from this step on, the score of the networks.
-    pub score: Option<(usize, &'a (dyn Fn(&Tensors) -> Result<f64, String> + Sync))>,
+    pub score: Option<(usize, Scorer<'a>)>,
 }
+
+/// The score of a checkpoint's networks (`docs/training.md`, "Selection").
+pub(super) type Scorer<'a> = &'a (dyn Fn(&Tensors) -> Result<f64, String> + Sync);
 
 /// Train (or resume, or take from the init model) the dynamics `model` on the latent frames
 /// `z_all` and future summaries `m_all` of every training frame, its checkpoints and log

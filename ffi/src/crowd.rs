@@ -315,25 +315,58 @@ pub unsafe extern "C" fn dfn_crowd_advance_within(
 ) -> dfn_status {
     run("dfn_crowd_advance_within", || {
         // SAFETY: the caller's contract above.
-        let (c, b, r) = unsafe {
-            (
-                arg_mut(crowd, "crowd")?,
-                arg(budget, "budget")?,
-                out(report, "report")?,
+        unsafe {
+            budgeted(
+                crowd,
+                characters,
+                count,
+                priorities,
+                budget,
+                report,
+                |k, chars, p, b| k.advance_within(chars, p, dt, b),
             )
-        };
-        let p: &[f32] = match count {
-            0 => &[],
-            // SAFETY: the caller's contract above (an array of `count` floats).
-            _ => unsafe { ptr::slice(priorities, count, "priorities")? },
-        };
-        // SAFETY: the caller's contract above.
-        unsafe { gather(c, characters, count)? };
-        let done = c.crowd.advance_within(&mut c.chars, p, dt, &b.into());
-        c.chars.clear();
-        r.write(done?.into());
-        Ok(())
+        }
     })
+}
+
+/// The checks of a budgeted advance, `advance` on the crowd, the call's characters, the
+/// priorities and the budget, and its report written.
+///
+/// # Safety
+/// As for `dfn_crowd_advance_within`.
+unsafe fn budgeted(
+    crowd: *mut dfn_crowd,
+    characters: *const *mut dfn_character,
+    count: usize,
+    priorities: *const f32,
+    budget: *const dfn_budget,
+    report: *mut dfn_budget_report,
+    advance: impl FnOnce(
+        &mut Crowd,
+        &mut [CharRef],
+        &[f32],
+        &dfn_rt::Budget,
+    ) -> Result<dfn_rt::BudgetReport, dfn_rt::Error>,
+) -> Result<(), Failure> {
+    // SAFETY: the caller's contract (that of `dfn_crowd_advance_within`).
+    let (c, b, r) = unsafe {
+        (
+            arg_mut(crowd, "crowd")?,
+            arg(budget, "budget")?,
+            out(report, "report")?,
+        )
+    };
+    let p: &[f32] = match count {
+        0 => &[],
+        // SAFETY: the caller's contract (an array of `count` floats).
+        _ => unsafe { ptr::slice(priorities, count, "priorities")? },
+    };
+    // SAFETY: the caller's contract.
+    unsafe { gather(c, characters, count)? };
+    let done = advance(&mut c.crowd, &mut c.chars, p, &b.into());
+    c.chars.clear();
+    r.write(done?.into());
+    Ok(())
 }
 
 /// The game's count of character ticks that still fit the frame, for
@@ -369,34 +402,25 @@ pub unsafe extern "C" fn dfn_crowd_advance_until(
     report: *mut dfn_budget_report,
 ) -> dfn_status {
     run("dfn_crowd_advance_until", || {
-        // SAFETY: the caller's contract above.
-        let (c, b, r) = unsafe {
-            (
-                arg_mut(crowd, "crowd")?,
-                arg(budget, "budget")?,
-                out(report, "report")?,
-            )
-        };
         let Some(f) = ticks_left else {
             return Err(fail(
                 dfn_status::DFN_ERR_NULL,
                 format_args!("argument 'ticks_left' is NULL"),
             ));
         };
-        let p: &[f32] = match count {
-            0 => &[],
-            // SAFETY: the caller's contract above (an array of `count` floats).
-            _ => unsafe { ptr::slice(priorities, count, "priorities")? },
-        };
-        // SAFETY: the caller's contract above.
-        unsafe { gather(c, characters, count)? };
         // SAFETY: the caller's contract above: `ticks_left` may be called with `user`.
-        let mut count_left = || unsafe { f(user) };
-        let done = c
-            .crowd
-            .advance_until(&mut c.chars, p, dt, &b.into(), &mut count_left);
-        c.chars.clear();
-        r.write(done?.into());
-        Ok(())
+        let mut left = || unsafe { f(user) };
+        // SAFETY: the caller's contract above.
+        unsafe {
+            budgeted(
+                crowd,
+                characters,
+                count,
+                priorities,
+                budget,
+                report,
+                |k, chars, p, b| k.advance_until(chars, p, dt, b, &mut left),
+            )
+        }
     })
 }

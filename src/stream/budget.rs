@@ -70,11 +70,12 @@ impl BudgetReport {
     /// The budget under which [`Crowd::advance_within`] runs exactly the ticks this frame
     /// ran, from the same characters, priorities and `dt` (`budget` is the frame's own): how
     /// a replay or a rollback reproduces a frame that [`Crowd::advance_until`] cut by the
-    /// clock.
+    /// clock. (A report not written by the runtime, with more priority ticks than ticks,
+    /// gives `rest_ticks` 0.)
     pub fn replay(&self, budget: &Budget) -> Budget {
         Budget {
             ticks: self.ticks,
-            rest_ticks: self.ticks - self.priority_ticks,
+            rest_ticks: self.ticks.saturating_sub(self.priority_ticks),
             max_lag_ticks: budget.max_lag_ticks,
         }
     }

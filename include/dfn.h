@@ -327,8 +327,9 @@ typedef struct dfn_budget_report {
     uint32_t behind;
     // Ticks of time dropped: the characters ran slower by that much.
     uint32_t dropped_ticks;
-    // `dfn_crowd_advance_until` only: 1 when the game's count ended the frame before the
-    // budget did, else 0.
+    // `dfn_crowd_advance_until` only: 1 when the game's count ran fewer ticks than the budget
+    // would have (it ended the frame, or cut the priorities short to keep the rest's share),
+    // else 0.
     uint32_t cut;
 } dfn_budget_report;
 
@@ -1343,9 +1344,10 @@ dfn_status dfn_crowd_advance_within(struct dfn_crowd *crowd,
 // `dfn_crowd_advance_within` that also stops when the frame's time is up: before every batch
 // of at most `DFN_MAX_GATED_BATCH` characters it calls `ticks_left(user)`, the game's count of
 // character ticks that still fit (e.g. the time left divided by the cost of one tick), runs
-// at most that many next, and ends the frame when it returns 0 (`report->cut`). The ticks run
-// are the first ones of the schedule `dfn_crowd_advance_within` would run. The clock makes the
-// frame depend on the machine: `dfn_budget_replay` gives the budget under which
+// at most that many next, and ends the frame when it returns 0 (`report->cut`). While the
+// priorities tick, `budget->rest_ticks` of the count are kept for the rest, so a count that
+// runs short cuts the priorities' rounds and the rest still tick. The clock makes the frame
+// depend on the machine: `dfn_budget_replay` gives the budget under which
 // `dfn_crowd_advance_within` runs the same ticks, bit for bit. The runtime reads no clock
 // itself. Allocation-free.
 //

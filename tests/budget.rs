@@ -352,3 +352,42 @@ fn no_time_no_ticks() {
     );
     assert!(!asked);
 }
+
+/// A count that runs short every frame still leaves the rest their share: while the
+/// priorities tick, `rest_ticks` of the count are kept, so the characters the priorities leave
+/// out keep ticking (fewest ticks first) instead of freezing.
+#[test]
+fn a_short_count_keeps_the_rests_share() {
+    let m = model();
+    let n = 16;
+    let mut chars = crowd_of(&m, n);
+    let mut crowd = Crowd::new(m.clone(), n).unwrap();
+    let budget = Budget {
+        ticks: 16,
+        rest_ticks: 4,
+        max_lag_ticks: 1,
+    };
+    let p = priorities(n);
+    for f in 0..48 {
+        // Time runs out as batches run: 3 ticks' worth at the start, one less per look.
+        let mut left = 3u32;
+        let mut count = || {
+            let now = left;
+            left = left.saturating_sub(1);
+            now
+        };
+        let r = crowd
+            .advance_until(&mut chars, &p, 1.0 / 30.0, &budget, &mut count)
+            .unwrap();
+        assert!(r.cut && r.ticks <= 3, "frame {f}: {r:?}");
+        assert_eq!(
+            r.priority_ticks, 0,
+            "frame {f}: the reserve covers the whole count"
+        );
+    }
+    let ticks: Vec<u64> = chars.iter().map(|c| c.ticks()).collect();
+    assert!(
+        ticks.iter().all(|&t| t >= 5),
+        "a character froze: {ticks:?}"
+    );
+}

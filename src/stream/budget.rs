@@ -62,7 +62,8 @@ pub struct BudgetReport {
     /// Ticks of time dropped beyond the lag (or the characters' own tick caps): the
     /// characters ran slower by that much.
     pub dropped_ticks: u32,
-    /// [`Crowd::advance_until`] only: the game's count ended the frame before the budget did.
+    /// [`Crowd::advance_until`] only: the game's count ran fewer ticks than the budget would
+    /// have (it ended the frame, or cut the priorities short to keep the rest's share).
     pub cut: bool,
 }
 
@@ -119,9 +120,10 @@ impl Crowd {
     /// characters it calls `ticks_left`, the game's count of character ticks that still fit
     /// the frame (e.g. the time left over the cost of one tick: `docs/performance.md`, "A
     /// frame budget"), runs at most that many next, and ends the frame when it says 0
-    /// ([`BudgetReport::cut`]). The ticks run are the first ones of the schedule
-    /// `advance_within` would run, so the priorities keep their order and the characters left
-    /// out owe the time as they would there.
+    /// ([`BudgetReport::cut`]). While the priorities tick, `budget.rest_ticks` of the count
+    /// are kept for the rest: a count that runs short ends the priorities' rounds early and
+    /// the rest still get their share, so none of them freezes. The priorities keep their
+    /// order, and the characters left out owe the time as under `advance_within`.
     ///
     /// The clock makes the frame depend on the machine; [`BudgetReport::replay`] gives the
     /// budget under which `advance_within` runs the same ticks, bit for bit (a replay or a
@@ -167,7 +169,11 @@ impl Crowd {
         });
         let total = budget.ticks as usize;
         let by_priority = total - (budget.rest_ticks as usize).min(total);
+        // Under a count, the rest's share is kept from the priorities: a count that runs short
+        // ends their rounds early, not the rest's.
+        gate.reserve(total - by_priority);
         let mut used = self.rounds_in_order(characters, by_priority, gate);
+        gate.reserve(0);
         let priority_ticks = used;
         // The rest: due characters that have not ticked, the fewest ticks so far first.
         self.rest.clear();
@@ -193,7 +199,7 @@ impl Crowd {
         let mut report = BudgetReport {
             ticks: used as u32,
             priority_ticks: priority_ticks as u32,
-            cut: gate.is_closed(),
+            cut: gate.cut(),
             ..BudgetReport::default()
         };
         for (i, c) in characters.iter_mut().enumerate() {

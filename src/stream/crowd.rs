@@ -212,6 +212,10 @@ impl Crowd {
 pub(super) struct Gate<'a> {
     /// The game's count, asked before every batch.
     ticks_left: Option<&'a mut dyn FnMut() -> u32>,
+    /// Ticks of the count kept for later (the rest's share while the priorities tick).
+    reserve: usize,
+    /// The reserve stopped a batch that the budget would have run.
+    held: bool,
     /// The count said 0: nothing more runs this frame.
     closed: bool,
 }
@@ -221,6 +225,8 @@ impl<'a> Gate<'a> {
     pub(super) fn open() -> Gate<'static> {
         Gate {
             ticks_left: None,
+            reserve: 0,
+            held: false,
             closed: false,
         }
     }
@@ -229,12 +235,21 @@ impl<'a> Gate<'a> {
     pub(super) fn new(ticks_left: &'a mut dyn FnMut() -> u32) -> Gate<'a> {
         Gate {
             ticks_left: Some(ticks_left),
+            reserve: 0,
+            held: false,
             closed: false,
         }
     }
 
+    /// Keep `ticks` of the count for later: until it is set back to 0, a batch runs only
+    /// within what the count says beyond them.
+    pub(super) fn reserve(&mut self, ticks: usize) {
+        self.reserve = ticks;
+    }
+
     /// How many of the next `want` ticks run now as one batch: all of them without a count,
-    /// else at most the count and [`MAX_GATED_BATCH`]; 0 (for good) once the count says 0.
+    /// else at most the count beyond the reserve and [`MAX_GATED_BATCH`]; 0 (for good) once
+    /// the count says 0, 0 (for now) while the reserve takes all of it.
     fn allow(&mut self, want: usize) -> usize {
         if self.closed {
             return 0;
@@ -242,14 +257,17 @@ impl<'a> Gate<'a> {
         let Some(f) = self.ticks_left.as_mut() else {
             return want;
         };
-        let n = (f() as usize).min(want).min(MAX_GATED_BATCH);
-        self.closed = n == 0;
-        n
+        let left = f() as usize;
+        self.closed = left == 0;
+        let n = left.saturating_sub(self.reserve);
+        self.held |= n == 0;
+        n.min(want).min(MAX_GATED_BATCH)
     }
 
-    /// Whether the count has ended the frame.
-    pub(super) fn is_closed(&self) -> bool {
-        self.closed
+    /// Whether the count ran fewer ticks than the budget would have: it ended the frame, or
+    /// the reserve ended the priorities' rounds.
+    pub(super) fn cut(&self) -> bool {
+        self.closed || self.held
     }
 }
 

@@ -6,6 +6,7 @@ use crate::Error;
 use crate::generator::Model;
 use crate::generator::batch::{BatchScratch, generate_batch};
 use std::borrow::BorrowMut;
+use std::ops::Range;
 use std::sync::Arc;
 
 /// The most characters one [`Crowd`] ticks at once.
@@ -89,7 +90,7 @@ impl Crowd {
         self.check(characters)?;
         self.due.clear();
         self.due.extend(0..characters.len());
-        self.round(characters);
+        self.batch(characters, 0..characters.len());
         Ok(())
     }
 
@@ -169,7 +170,7 @@ impl Crowd {
         used
     }
 
-    /// [`round`](Self::round) as part of an advance, in batches as far as `gate` lets them: each
+    /// One tick of the characters in `self.due` as part of an advance, in batches as far as `gate` lets them: each
     /// ticked character's clock pays for its tick and the tick is counted in `self.ran`. The
     /// number of ticks run (the first of `self.due`).
     pub(super) fn timed_round<C: BorrowMut<Character>>(
@@ -183,13 +184,9 @@ impl Crowd {
             if n == 0 {
                 break;
             }
-            let batch = &self.due[done..done + n];
-            let ok = generate_batch(&self.model, characters, batch, &mut self.bs);
-            debug_assert!(ok, "crowd: the batch was checked");
-            for &i in batch {
-                let c = characters[i].borrow_mut();
-                c.finish_tick();
-                c.spend_tick();
+            self.batch(characters, done..done + n);
+            for &i in &self.due[done..done + n] {
+                characters[i].borrow_mut().spend_tick();
                 self.ran[i] += 1;
             }
             done += n;
@@ -197,11 +194,13 @@ impl Crowd {
         done
     }
 
-    /// One tick of the characters in `self.due` (checked: this model, within the capacity).
-    fn round<C: BorrowMut<Character>>(&mut self, characters: &mut [C]) {
-        let done = generate_batch(&self.model, characters, &self.due, &mut self.bs);
+    /// One tick of the characters `self.due[range]` (checked: this model, within the
+    /// capacity), together.
+    fn batch<C: BorrowMut<Character>>(&mut self, characters: &mut [C], range: Range<usize>) {
+        let due = &self.due[range];
+        let done = generate_batch(&self.model, characters, due, &mut self.bs);
         debug_assert!(done, "crowd: the batch was checked");
-        for &i in &self.due {
+        for &i in due {
             characters[i].borrow_mut().finish_tick();
         }
     }
@@ -209,12 +208,13 @@ impl Crowd {
 
 /// How far the ticks of an advance may go: everywhere ([`Gate::open`]), or as far as the
 /// game's count of character ticks that still fit the frame ([`Crowd::advance_until`]).
+#[derive(Default)]
 pub(super) struct Gate<'a> {
     /// The game's count, asked before every batch.
     ticks_left: Option<&'a mut dyn FnMut() -> u32>,
     /// Ticks of the count kept for later (the rest's share while the priorities tick).
     reserve: usize,
-    /// The reserve stopped a batch that the budget would have run.
+    /// The count (or the reserve) stopped a batch that the budget would have run.
     held: bool,
     /// The count said 0: nothing more runs this frame.
     closed: bool,
@@ -223,21 +223,14 @@ pub(super) struct Gate<'a> {
 impl<'a> Gate<'a> {
     /// No limit.
     pub(super) fn open() -> Gate<'static> {
-        Gate {
-            ticks_left: None,
-            reserve: 0,
-            held: false,
-            closed: false,
-        }
+        Gate::default()
     }
 
     /// Limited by `ticks_left`.
     pub(super) fn new(ticks_left: &'a mut dyn FnMut() -> u32) -> Gate<'a> {
         Gate {
             ticks_left: Some(ticks_left),
-            reserve: 0,
-            held: false,
-            closed: false,
+            ..Gate::default()
         }
     }
 
@@ -267,7 +260,7 @@ impl<'a> Gate<'a> {
     /// Whether the count ran fewer ticks than the budget would have: it ended the frame, or
     /// the reserve ended the priorities' rounds.
     pub(super) fn cut(&self) -> bool {
-        self.closed || self.held
+        self.held
     }
 }
 

@@ -239,6 +239,28 @@ impl From<dfn_rt::BudgetReport> for dfn_budget_report {
     }
 }
 
+impl From<&dfn_budget_report> for dfn_rt::BudgetReport {
+    fn from(r: &dfn_budget_report) -> Self {
+        dfn_rt::BudgetReport {
+            ticks: r.ticks,
+            priority_ticks: r.priority_ticks,
+            behind: r.behind,
+            dropped_ticks: r.dropped_ticks,
+            cut: r.cut != 0,
+        }
+    }
+}
+
+impl From<dfn_rt::Budget> for dfn_budget {
+    fn from(b: dfn_rt::Budget) -> Self {
+        dfn_budget {
+            ticks: b.ticks,
+            rest_ticks: b.rest_ticks,
+            max_lag_ticks: b.max_lag_ticks,
+        }
+    }
+}
+
 impl From<&dfn_budget> for dfn_rt::Budget {
     fn from(b: &dfn_budget) -> Self {
         dfn_rt::Budget {
@@ -265,11 +287,7 @@ pub unsafe extern "C" fn dfn_budget_replay(
     // SAFETY: the caller's contract above (valid for reads or NULL).
     let (r, b) = unsafe { (report.as_ref(), budget.as_ref()) };
     match (r, b) {
-        (Some(r), Some(b)) => dfn_budget {
-            ticks: r.ticks,
-            rest_ticks: r.ticks.saturating_sub(r.priority_ticks),
-            max_lag_ticks: b.max_lag_ticks,
-        },
+        (Some(r), Some(b)) => dfn_rt::BudgetReport::from(r).replay(&b.into()).into(),
         _ => dfn_budget {
             ticks: 0,
             rest_ticks: 0,
@@ -283,12 +301,7 @@ pub unsafe extern "C" fn dfn_budget_replay(
 /// values), a quarter of them (rounded down) for the rest, and a lag of 2 ticks.
 #[unsafe(no_mangle)]
 pub extern "C" fn dfn_budget_from_seconds(seconds: f64, tick_seconds: f64) -> dfn_budget {
-    let b = dfn_rt::Budget::from_seconds(seconds, tick_seconds);
-    dfn_budget {
-        ticks: b.ticks,
-        rest_ticks: b.rest_ticks,
-        max_lag_ticks: b.max_lag_ticks,
-    }
+    dfn_rt::Budget::from_seconds(seconds, tick_seconds).into()
 }
 
 /// Add `dt` seconds to each of the `count` characters and run at most `budget->ticks` of the

@@ -38,6 +38,7 @@ pub use start::{Start, StartKind, starts};
 
 use crate::data::Dataset;
 use aggregate::{FigureInput, start_report};
+use datastats::DataStats;
 use dfn::Model;
 use dfn::model::Sampling;
 use report::*;
@@ -172,8 +173,65 @@ pub fn run(
     data_dir: &Path,
     opts: &EvalOptions,
 ) -> Result<EvalReport, String> {
+    same_skeleton(&model, data)?;
+    let t = Instant::now();
+    let stats = datastats::compute(data, model.manifest().facing, crate::data::RATE_HZ)?;
+    let seconds = t.elapsed().as_secs_f64();
+    eprintln!(
+        "eval: data statistics of {} clips in {seconds:.1} s",
+        data.clips.len()
+    );
+    evaluate(
+        model,
+        model_path,
+        data,
+        data_dir,
+        &stats,
+        Some(seconds),
+        opts,
+    )
+}
+
+/// [`run`] on data statistics computed before ([`datastats::compute`] of `data` with the
+/// model's facing joints), for evaluating many models on the same data.
+pub fn run_with_stats(
+    model: Arc<Model>,
+    model_path: &Path,
+    data: &Dataset,
+    data_dir: &Path,
+    stats: &DataStats,
+    opts: &EvalOptions,
+) -> Result<EvalReport, String> {
+    same_skeleton(&model, data)?;
+    evaluate(model, model_path, data, data_dir, stats, None, opts)
+}
+
+/// The model streams the data's canonical skeleton.
+fn same_skeleton(model: &Model, data: &Dataset) -> Result<(), String> {
+    if model.skeleton().names != data.skeleton.names {
+        return Err(format!(
+            "the model's skeleton ({} joints) is not the data's canonical skeleton",
+            model.joint_count()
+        ));
+    }
+    Ok(())
+}
+
+/// [`run`] on `stats` (computed in `stats_s` seconds, when this evaluation computed them).
+fn evaluate(
+    model: Arc<Model>,
+    model_path: &Path,
+    data: &Dataset,
+    data_dir: &Path,
+    stats: &DataStats,
+    stats_s: Option<f64>,
+    opts: &EvalOptions,
+) -> Result<EvalReport, String> {
     let t_all = Instant::now();
     let mut timing = std::collections::BTreeMap::new();
+    if let Some(s) = stats_s {
+        timing.insert("data_stats".to_string(), s);
+    }
     let file_model = model.clone();
     let model = match opts.sampling {
         Some(s) => Arc::new(
@@ -199,31 +257,17 @@ pub fn run(
         ),
         None => model,
     };
-    if model.skeleton().names != data.skeleton.names {
-        return Err(format!(
-            "the model's skeleton ({} joints) is not the data's canonical skeleton",
-            model.joint_count()
-        ));
-    }
     std::fs::create_dir_all(&opts.out_dir)
         .map_err(|e| format!("{}: {e}", opts.out_dir.display()))?;
     let rate = model.rate_hz() as f64;
-    let t = Instant::now();
-    let stats = datastats::compute(data, model.manifest().facing, crate::data::RATE_HZ)?;
-    timing.insert("data_stats".to_string(), t.elapsed().as_secs_f64());
-    eprintln!(
-        "eval: data statistics of {} clips in {:.1} s",
-        data.clips.len(),
-        t.elapsed().as_secs_f64()
-    );
     let prefix = match &opts.prefix {
         Some(p) => Some(Arc::new(prefix::load_prefix(p, model.skeleton(), rate)?)),
         None => None,
     };
-    let starts = starts(&model, &stats, prefix.clone());
+    let starts = starts(&model, stats, prefix.clone());
     let cx = Ctx {
         model: &model,
-        stats: &stats,
+        stats,
         rate,
         opts,
     };
@@ -327,7 +371,7 @@ pub fn run(
             frames: p.frames(),
             trimmed: p.trimmed,
         }),
-        data: DataInfo::new(data, data_dir, &stats),
+        data: DataInfo::new(data, data_dir, stats),
         starts: start_reports,
         latent_pca: latent,
         control: control.as_ref().map(|c| c.0.clone()),
@@ -343,7 +387,7 @@ pub fn run(
         rep.plots = figures::write_all(
             &opts.out_dir,
             &model,
-            &stats,
+            stats,
             &starts,
             &figure_inputs,
             &lat,

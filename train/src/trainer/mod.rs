@@ -89,10 +89,12 @@ fn dynamics_stage(
             _ => format!("dyn{k}"),
         })
         .collect();
+    let stats = select::data_stats(cx.p)?;
     let score_of = |name: &str| {
         let dir = cx.run.dir.join("select").join(name);
+        let stats = &stats;
         move |dy: &Tensors| -> Result<f64, String> {
-            select::score(c, cx.p, spec, &with_dynamics(dy), sel, &dir)
+            select::score(c, cx.p, spec, &with_dynamics(dy), sel, stats, &dir)
         }
     };
     let scorers: Vec<_> = names.iter().map(|k| score_of(k)).collect();

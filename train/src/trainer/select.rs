@@ -4,6 +4,7 @@
 
 use super::Prepared;
 use crate::config::{SELECT_SEED_OFFSET, SelectConfig, TrainConfig};
+use crate::eval::datastats::{self, DataStats};
 use crate::eval::{self, EvalOptions};
 use crate::export;
 use crate::nets::Tensors;
@@ -27,15 +28,21 @@ impl Scored {
     }
 }
 
+/// The data statistics every score evaluates against (computed once for the whole stage).
+pub fn data_stats(p: &Prepared) -> Result<DataStats, String> {
+    datastats::compute(&p.data, crate::data::facing(), crate::data::RATE_HZ)
+}
+
 /// Score the networks `t` (every stage's tensors) as the model they export: quick evaluations
-/// on one thread, under `sel.evaluations` seed sets, in `dir` (their `eval.json` is kept, the
-/// last one's).
+/// on one thread, under `sel.evaluations` seed sets, against `stats` ([`data_stats`]), in
+/// `dir` (their `eval.json` is kept, the last one's).
 pub fn score(
     c: &TrainConfig,
     p: &Prepared,
     control: Option<&ControlSpec>,
     t: &Tensors,
     sel: &SelectConfig,
+    stats: &DataStats,
     dir: &Path,
 ) -> Result<f64, String> {
     let bytes = export::seeded_bytes(c, p, control, t, "selection", 0.0)?;
@@ -50,11 +57,12 @@ pub fn score(
             seed_offset: SELECT_SEED_OFFSET + i as u64,
             ..EvalOptions::quick(dir)
         };
-        let rep = eval::run(
+        let rep = eval::run_with_stats(
             model.clone(),
             Path::new("selection"),
             &p.data,
             &data_dir,
+            stats,
             &opts,
         )?;
         passed += rep.targets.iter().filter(|t| t.pass).count();

@@ -81,18 +81,12 @@ impl Run {
 
     /// The scored checkpoint `name`, if there is a readable one.
     pub(super) fn scored(&self, name: &str) -> Option<(Scored, Tensors)> {
-        let f = dfn::model::ModelFile::load(&self.ckpt(name)).ok()?;
-        let notes = &f.manifest.provenance.notes;
-        let field = |key: &str| {
-            notes
-                .split(';')
-                .find_map(|kv| kv.strip_prefix(key)?.strip_prefix('='))
-        };
+        let (notes, t) = read_notes(&self.ckpt(name))?;
         let s = Scored {
-            step: field("step")?.parse().ok()?,
-            score: field("score")?.parse().ok()?,
+            step: note_field(&notes, "step")?.parse().ok()?,
+            score: note_field(&notes, "score")?.parse().ok()?,
         };
-        Some((s, file_tensors(&f)))
+        Some((s, t))
     }
 
     /// Remove the checkpoint `name` (a stale one of an earlier run), if there is one.
@@ -124,18 +118,26 @@ pub(super) fn exported(export: impl FnOnce(&mut Tensors)) -> Tensors {
     t
 }
 
+/// A checkpoint's notes (`key=value` fields and flags, `;`-separated) and tensors.
+fn read_notes(path: &Path) -> Option<(String, Tensors)> {
+    let f = dfn::model::ModelFile::load(path).ok()?;
+    let t = file_tensors(&f);
+    Some((f.manifest.provenance.notes, t))
+}
+
+/// The value of the field `key` in checkpoint notes.
+fn note_field<'a>(notes: &'a str, key: &str) -> Option<&'a str> {
+    notes
+        .split(';')
+        .find_map(|kv| kv.strip_prefix(key)?.strip_prefix('='))
+}
+
 /// Where a stage's checkpoint stands: step, finished, tensors.
 fn read_ckpt(path: &Path) -> Option<(usize, bool, Tensors)> {
-    let f = dfn::model::ModelFile::load(path).ok()?;
-    let notes = &f.manifest.provenance.notes;
-    let step = notes
-        .strip_prefix("step=")?
-        .split(';')
-        .next()?
-        .parse()
-        .ok()?;
+    let (notes, t) = read_notes(path)?;
+    let step = note_field(&notes, "step")?.parse().ok()?;
     let done = notes.contains("done");
-    Some((step, done, file_tensors(&f)))
+    Some((step, done, t))
 }
 
 /// The tensors of the config's `init` model, if it names one.

@@ -90,8 +90,31 @@ pub struct SelectConfig {
     pub from_step: usize,
     /// Quick evaluations per score, each under its own set of RNG seeds
     /// ([`SELECT_SEED_OFFSET`] + i, apart from the sets `dfn eval` uses by default); the score
-    /// is their mean count of targets passed.
+    /// is their mean sum of the targets' credits (1 for a target met, less the further off).
     pub evaluations: usize,
+    /// Targets whose credit counts more in the score. `None`: every target counts once.
+    #[serde(default)]
+    pub favour: Option<Favour>,
+}
+
+/// Targets a selection weighs more: what a game needs most (docs/training.md, "Selection").
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Favour {
+    /// A target whose figure starts with one of these (e.g. `"walk: "`, `"circle:"`)...
+    pub figures: Vec<String>,
+    /// ...counts this many times.
+    pub weight: f64,
+}
+
+impl Favour {
+    /// The weight of the target with figure `figure`.
+    pub fn weight_of(&self, figure: &str) -> f64 {
+        if self.figures.iter().any(|f| figure.starts_with(f.as_str())) {
+            self.weight
+        } else {
+            1.0
+        }
+    }
 }
 
 /// The first `dfn eval --seed-offset` of the selection's evaluations.

@@ -124,6 +124,10 @@ fn selection_exports_the_best_scored_candidate(base: &TrainConfig, work: &std::p
             candidates: 2,
             from_step: 20,
             evaluations: 1,
+            favour: Some(dfn_train::config::Favour {
+                figures: vec!["walk: ".into()],
+                weight: 3.0,
+            }),
         });
         let out = dfn_train::trainer::train(&c, "selection test", resume).unwrap();
         dfn::model::ModelFile::load(&out).unwrap()

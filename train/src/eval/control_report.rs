@@ -1,7 +1,7 @@
 //! The `control` section of `eval.json` ([`ControlReport`], present for a model with control)
 //! and its rows of the PASS/FAIL table (`docs/evaluation.md`, "Control").
 
-use super::report::{FootReport, TargetRow};
+use super::report::{Check, FootReport, TargetRow};
 use serde::Serialize;
 
 /// Target: mean speed-tracking error per style at most this (m/s).
@@ -318,13 +318,14 @@ pub struct ControlQuality {
 /// The control rows of the PASS/FAIL table (start `control`).
 pub fn control_targets(c: &ControlReport) -> Vec<TargetRow> {
     let mut v = Vec::new();
-    let mut row = |figure: String, value: String, target: String, pass: bool| {
+    let mut row = |figure: String, value: String, target: String, check: Check| {
         v.push(TargetRow {
             start: "control".into(),
             figure,
             value,
             target,
-            pass,
+            pass: check.pass(),
+            credit: check.credit(),
         })
     };
     for s in &c.speed_tracking {
@@ -332,7 +333,7 @@ pub fn control_targets(c: &ControlReport) -> Vec<TargetRow> {
             format!("{}: speed error", s.style),
             format!("{:.3} m/s", s.mean_error),
             format!("<= {TARGET_SPEED_ERROR} m/s"),
-            s.mean_error <= TARGET_SPEED_ERROR,
+            Check::AtMost(s.mean_error, TARGET_SPEED_ERROR),
         );
     }
     for t in &c.turning {
@@ -340,7 +341,7 @@ pub fn control_targets(c: &ControlReport) -> Vec<TargetRow> {
             format!("{}: turn error {}", t.style, t.mode.replace('_', " ")),
             format!("{:.1} deg/s", t.mean_error_deg_s),
             format!("<= {TARGET_TURN_ERROR_DEG} deg/s"),
-            t.mean_error_deg_s <= TARGET_TURN_ERROR_DEG,
+            Check::AtMost(t.mean_error_deg_s, TARGET_TURN_ERROR_DEG),
         );
     }
     if let Some(r) = &c.responsiveness {
@@ -348,13 +349,13 @@ pub fn control_targets(c: &ControlReport) -> Vec<TargetRow> {
             format!("{}: 90 deg redirect", r.style),
             format!("{:.1} ticks", r.mean_ticks_90),
             format!("<= {TARGET_REDIRECT_90_TICKS} ticks"),
-            r.mean_ticks_90 <= TARGET_REDIRECT_90_TICKS,
+            Check::AtMost(r.mean_ticks_90, TARGET_REDIRECT_90_TICKS),
         );
         row(
             format!("{}: 180 deg redirect", r.style),
             format!("{:.1} ticks", r.mean_ticks_180),
             format!("<= {TARGET_REDIRECT_180_TICKS} ticks"),
-            r.mean_ticks_180 <= TARGET_REDIRECT_180_TICKS,
+            Check::AtMost(r.mean_ticks_180, TARGET_REDIRECT_180_TICKS),
         );
     }
     for p in &c.paths {
@@ -362,13 +363,13 @@ pub fn control_targets(c: &ControlReport) -> Vec<TargetRow> {
             format!("{}: mean path distance", p.path),
             format!("{:.3} m", p.mean_distance),
             format!("<= {TARGET_PATH_MEAN} m"),
-            p.mean_distance <= TARGET_PATH_MEAN,
+            Check::AtMost(p.mean_distance, TARGET_PATH_MEAN),
         );
         row(
             format!("{}: max path distance", p.path),
             format!("{:.3} m", p.max_distance),
             format!("<= {TARGET_PATH_MAX} m"),
-            p.max_distance <= TARGET_PATH_MAX,
+            Check::AtMost(p.max_distance, TARGET_PATH_MAX),
         );
         row(
             format!("{}: progress", p.path),
@@ -378,7 +379,7 @@ pub fn control_targets(c: &ControlReport) -> Vec<TargetRow> {
                 p.commanded_m
             ),
             format!(">= {:.0} %", 100.0 * TARGET_PATH_PROGRESS),
-            p.progress_ratio >= TARGET_PATH_PROGRESS,
+            Check::AtLeast(p.progress_ratio, TARGET_PATH_PROGRESS),
         );
     }
     let sa = &c.style_adherence;
@@ -390,7 +391,10 @@ pub fn control_targets(c: &ControlReport) -> Vec<TargetRow> {
                 None => "no data class".into(),
             },
             format!(">= {:.0} %", 100.0 * TARGET_STYLE_SHARE),
-            s.data_class.is_some() && s.share >= TARGET_STYLE_SHARE,
+            match s.data_class {
+                Some(_) => Check::AtLeast(s.share, TARGET_STYLE_SHARE),
+                None => Check::Holds(false),
+            },
         );
     }
     for l in &sa.latency {
@@ -398,7 +402,7 @@ pub fn control_targets(c: &ControlReport) -> Vec<TargetRow> {
             format!("{}: style change latency", l.style),
             format!("{:.2} s ({}/{} agreed)", l.mean_s, l.reached, l.runs),
             format!("<= {TARGET_STYLE_LATENCY_S} s"),
-            l.mean_s <= TARGET_STYLE_LATENCY_S,
+            Check::AtMost(l.mean_s, TARGET_STYLE_LATENCY_S),
         );
     }
     for q in &c.quality {
@@ -413,13 +417,13 @@ pub fn control_targets(c: &ControlReport) -> Vec<TargetRow> {
                 )
             },
             format!("<= {TARGET_CONTROL_RATIO}x"),
-            q.skating.ratio <= TARGET_CONTROL_RATIO,
+            Check::AtMost(q.skating.ratio, TARGET_CONTROL_RATIO),
         );
         row(
             format!("{}: accel with control", q.style),
             format!("{:.1} / {:.1} m/s2", q.accel.generated, q.accel.data),
             format!("<= {TARGET_CONTROL_RATIO}x"),
-            q.accel.ratio <= TARGET_CONTROL_RATIO,
+            Check::AtMost(q.accel.ratio, TARGET_CONTROL_RATIO),
         );
     }
     v

@@ -473,6 +473,50 @@ pub struct TargetRow {
     pub target: String,
     /// Passed.
     pub pass: bool,
+    /// How near the target the value is: 1 when met, else the target's share of the value
+    /// ([`Check::credit`]). Selection sums it (docs/training.md, "Selection").
+    pub credit: f64,
+}
+
+/// A figure measured against its target.
+#[derive(Clone, Copy, Debug)]
+pub enum Check {
+    /// `value <= target`.
+    AtMost(f64, f64),
+    /// `value >= target`.
+    AtLeast(f64, f64),
+    /// A condition that holds or does not (no measure of nearness).
+    Holds(bool),
+}
+
+impl Check {
+    /// Whether the target is met.
+    pub fn pass(self) -> bool {
+        match self {
+            Check::AtMost(v, t) => v <= t,
+            Check::AtLeast(v, t) => v >= t,
+            Check::Holds(b) => b,
+        }
+    }
+
+    /// 1 when met; else `target / value` for [`Check::AtMost`] and `value / target` for
+    /// [`Check::AtLeast`], in [0, 1]; 0 for a condition that fails, a zero target or a
+    /// non-finite value.
+    pub fn credit(self) -> f64 {
+        if self.pass() {
+            return 1.0;
+        }
+        let share = match self {
+            Check::AtMost(v, t) => t / v,
+            Check::AtLeast(v, t) => v / t,
+            Check::Holds(_) => 0.0,
+        };
+        if share.is_finite() {
+            share.clamp(0.0, 1.0)
+        } else {
+            0.0
+        }
+    }
 }
 
 /// The targets of `docs/evaluation.md`, per start: 0 NaN ticks, 0 frozen windows, 0 explosions; APD
@@ -482,13 +526,14 @@ pub struct TargetRow {
 pub fn targets(rep: &EvalReport) -> Vec<TargetRow> {
     let mut v = Vec::new();
     for s in &rep.starts {
-        let mut row = |figure: &str, value: String, target: String, pass: bool| {
+        let mut row = |figure: &str, value: String, target: String, check: Check| {
             v.push(TargetRow {
                 start: s.name.clone(),
                 figure: figure.into(),
                 value,
                 target,
-                pass,
+                pass: check.pass(),
+                credit: check.credit(),
             })
         };
         let t = &s.stability.total;
@@ -496,38 +541,38 @@ pub fn targets(rep: &EvalReport) -> Vec<TargetRow> {
             "nan ticks",
             t.nan_ticks.to_string(),
             "0".into(),
-            t.nan_ticks == 0,
+            Check::AtMost(t.nan_ticks as f64, 0.0),
         );
         row(
             "frozen windows",
             format!("{} / {}", t.frozen_windows, t.windows),
             "0".into(),
-            t.frozen_windows == 0,
+            Check::AtMost(t.frozen_windows as f64, 0.0),
         );
         row(
             "explosion ticks",
             t.explosion_ticks.to_string(),
             "0".into(),
-            t.explosion_ticks == 0,
+            Check::AtMost(t.explosion_ticks as f64, 0.0),
         );
         let d = &s.diversity;
         row(
             "APD rises 1s->4s->10s",
             format!("{:.3} {:.3} {:.3}", d.apd_1s, d.apd_4s, d.apd_10s),
             "a1 < a4, a10 >= 0.95 a4".into(),
-            d.apd_1s < d.apd_4s && d.apd_10s >= 0.95 * d.apd_4s,
+            Check::Holds(d.apd_1s < d.apd_4s && d.apd_10s >= 0.95 * d.apd_4s),
         );
         row(
             "APD(4s) / data APD",
             format!("{:.3} / {:.3}", d.apd_4s, d.data_apd),
             format!(">= {TARGET_APD_FRACTION}"),
-            d.apd_4s >= TARGET_APD_FRACTION * d.data_apd,
+            Check::AtLeast(d.apd_4s, TARGET_APD_FRACTION * d.data_apd),
         );
         row(
             "normalised FD",
             format!("{:.3}", s.realism.normalised),
             format!("<= {TARGET_FD}"),
-            s.realism.normalised <= TARGET_FD,
+            Check::AtMost(s.realism.normalised, TARGET_FD),
         );
         let f = &s.foot_skating;
         row(
@@ -541,7 +586,7 @@ pub fn targets(rep: &EvalReport) -> Vec<TargetRow> {
                 )
             },
             format!("<= {TARGET_FOOT_RATIO}x"),
-            f.ratio <= TARGET_FOOT_RATIO,
+            Check::AtMost(f.ratio, TARGET_FOOT_RATIO),
         );
     }
     if let Some(c) = &rep.control {
@@ -589,4 +634,23 @@ pub fn targets_table(rep: &EvalReport) -> String {
         }
     ));
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Check;
+
+    #[test]
+    fn credit_is_one_when_met_and_the_share_of_the_target_otherwise() {
+        assert_eq!(Check::AtMost(0.1, 0.15).credit(), 1.0);
+        assert_eq!(Check::AtMost(0.3, 0.15).credit(), 0.5);
+        assert_eq!(Check::AtLeast(0.4, 0.8).credit(), 0.5);
+        assert_eq!(Check::AtLeast(0.9, 0.8).credit(), 1.0);
+        assert_eq!(Check::AtMost(3.0, 0.0).credit(), 0.0);
+        assert_eq!(Check::AtMost(f64::NAN, 0.15).credit(), 0.0);
+        assert!(!Check::AtMost(f64::NAN, 0.15).pass());
+        assert_eq!(Check::AtLeast(-1.0, 0.8).credit(), 0.0);
+        assert_eq!(Check::Holds(false).credit(), 0.0);
+        assert_eq!(Check::Holds(true).credit(), 1.0);
+    }
 }

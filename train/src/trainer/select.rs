@@ -1,10 +1,11 @@
 //! Selection (`docs/training.md`): the score a checkpoint of the dynamics stage gets, the mean
-//! count of targets a quick `dfn eval` of the model it makes passes under several sets of RNG
-//! seeds, and the choice among candidates.
+//! weighted sum of the target credits of quick `dfn eval`s of the model it makes under several
+//! sets of RNG seeds, and the choice among candidates.
 
 use super::Prepared;
-use crate::config::{SELECT_SEED_OFFSET, SelectConfig, TrainConfig};
+use crate::config::{Favour, SELECT_SEED_OFFSET, SelectConfig, TrainConfig};
 use crate::eval::datastats::{self, DataStats};
+use crate::eval::report::TargetRow;
 use crate::eval::{self, EvalOptions};
 use crate::export;
 use crate::nets::Tensors;
@@ -17,7 +18,7 @@ use std::sync::Arc;
 pub struct Scored {
     /// Dynamics step of the checkpoint.
     pub step: usize,
-    /// Mean targets passed over the selection's evaluations.
+    /// Mean weighted credit over the selection's evaluations ([`score`]).
     pub score: f64,
 }
 
@@ -35,7 +36,8 @@ pub fn data_stats(p: &Prepared) -> Result<DataStats, String> {
 
 /// Score the networks `t` (every stage's tensors) as the model they export: quick evaluations
 /// on one thread, under `sel.evaluations` seed sets, against `stats` ([`data_stats`]), in
-/// `dir` (their `eval.json` is kept, the last one's).
+/// `dir` (their `eval.json` is kept, the last one's). The score is the mean over the
+/// evaluations of the targets' credits, each weighted by `sel.favour`.
 pub fn score(
     c: &TrainConfig,
     p: &Prepared,
@@ -49,7 +51,7 @@ pub fn score(
     let model = Arc::new(dfn::Model::from_bytes(&bytes).map_err(|e| e.to_string())?);
     let data_dir = crate::data::data_dir();
     let n = sel.evaluations.max(1);
-    let mut passed = 0usize;
+    let mut total = 0.0;
     for i in 0..n {
         let opts = EvalOptions {
             threads: 1,
@@ -65,9 +67,17 @@ pub fn score(
             stats,
             &opts,
         )?;
-        passed += rep.targets.iter().filter(|t| t.pass).count();
+        total += weighted_credit(&rep.targets, sel.favour.as_ref());
     }
-    Ok(passed as f64 / n as f64)
+    Ok(total / n as f64)
+}
+
+/// The targets' credits summed, each weighted by `favour` (once without).
+pub fn weighted_credit(targets: &[TargetRow], favour: Option<&Favour>) -> f64 {
+    targets
+        .iter()
+        .map(|t| t.credit * favour.map_or(1.0, |f| f.weight_of(&t.figure)))
+        .sum()
 }
 
 /// The candidate to export: the highest score, the lowest index among equals. `None` when
@@ -100,5 +110,31 @@ mod tests {
         assert_eq!(best_candidate(&[s(5000, 63.0), s(4750, 63.0)]), Some(0));
         assert_eq!(best_candidate(&[None, s(4750, 1.0)]), Some(1));
         assert_eq!(best_candidate(&[]), None);
+    }
+
+    fn row(figure: &str, credit: f64) -> TargetRow {
+        TargetRow {
+            start: "control".into(),
+            figure: figure.into(),
+            value: String::new(),
+            target: String::new(),
+            pass: credit == 1.0,
+            credit,
+        }
+    }
+
+    #[test]
+    fn favoured_figures_count_their_weight() {
+        let rows = [
+            row("walk: speed error", 0.5),
+            row("circle:3: progress", 1.0),
+            row("run: speed error", 0.25),
+        ];
+        assert_eq!(weighted_credit(&rows, None), 1.75);
+        let f = Favour {
+            figures: vec!["walk: ".into(), "circle:".into()],
+            weight: 3.0,
+        };
+        assert_eq!(weighted_credit(&rows, Some(&f)), 1.5 + 3.0 + 0.25);
     }
 }

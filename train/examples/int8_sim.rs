@@ -1,8 +1,9 @@
 //! What int8 weights would do to the motion, before any int8 kernel exists: every weight matrix
 //! of a model file quantised to int8 with one scale per row (symmetric, `scale = max |w| / 127`,
-//! `q = round(w / scale)`), then stored back as the f32 values `q * scale`, which are exactly
-//! the weights an int8 kernel would multiply by. `dfn eval` of the result against the f32 file
-//! tells whether int8 storage keeps the quality (docs/performance.md, "Smaller weights").
+//! `q = round(w / scale)`), then stored back as the f32 values `q * scale`: the weights an int8
+//! file would stand for (a kernel applying the scale after the dot rounds a little
+//! differently). `dfn eval` of the result against the f32 file tells whether int8 storage
+//! keeps the quality (docs/performance.md, "Smaller weights").
 //!
 //! `cargo run --release -p dfn-train --example int8_sim -- MODEL.dfn OUT.dfn`
 

@@ -875,7 +875,6 @@ fn the_shipped_model_walks_at_the_commanded_speed() {
     );
     assert!((got[0] - 1.2).abs() < 0.15, "tracked: {got:?}");
     assert!(got[1] < got[0], "tracking speeds the walk up: {got:?}");
-    assert!(got[1] < got[0], "tracking speeds the walk up: {got:?}");
 }
 
 #[test]

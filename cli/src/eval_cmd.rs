@@ -2,9 +2,9 @@
 //! rollouts against the data, and for a controllable model how it follows commands (see
 //! docs/evaluation.md); writes `eval.json` and PNG figures.
 
-use clap::Args;
+use clap::{Args, ValueEnum};
 use dfn_train::data::{DataOptions, data_dir, load};
-use dfn_train::eval::{EvalOptions, report::targets_table, run as run_eval};
+use dfn_train::eval::{EvalSizes, report::targets_table, run as run_eval};
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Instant;
@@ -18,9 +18,13 @@ pub struct EvalArgs {
     /// Output directory for eval.json and the PNG figures.
     #[arg(long, default_value = "out/eval")]
     pub out_dir: PathBuf,
-    /// Small counts for smoke tests (same JSON schema).
-    #[arg(long)]
+    /// Small counts for smoke tests (same JSON schema); the same as `--sizes quick`.
+    #[arg(long, conflicts_with = "sizes")]
     pub quick: bool,
+    /// How much to measure: full (the default), selection (quick, with the locomotion
+    /// figures at full length: what training's selection can use) or quick.
+    #[arg(long, value_enum)]
+    pub sizes: Option<Sizes>,
     /// Also evaluate rollouts primed from this BVH (any family with a bundled joint map: cmu
     /// 31-joint, cmu_daz 43-joint, accad 22-joint; or the canonical skeleton).
     #[arg(long)]
@@ -62,6 +66,17 @@ pub struct EvalArgs {
     pub strict: bool,
 }
 
+/// `dfn eval --sizes`.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum Sizes {
+    /// The full evaluation.
+    Full,
+    /// Quick, with the locomotion figures at full length.
+    Selection,
+    /// Small counts for smoke tests.
+    Quick,
+}
+
 /// Run `dfn eval`.
 pub fn run(a: EvalArgs) -> Result<(), String> {
     let t = Instant::now();
@@ -76,11 +91,12 @@ pub fn run(a: EvalArgs) -> Result<(), String> {
         dir.display(),
         t.elapsed().as_secs_f64()
     );
-    let mut opts = if a.quick {
-        EvalOptions::quick(&a.out_dir)
-    } else {
-        EvalOptions::full(&a.out_dir)
+    let sizes = match (a.quick, a.sizes) {
+        (true, _) | (_, Some(Sizes::Quick)) => EvalSizes::Quick,
+        (_, Some(Sizes::Selection)) => EvalSizes::Selection,
+        _ => EvalSizes::Full,
     };
+    let mut opts = sizes.options(&a.out_dir);
     opts.prefix = a.prefix;
     if !(a.temperature.is_finite() && (0.0..=10.0).contains(&a.temperature)) {
         return Err(format!(

@@ -1,5 +1,6 @@
 //! Training configuration (RON).
 
+use crate::eval::EvalSizes;
 use serde::{Deserialize, Serialize};
 
 /// One optimisation stage.
@@ -95,6 +96,14 @@ pub struct SelectConfig {
     /// Targets whose credit counts more in the score. `None`: every target counts once.
     #[serde(default)]
     pub favour: Option<Favour>,
+    /// How much each evaluation measures (absent: `Quick`; `Selection` runs the locomotion
+    /// figures at full length).
+    #[serde(default = "quick_sizes")]
+    pub sizes: EvalSizes,
+}
+
+fn quick_sizes() -> EvalSizes {
+    EvalSizes::Quick
 }
 
 /// Targets a selection weighs more: what a game needs most (docs/training.md, "Selection").

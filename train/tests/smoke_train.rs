@@ -128,6 +128,7 @@ fn selection_exports_the_best_scored_candidate(base: &TrainConfig, work: &std::p
                 figures: vec!["walk: ".into()],
                 weight: 3.0,
             }),
+            sizes: dfn_train::eval::EvalSizes::Quick,
         });
         let out = dfn_train::trainer::train(&c, "selection test", resume).unwrap();
         dfn::model::ModelFile::load(&out).unwrap()

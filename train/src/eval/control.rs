@@ -90,6 +90,24 @@ impl ControlSizes {
         }
     }
 
+    /// The sizes of selection (`--sizes selection`): the locomotion figures as long as the
+    /// full evaluation's (8-s speed and turn commands, 60-s paths, the full redirects; 3
+    /// speeds and 2 turn rates per style, 2 seeds), the style figures as short as
+    /// [`quick`](Self::quick)'s. A walk that drifts off a path or slows down shows only over
+    /// the full lengths (docs/training.md, "Selection").
+    pub fn selection() -> ControlSizes {
+        ControlSizes {
+            seeds: 2,
+            measure_s: 8.0,
+            speed_fractions: vec![0.1, 0.5, 0.9],
+            turn_fractions: vec![0.4, 0.8],
+            redirect_lead_s: 2.0,
+            redirect_observe_s: 4.0,
+            path_s: 60.0,
+            ..ControlSizes::quick()
+        }
+    }
+
     /// Smoke-test sizes (`--quick`): 2 seeds, 2 speeds and 2 turn rates per style, 3 s each,
     /// 8-s paths, each style changed into once.
     pub fn quick() -> ControlSizes {
@@ -1004,6 +1022,24 @@ fn mean(v: &[f64]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn selection_sizes_measure_locomotion_at_full_length_and_styles_quickly() {
+        let (f, q, s) = (
+            ControlSizes::full(),
+            ControlSizes::quick(),
+            ControlSizes::selection(),
+        );
+        assert_eq!(
+            (s.measure_s, s.path_s, s.redirect_observe_s),
+            (f.measure_s, f.path_s, f.redirect_observe_s)
+        );
+        assert_eq!(s.turn_fractions, f.turn_fractions);
+        assert_eq!(
+            (s.style_s, s.all_pairs, s.seeds),
+            (q.style_s, q.all_pairs, q.seeds)
+        );
+    }
 
     #[test]
     fn redirect_and_rates_on_synthetic_tracks() {

@@ -46,6 +46,7 @@ use rollouts::{
     Ctx, DIV_SEED, LAT_SEED, LatentOut, STAB_SEED, StabOut, diversity_rollout, latent_rollout,
     stability_rollout,
 };
+use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
@@ -160,6 +161,39 @@ impl EvalOptions {
             latent_rollouts: 64,
             control: control::ControlSizes::quick(),
             ..Self::full(out_dir)
+        }
+    }
+
+    /// [`quick`](Self::quick) with the control evaluation's
+    /// [`ControlSizes::selection`](control::ControlSizes::selection): the locomotion figures at
+    /// full length.
+    pub fn selection(out_dir: impl Into<PathBuf>) -> EvalOptions {
+        EvalOptions {
+            control: control::ControlSizes::selection(),
+            ..Self::quick(out_dir)
+        }
+    }
+}
+
+/// How much a `dfn eval` measures.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum EvalSizes {
+    /// [`EvalOptions::full`].
+    #[default]
+    Full,
+    /// [`EvalOptions::selection`].
+    Selection,
+    /// [`EvalOptions::quick`].
+    Quick,
+}
+
+impl EvalSizes {
+    /// The options of these sizes, writing into `out_dir`.
+    pub fn options(self, out_dir: impl Into<PathBuf>) -> EvalOptions {
+        match self {
+            EvalSizes::Full => EvalOptions::full(out_dir),
+            EvalSizes::Selection => EvalOptions::selection(out_dir),
+            EvalSizes::Quick => EvalOptions::quick(out_dir),
         }
     }
 }

@@ -57,7 +57,7 @@ pub fn score(
             threads: 1,
             plots: false,
             seed_offset: SELECT_SEED_OFFSET + i as u64,
-            ..EvalOptions::quick(dir)
+            ..sel.sizes.options(dir)
         };
         let rep = eval::run_with_stats(
             model.clone(),

@@ -3,7 +3,9 @@
 //! after the dot), each with `dfn::nn`'s summation order, warm and with a 64 MB buffer touched
 //! between passes (the weights then come from memory, as in a game whose frame ran in
 //! between). The kernels are local copies of the layer loop, compiled with AVX2 like the
-//! runtime's default kernels; docs/performance.md ("Smaller weights") has the figures.
+//! runtime's default kernels (copies because the runtime has no int8 layer yet: once it has,
+//! `cargo bench --bench tick -- "by precision"` measures the real ones and this bench can go);
+//! docs/performance.md ("Smaller weights") has the figures.
 //!
 //! `cargo bench --bench weight_bytes` (x86-64 with AVX2; 400 passes of each, percentiles).
 

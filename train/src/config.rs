@@ -100,6 +100,10 @@ pub struct SelectConfig {
     /// figures at full length).
     #[serde(default = "quick_sizes")]
     pub sizes: EvalSizes,
+    /// Write the model of every scored checkpoint to `select/<candidate>/step<N>.dfn` in the
+    /// work directory, so that other scores can be tried on them without training again.
+    #[serde(default)]
+    pub keep: bool,
 }
 
 fn quick_sizes() -> EvalSizes {

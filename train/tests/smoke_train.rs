@@ -129,6 +129,7 @@ fn selection_exports_the_best_scored_candidate(base: &TrainConfig, work: &std::p
                 weight: 3.0,
             }),
             sizes: dfn_train::eval::EvalSizes::Quick,
+            keep: true,
         });
         let out = dfn_train::trainer::train(&c, "selection test", resume).unwrap();
         dfn::model::ModelFile::load(&out).unwrap()
@@ -145,6 +146,24 @@ fn selection_exports_the_best_scored_candidate(base: &TrainConfig, work: &std::p
     let (s1, f1) = best("dyn1-best");
     eprintln!("selection scores: {s0} {s1}");
     let chosen = if s1 > s0 { &f1 } else { &f0 };
+    // Every scored checkpoint's model is kept; the chosen one's is the exported model.
+    let notes = &chosen.manifest.provenance.notes;
+    let best_step: usize = notes[5..].split(';').next().unwrap().parse().unwrap();
+    let candidate = if s1 > s0 { "dyn1" } else { "dyn" };
+    for k in ["dyn", "dyn1"] {
+        for step in [20, 30] {
+            let p = dir.join("select").join(k).join(format!("step{step}.dfn"));
+            let kept = dfn::model::ModelFile::load(&p).unwrap();
+            if k == candidate && step == best_step {
+                for e in &model.manifest.tensors {
+                    assert_eq!(
+                        kept.tensor(&e.name).unwrap(),
+                        model.tensor(&e.name).unwrap()
+                    );
+                }
+            }
+        }
+    }
     let other = if s1 > s0 { &f0 } else { &f1 };
     let mut differs = false;
     for e in &chosen.manifest.tensors {

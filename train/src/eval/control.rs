@@ -675,6 +675,7 @@ pub(super) fn evaluate(
                 seconds: sizes.measure_s,
                 window_ticks: horizon,
                 mean_error: mean(&errs),
+                worst_error: errs.iter().copied().fold(0.0, f64::max),
                 commands,
             }
         })

@@ -88,6 +88,8 @@ pub struct SpeedTracking {
     pub commands: Vec<SpeedCommand>,
     /// Mean over commands of their error (m/s).
     pub mean_error: f64,
+    /// The largest of the commands' errors (m/s): the speed a game would see tracked worst.
+    pub worst_error: f64,
 }
 
 /// One commanded speed.
@@ -334,6 +336,12 @@ pub fn control_targets(c: &ControlReport) -> Vec<TargetRow> {
             format!("{:.3} m/s", s.mean_error),
             format!("<= {TARGET_SPEED_ERROR} m/s"),
             Check::AtMost(s.mean_error, TARGET_SPEED_ERROR),
+        );
+        row(
+            format!("{}: worst speed error", s.style),
+            format!("{:.3} m/s", s.worst_error),
+            format!("<= {TARGET_SPEED_ERROR} m/s"),
+            Check::AtMost(s.worst_error, TARGET_SPEED_ERROR),
         );
     }
     for t in &c.turning {

@@ -56,7 +56,8 @@ pub(super) struct Watch<'a> {
 }
 
 /// The score of a checkpoint's networks (`docs/training.md`, "Selection").
-pub(super) type Scorer<'a> = &'a (dyn Fn(&Tensors) -> Result<f64, String> + Sync);
+/// Its arguments: the step and the networks.
+pub(super) type Scorer<'a> = &'a (dyn Fn(usize, &Tensors) -> Result<f64, String> + Sync);
 
 /// Train (or resume, or take from the init model) the dynamics `model` on the latent frames
 /// `z_all` and future summaries `m_all` of every training frame, its checkpoints and log
@@ -114,7 +115,7 @@ pub(super) fn stage(
         if step < from {
             return;
         }
-        let s = match score(t) {
+        let s = match score(step, t) {
             Ok(v) => Scored { step, score: v },
             Err(e) => {
                 eprintln!("\nwarning: [{name}] step {step}: not scored: {e}");

@@ -93,8 +93,8 @@ fn dynamics_stage(
     let score_of = |name: &str| {
         let dir = cx.run.dir.join("select").join(name);
         let stats = &stats;
-        move |dy: &Tensors| -> Result<f64, String> {
-            select::score(c, cx.p, spec, &with_dynamics(dy), sel, stats, &dir)
+        move |step: usize, dy: &Tensors| -> Result<f64, String> {
+            select::score(step, c, cx.p, spec, &with_dynamics(dy), sel, stats, &dir)
         }
     };
     let scorers: Vec<_> = names.iter().map(|k| score_of(k)).collect();

@@ -37,8 +37,11 @@ pub fn data_stats(p: &Prepared) -> Result<DataStats, String> {
 /// Score the networks `t` (every stage's tensors) as the model they export: quick evaluations
 /// on one thread, under `sel.evaluations` seed sets, against `stats` ([`data_stats`]), in
 /// `dir` (their `eval.json` is kept, the last one's). The score is the mean over the
-/// evaluations of the targets' credits, each weighted by `sel.favour`.
+/// evaluations of the targets' credits, each weighted by `sel.favour`. With `sel.keep`, the
+/// model is written to `dir/step<step>.dfn`.
+#[allow(clippy::too_many_arguments)]
 pub fn score(
+    step: usize,
     c: &TrainConfig,
     p: &Prepared,
     control: Option<&ControlSpec>,
@@ -48,6 +51,12 @@ pub fn score(
     dir: &Path,
 ) -> Result<f64, String> {
     let bytes = export::seeded_bytes(c, p, control, t, "selection", 0.0)?;
+    if sel.keep {
+        let path = dir.join(format!("step{step}.dfn"));
+        std::fs::create_dir_all(dir)
+            .and_then(|()| std::fs::write(&path, &bytes))
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+    }
     let model = Arc::new(dfn::Model::from_bytes(&bytes).map_err(|e| e.to_string())?);
     let data_dir = crate::data::data_dir();
     let n = sel.evaluations.max(1);

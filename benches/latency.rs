@@ -351,6 +351,7 @@ fn main() {
     let models = [
         (Dtype::F32, bundled(Dtype::F32)),
         (Dtype::Bf16, bundled(Dtype::Bf16)),
+        (Dtype::I8, bundled(Dtype::I8)),
     ];
     println!(
         "# Latency, bundled model ({} parameters, {} FLOPs per tick), {RUNS} runs per figure",

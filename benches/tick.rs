@@ -159,13 +159,13 @@ fn bench_isa(c: &mut Criterion) {
     isa::set_active(Isa::detected());
 }
 
-/// The bundled model's tick (an undirected character) with f32 and with bf16 weights, with
+/// The bundled model's tick (an undirected character) with f32, bf16 and int8 weights, with
 /// the kernels of each instruction set, side by side in one run.
 fn bench_precision(c: &mut Criterion) {
     use dfn::model::Dtype;
     use dfn::nn::isa::{self, Isa};
     let mut g = c.benchmark_group("tick by precision (bundled model)");
-    for dtype in [Dtype::F32, Dtype::Bf16] {
+    for dtype in [Dtype::F32, Dtype::Bf16, Dtype::I8] {
         let model = bundled(dtype);
         for set in Isa::ALL.into_iter().filter(|i| i.is_supported()) {
             assert!(isa::set_active(set));

@@ -106,13 +106,13 @@ fn bit_flips_are_checksum_errors() {
 fn wrong_version_and_magic() {
     // A newer file (intact: its checksum matches) is an unsupported version...
     let mut b = good();
-    b[8] = 3;
+    b[8] = 4;
     rechecksum(&mut b);
     assert_eq!(
         Model::from_bytes(&b).unwrap_err(),
         ModelError::UnsupportedVersion {
-            found: 3,
-            supported: 2
+            found: 4,
+            supported: 3
         }
     );
     // Version 0 never existed.
@@ -123,12 +123,15 @@ fn wrong_version_and_magic() {
         Model::from_bytes(&b),
         Err(ModelError::UnsupportedVersion { found: 0, .. })
     ));
-    // An all-f32 file is version 1 and reads as version 2 as well (2 only adds bf16).
-    let mut b = good();
-    assert_eq!(b[8], 1);
-    b[8] = 2;
-    rechecksum(&mut b);
-    assert!(Model::from_bytes(&b).is_ok());
+    // An all-f32 file is version 1 and reads as version 2 or 3 as well (2 only adds bf16, 3
+    // int8).
+    for v in [2, 3] {
+        let mut b = good();
+        assert_eq!(b[8], 1);
+        b[8] = v;
+        rechecksum(&mut b);
+        assert!(Model::from_bytes(&b).is_ok());
+    }
     // ... the same change without the checksum is damage.
     let mut b = good();
     b[8] = 3;

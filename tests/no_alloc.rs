@@ -286,26 +286,26 @@ fn crowd_ticks_allocate_nothing() {
 }
 
 #[test]
-fn bf16_ticks_allocate_nothing() {
+fn reduced_precision_ticks_allocate_nothing() {
     let bytes = fixture::control_model_bytes(
         fixture::dfn_default_dims(),
         &fixture::Hidden::dfn_default(),
         1,
     );
     let f = dfn::model::ModelFile::from_bytes(&bytes).unwrap();
-    let bf16 = f
-        .to_bytes_with_weights(&f.manifest, dfn::model::Dtype::Bf16)
-        .unwrap();
-    let model = Arc::new(dfn::Model::from_bytes(&bf16).unwrap());
-    let mut chars: Vec<Character> = (0..4)
-        .map(|i| Character::new(model.clone(), &seeded(i % 2, i as u64)).unwrap())
-        .collect();
-    let mut crowd = dfn::Crowd::new(model.clone(), 4).unwrap();
-    let ((), n) = counted(|| {
-        for _ in 0..200 {
-            chars[0].tick();
-            crowd.tick(&mut chars).unwrap();
-        }
-    });
-    assert_eq!(n, 0, "the bf16 tick path allocated {n} times");
+    for dtype in [dfn::model::Dtype::Bf16, dfn::model::Dtype::I8] {
+        let reduced = f.to_bytes_with_weights(&f.manifest, dtype).unwrap();
+        let model = Arc::new(dfn::Model::from_bytes(&reduced).unwrap());
+        let mut chars: Vec<Character> = (0..4)
+            .map(|i| Character::new(model.clone(), &seeded(i % 2, i as u64)).unwrap())
+            .collect();
+        let mut crowd = dfn::Crowd::new(model.clone(), 4).unwrap();
+        let ((), n) = counted(|| {
+            for _ in 0..200 {
+                chars[0].tick();
+                crowd.tick(&mut chars).unwrap();
+            }
+        });
+        assert_eq!(n, 0, "the {} tick path allocated {n} times", dtype.name());
+    }
 }

@@ -1,7 +1,9 @@
-//! bf16 weight matrices (`docs/model-format.md`, "Tensors"): a model converted to bf16 loads,
-//! streams the bits of the same model with its weights rounded to bf16 and stored as f32 (the
-//! kernel widens exactly and sums in the f32 order), alone and in a crowd; the container
-//! refuses bf16 where the format does not allow it.
+//! Reduced-precision weight matrices (`docs/model-format.md`, "Tensors"). A model converted to
+//! bf16 loads and streams the bits of the same model with its weights rounded to bf16 and
+//! stored as f32 (the kernel widens exactly and sums in the f32 order), alone and in a crowd.
+//! A model converted to int8 (per-row scales) loads, streams deterministically and finitely,
+//! alone and in a crowd alike. The container refuses either where the format does not allow
+//! it.
 
 use dfn::model::{Dtype, ModelError, ModelFile, ModelWriter, bf16_to_f32, f32_to_bf16};
 use dfn::{Character, Crowd, Model, fixture};
@@ -161,6 +163,7 @@ fn bf16_where_the_format_forbids_it_is_refused() {
                     w.add_bf16_bits(&e.name, &e.shape, bits)
                 }
                 Dtype::F32 => w.add(&e.name, &e.shape, f.values(&e.name).unwrap()),
+                Dtype::I8 => unreachable!("no int8 tensor in a bf16 conversion"),
             };
         }
         assert_eq!(
@@ -193,5 +196,134 @@ fn bf16_where_the_format_forbids_it_is_refused() {
     match ModelFile::from_bytes(&bytes) {
         Err(ModelError::Layout(msg)) => assert!(msg.contains("runs past the blob"), "{msg}"),
         other => panic!("{:?}", other.map(|_| ())),
+    }
+}
+
+#[test]
+fn int8_streams_alone_and_in_a_crowd_alike() {
+    let f32_bytes = fixture_bytes();
+    let int8 = converted(&f32_bytes, Dtype::I8);
+    assert_eq!(int8[8], 3, "a file with int8 tensors is version 3");
+    let (fi, ff) = (
+        ModelFile::from_bytes(&int8).unwrap(),
+        ModelFile::from_bytes(&f32_bytes).unwrap(),
+    );
+    assert_eq!(fi.weight_dtype(), Some(Dtype::I8));
+    for e in &fi.manifest.tensors {
+        let (a, b) = (fi.values(&e.name).unwrap(), ff.values(&e.name).unwrap());
+        if dfn::model::is_weight_matrix(e) {
+            assert_eq!(e.dtype, Dtype::I8, "{}", e.name);
+            // Each value within half a step of its row's scale.
+            let (scales, _) = fi.i8_rows(&e.name).unwrap();
+            let cols = e.shape[1];
+            for (k, (x, y)) in a.iter().zip(&b).enumerate() {
+                assert!(
+                    (x - y).abs() <= 0.5001 * scales[k / cols],
+                    "{} [{k}]",
+                    e.name
+                );
+            }
+        } else {
+            assert_eq!((e.dtype, a), (Dtype::F32, b), "{}", e.name);
+        }
+    }
+    // Converting again keeps the file; widening gives scale * q.
+    assert_eq!(converted(&int8, Dtype::I8), int8);
+    let widened = ModelFile::from_bytes(&converted(&int8, Dtype::F32)).unwrap();
+    for e in &fi.manifest.tensors {
+        assert_eq!(widened.values(&e.name), fi.values(&e.name), "{}", e.name);
+    }
+    eprintln!(
+        "file sizes: f32 {} B, int8 {} B",
+        f32_bytes.len(),
+        int8.len()
+    );
+    assert!(int8.len() * 10 < f32_bytes.len() * 4);
+
+    let mi = Arc::new(Model::from_bytes(&int8).unwrap());
+    let mf = Arc::new(Model::from_bytes(&f32_bytes).unwrap());
+    let si = stream(&mi, 300);
+    assert!(si == stream(&mi, 300), "an int8 stream repeats");
+    assert!(
+        si != stream(&mf, 300),
+        "quantising the weights changes the stream"
+    );
+    assert!(
+        si.iter().flatten().all(|&b| f32::from_bits(b).is_finite()),
+        "an int8 stream stays finite"
+    );
+    let mut crowd = Crowd::new(mi.clone(), 5).unwrap();
+    let mut chars: Vec<Character> = (0..5)
+        .map(|i| Character::new(mi.clone(), &seeded(i % 2, 17 + i as u64)).unwrap())
+        .collect();
+    let mut alone: Vec<Character> = (0..5)
+        .map(|i| Character::new(mi.clone(), &seeded(i % 2, 17 + i as u64)).unwrap())
+        .collect();
+    for _ in 0..60 {
+        crowd.tick(&mut chars).unwrap();
+        for (a, c) in alone.iter_mut().zip(&chars) {
+            a.tick();
+            assert_eq!(bits(a), bits(c));
+        }
+    }
+}
+
+#[test]
+fn quantisation_rounds_each_row_to_its_own_steps() {
+    let (s, q) = dfn::model::quantise_i8(&[1.0, -0.5, 0.25, 0.0, 0.0, 0.0, -3.0, 1.5, 0.0], 3);
+    assert_eq!(s, vec![1.0 / 127.0, 0.0, 3.0 / 127.0]);
+    assert_eq!(q, vec![127, -64, 32, 0, 0, 0, -127, 64, 0]);
+}
+
+#[test]
+fn int8_where_the_format_forbids_it_is_refused() {
+    let int8 = converted(&fixture_bytes(), Dtype::I8);
+    // A version-2 header over int8 tensors.
+    let mut b = int8.clone();
+    b[8] = 2;
+    rechecksum(&mut b);
+    match Model::from_bytes(&b) {
+        Err(ModelError::Layout(m)) => assert!(m.contains("int8 needs version 3"), "{m}"),
+        other => panic!("{other:?}"),
+    }
+    let f = ModelFile::from_bytes(&int8).unwrap();
+    // Every tensor as stored, `target` quantised too, and `scale` as row 1's scale of
+    // post_f.1.weight.
+    let rewrite = |target: &str, scale: Option<f32>| {
+        let mut w = ModelWriter::new();
+        for e in &f.manifest.tensors {
+            if e.dtype == Dtype::I8 {
+                let (s, q) = f.i8_rows(&e.name).unwrap();
+                let mut s = s.to_vec();
+                if let (Some(v), "post_f.1.weight") = (scale, e.name.as_str()) {
+                    s[1] = v;
+                }
+                w.add_i8(&e.name, &e.shape, s, q.to_vec());
+            } else if e.name == target {
+                let cols = *e.shape.last().unwrap();
+                let (s, q) = dfn::model::quantise_i8(&f.values(&e.name).unwrap(), cols);
+                w.add_i8(&e.name, &e.shape, s, q);
+            } else {
+                w.add(&e.name, &e.shape, f.values(&e.name).unwrap());
+            }
+        }
+        Model::from_bytes(&w.to_bytes(&f.manifest))
+    };
+    for target in ["prior_f.0.bias", "norm.std", "seed.walk"] {
+        match rewrite(target, None) {
+            Err(ModelError::Invalid(m)) => assert!(m.contains(target), "{m}"),
+            other => panic!("{target}: {:?}", other.map(|_| ())),
+        }
+    }
+    // A scale that is not finite or is negative is found at its row.
+    for bad in [f32::NAN, f32::INFINITY, -1.0] {
+        assert_eq!(
+            rewrite("", Some(bad)).unwrap_err(),
+            ModelError::NonFinite {
+                tensor: "post_f.1.weight".into(),
+                index: 1
+            },
+            "{bad}"
+        );
     }
 }

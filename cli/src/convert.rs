@@ -1,5 +1,6 @@
 //! `dfn convert`: rewrite a model file with its weight matrices stored in another precision
-//! (bf16 halves the weight bytes a tick streams; `docs/model-format.md`, `docs/performance.md`).
+//! (bf16 halves the weight bytes a tick streams, int8 quarters them; `docs/model-format.md`,
+//! `docs/performance.md`).
 
 use clap::{Args, ValueEnum};
 use dfn::model::{Dtype, ModelFile};
@@ -10,8 +11,10 @@ use std::path::PathBuf;
 pub struct ConvertArgs {
     /// Model file to read (.dfn). Default: the model built into this binary.
     pub model: Option<PathBuf>,
-    /// How to store the weight matrices: bf16 (each weight rounded to the nearest bf16) or f32
-    /// (bf16 weights widened exactly). Biases, normalisation and seed states stay f32.
+    /// How to store the weight matrices: bf16 (each weight rounded to the nearest bf16), int8
+    /// (one scale per row, max |w| / 127, each weight rounded to the nearest step) or f32
+    /// (bf16 weights widened exactly, int8 ones as scale times value). Biases, normalisation
+    /// and seed states stay f32.
     #[arg(long, value_enum)]
     pub precision: Precision,
     /// Output file (.dfn); must differ from the input.
@@ -24,6 +27,8 @@ pub struct ConvertArgs {
 pub enum Precision {
     /// 2 bytes a weight.
     Bf16,
+    /// 1 byte a weight, plus 4 bytes a row.
+    Int8,
     /// 4 bytes a weight.
     F32,
 }
@@ -40,6 +45,7 @@ pub fn run(a: ConvertArgs) -> Result<(), String> {
     let file: &ModelFile = model.file();
     let dtype = match a.precision {
         Precision::Bf16 => Dtype::Bf16,
+        Precision::Int8 => Dtype::I8,
         Precision::F32 => Dtype::F32,
     };
     let mut manifest = file.manifest.clone();
@@ -73,6 +79,10 @@ pub fn weight_bytes(file: &ModelFile) -> usize {
         .tensors
         .iter()
         .filter(|e| dfn::model::is_weight_matrix(e))
-        .map(|e| e.numel() * if e.dtype == Dtype::Bf16 { 2 } else { 4 })
+        .map(|e| match e.dtype {
+            Dtype::F32 => 4 * e.numel(),
+            Dtype::Bf16 => 2 * e.numel(),
+            Dtype::I8 => e.numel() + 4 * dfn::model::rows(&e.shape),
+        })
         .sum()
 }

@@ -45,8 +45,8 @@ enum Command {
     /// velocity, turn or a path) and write it as BVH on the canonical skeleton, or retarget it
     /// onto a glTF rig (--rig) and write the rig with the animation as GLB.
     Generate(Box<generate::GenerateArgs>),
-    /// Rewrite a model with its weight matrices stored as bf16 (half the bytes a tick reads)
-    /// or f32.
+    /// Rewrite a model with its weight matrices stored as bf16 (half the bytes a tick reads),
+    /// int8 with per-row scales (a quarter) or f32.
     Convert(convert::ConvertArgs),
     /// Write the project's procedural mannequin (canonical skeleton, a box per bone, skinned)
     /// as GLB; the bundled copy is assets/mannequin.glb.
@@ -85,9 +85,7 @@ fn inspect(path: Option<&std::path::Path>) -> Result<String, String> {
     _ = writeln!(
         o,
         "weights      {}, {} B of weight matrices",
-        m.file()
-            .weight_dtype()
-            .map_or("mixed f32 and bf16", |d| d.name()),
+        m.file().weight_dtype().map_or("mixed", |d| d.name()),
         convert::weight_bytes(m.file())
     );
     _ = writeln!(o, "tensors      {}", man.tensors.len());

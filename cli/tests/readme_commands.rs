@@ -159,7 +159,7 @@ fn inspect_into_a_closed_pipe_exits_cleanly() {
 }
 
 #[test]
-fn convert_writes_a_bf16_model_that_loads_and_generates() {
+fn convert_writes_bf16_and_int8_models_that_load_and_generate() {
     let dir = std::env::temp_dir().join(format!("dfn-convert-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
@@ -198,5 +198,24 @@ fn convert_writes_a_bf16_model_that_loads_and_generates() {
         .unwrap();
     assert!(!same.status.success());
     assert!(String::from_utf8_lossy(&same.stderr).contains("is the input file"));
+    // int8, from the bf16 file: it loads, says so and generates.
+    let int8 = dir.join("int8.dfn");
+    succeeds(
+        dfn()
+            .arg("convert")
+            .arg(&bf16)
+            .args(["--precision", "int8", "--out"])
+            .arg(&int8),
+    );
+    let info = dfn().arg("inspect").arg(&int8).output().unwrap();
+    let text = String::from_utf8_lossy(&info.stdout);
+    assert!(text.contains("weights      int8"), "{text}");
+    succeeds(
+        dfn()
+            .args(["generate", "--seconds", "1", "--model"])
+            .arg(&int8)
+            .arg("--out")
+            .arg(dir.join("m8.bvh")),
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }

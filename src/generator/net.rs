@@ -57,10 +57,12 @@ fn precision(dtype: Dtype) -> Precision {
     match dtype {
         Dtype::F32 => Precision::F32,
         Dtype::Bf16 => Precision::Bf16,
+        Dtype::I8 => Precision::I8,
     }
 }
 
-/// The offset of f32 tensor `name` of shape `expected` (only weight matrices may be bf16).
+/// The offset of f32 tensor `name` of shape `expected` (only weight matrices may be bf16 or
+/// int8).
 pub(super) fn expect(
     file: &ModelFile,
     name: &str,

@@ -54,23 +54,51 @@ pub enum Dtype {
     /// a 4-byte blob word (the first in the low half). Widening to f32 is exact. Only linear
     /// weight matrices may be stored so (format version 2).
     Bf16,
+    /// Signed 8-bit integers with one f32 scale per row (format version 3): the tensor's
+    /// words are first its `rows` scales (f32, finite, >= 0), then its values, one byte each,
+    /// four a word (the first in the lowest byte); value `[r][i]` stands for
+    /// `scale[r] * q[r][i]`. A row is every dimension but the last (a `[out, in]` weight
+    /// matrix has `out` rows). Only linear weight matrices may be stored so.
+    I8,
 }
 
 impl Dtype {
-    /// Blob words (4 bytes each) that `values` values of this type occupy.
-    pub fn words(self, values: usize) -> usize {
+    /// Blob words (4 bytes each) that a tensor of this type and `shape` occupies (saturating:
+    /// a shape whose size overflows gives `usize::MAX`).
+    pub fn words(self, shape: &[usize]) -> usize {
+        let numel = shape.iter().fold(1usize, |a, &d| a.saturating_mul(d));
         match self {
-            Dtype::F32 => values,
-            Dtype::Bf16 => values.div_ceil(2),
+            Dtype::F32 => numel,
+            Dtype::Bf16 => numel.div_ceil(2),
+            Dtype::I8 => rows(shape).saturating_add(numel.div_ceil(4)),
         }
     }
 
-    /// Short lower-case name (`"f32"`, `"bf16"`).
+    /// Short lower-case name (`"f32"`, `"bf16"`, `"int8"`).
     pub fn name(self) -> &'static str {
         match self {
             Dtype::F32 => "f32",
             Dtype::Bf16 => "bf16",
+            Dtype::I8 => "int8",
         }
+    }
+
+    /// The oldest format version that can hold a tensor of this type.
+    pub fn min_version(self) -> u32 {
+        match self {
+            Dtype::F32 => 1,
+            Dtype::Bf16 => 2,
+            Dtype::I8 => 3,
+        }
+    }
+}
+
+/// Rows of a tensor of `shape` in the sense of [`Dtype::I8`]: the product of every dimension
+/// but the last (1 for a vector or a scalar; saturating).
+pub fn rows(shape: &[usize]) -> usize {
+    match shape.split_last() {
+        Some((_, lead)) => lead.iter().fold(1usize, |a, &d| a.saturating_mul(d)),
+        None => 1,
     }
 }
 
@@ -85,8 +113,8 @@ pub struct TensorEntry {
     pub name: String,
     /// Shape, row-major; a linear weight is `[out, in]`.
     pub shape: Vec<usize>,
-    /// Offset from the start of the blob, in 4-byte words (one f32 or two bf16 values; a
-    /// multiple of 16: 64 bytes).
+    /// Offset from the start of the blob, in 4-byte words (one f32, two bf16 or four int8
+    /// values; a multiple of 16: 64 bytes).
     pub offset: usize,
     /// How the values are stored (absent in the manifest: f32).
     #[serde(default, skip_serializing_if = "is_f32")]
@@ -99,9 +127,9 @@ impl TensorEntry {
         self.shape.iter().fold(1usize, |a, &d| a.saturating_mul(d))
     }
 
-    /// Blob words the values occupy.
+    /// Blob words the values occupy (with int8, their scales too).
     pub fn words(&self) -> usize {
-        self.dtype.words(self.numel())
+        self.dtype.words(&self.shape)
     }
 }
 

@@ -27,7 +27,7 @@ mod writer;
 pub use error::ModelError;
 pub use manifest::{
     ControlSpec, Dims, Dtype, FacingJoints, FootContact, FootContacts, MAX_FEET, Manifest,
-    Provenance, Sampling, SeedStateEntry, StyleInfo, TensorEntry,
+    Provenance, Sampling, SeedStateEntry, StyleInfo, TensorEntry, rows,
 };
 #[cfg(feature = "write")]
 pub use writer::ModelWriter;
@@ -37,9 +37,10 @@ use writer::ModelWriter;
 /// First 8 bytes of every model file.
 pub const MAGIC: [u8; 8] = *b"DFNMODEL";
 /// The newest format version this runtime reads and writes. Version 2 adds bf16 weight
-/// matrices ([`Dtype::Bf16`]); the writer writes version 1 when every tensor is f32, so such
-/// files stay readable by runtimes that read version 1 only.
-pub const FORMAT_VERSION: u32 = 2;
+/// matrices ([`Dtype::Bf16`]), version 3 int8 ones with per-row scales ([`Dtype::I8`]); the
+/// writer writes the oldest version that holds the file's tensors (1 when every tensor is
+/// f32), so such files stay readable by older runtimes.
+pub const FORMAT_VERSION: u32 = 3;
 /// The oldest format version this runtime reads.
 pub const MIN_FORMAT_VERSION: u32 = 1;
 /// Size of the fixed header.
@@ -83,8 +84,27 @@ pub fn f32_to_bf16(x: f32) -> u16 {
     (b.wrapping_add(round) >> 16) as u16
 }
 
+/// Symmetric int8 quantisation of a row-major matrix of rows of `cols` values, one scale a
+/// row: `scale = max |w| / 127` and `q = round(w / scale)` (ties away from zero; 0 for an
+/// all-zero row, whose scale is 0). Returns the scales and the values ([`Dtype::I8`]).
+/// Finite input gives finite, non-negative scales.
+pub fn quantise_i8(values: &[f32], cols: usize) -> (Vec<f32>, Vec<i8>) {
+    let mut scales = Vec::with_capacity(values.len() / cols.max(1));
+    let mut q = Vec::with_capacity(values.len());
+    for row in values.chunks(cols.max(1)) {
+        let max = row.iter().fold(0.0f32, |m, x| m.max(x.abs()));
+        let scale = max / 127.0;
+        scales.push(scale);
+        q.extend(row.iter().map(|&w| match scale > 0.0 {
+            true => (w / scale).round().clamp(-127.0, 127.0) as i8,
+            false => 0,
+        }));
+    }
+    (scales, q)
+}
+
 /// Whether `e` is a weight matrix by the format's naming (`NET.L.weight`, `NET.weight_ih`,
-/// `NET.weight_hh`, two dimensions): the tensors that may be stored as bf16.
+/// `NET.weight_hh`, two dimensions): the tensors that may be stored as bf16 or int8.
 pub fn is_weight_matrix(e: &TensorEntry) -> bool {
     e.shape.len() == 2
         && [".weight", ".weight_ih", ".weight_hh"]
@@ -219,13 +239,17 @@ impl ModelFile {
             .map_err(|e| ModelError::Manifest(format!("not UTF-8: {e}")))?;
         let manifest: Manifest =
             ron::from_str(text).map_err(|e| ModelError::Manifest(e.to_string()))?;
-        if version < 2
-            && let Some(t) = manifest.tensors.iter().find(|t| t.dtype != Dtype::F32)
+        if let Some(t) = manifest
+            .tensors
+            .iter()
+            .find(|t| t.dtype.min_version() > version)
         {
             return Err(ModelError::Layout(format!(
-                "tensor {:?} is {} in a format version {version} file (bf16 needs version 2)",
+                "tensor {:?} is {} in a format version {version} file ({} needs version {})",
                 t.name,
-                t.dtype.name()
+                t.dtype.name(),
+                t.dtype.name(),
+                t.dtype.min_version()
             )));
         }
         let blob = &bytes[blob_offset as usize..(blob_offset + blob_len) as usize];
@@ -241,13 +265,23 @@ impl ModelFile {
         #[allow(unused_mut)]
         let mut file = ModelFile { manifest, data };
         file.validate_tensor_table()?;
-        // A bf16 tensor's words are read as pairs of u16 in memory order (`bf16_bits`): on a
-        // big-endian host, swap the halves of each word so that the first value comes first.
+        // A bf16 tensor's words are read as pairs of u16 in memory order (`bf16_bits`), an
+        // int8 tensor's values as bytes (`i8_rows`): on a big-endian host, swap the halves or
+        // the bytes of each such word so that the first value comes first.
         #[cfg(not(target_endian = "little"))]
         for e in &file.manifest.tensors {
-            if e.dtype == Dtype::Bf16 {
-                for w in &mut file.data[e.offset..e.offset + e.words()] {
-                    *w = f32::from_bits(w.to_bits().rotate_left(16));
+            match e.dtype {
+                Dtype::F32 => {}
+                Dtype::Bf16 => {
+                    for w in &mut file.data[e.offset..e.offset + e.words()] {
+                        *w = f32::from_bits(w.to_bits().rotate_left(16));
+                    }
+                }
+                Dtype::I8 => {
+                    let start = e.offset + manifest::rows(&e.shape);
+                    for w in &mut file.data[start..e.offset + e.words()] {
+                        *w = f32::from_bits(w.to_bits().swap_bytes());
+                    }
                 }
             }
         }
@@ -273,7 +307,7 @@ impl ModelFile {
                 })?;
             let end = t
                 .offset
-                .checked_add(t.dtype.words(numel))
+                .checked_add(t.dtype.words(&t.shape))
                 .filter(|&e| e <= total)
                 .ok_or_else(|| {
                     ModelError::Layout(format!(
@@ -306,6 +340,10 @@ impl ModelFile {
                     let half = (words[i / 2].to_bits() >> (16 * (i % 2))) as u16;
                     !bf16_to_f32(half).is_finite()
                 }),
+                // Every byte is a valid value; the scales must be finite and not negative.
+                Dtype::I8 => words[..manifest::rows(&t.shape)]
+                    .iter()
+                    .position(|s| !(s.is_finite() && *s >= 0.0)),
             };
             if let Some(i) = bad {
                 return Err(ModelError::NonFinite {
@@ -336,10 +374,20 @@ impl ModelFile {
         bytemuck::cast_slice::<f32, u16>(words).get(..e.numel())
     }
 
-    /// The values of tensor `name` as f32 whatever its storage (bf16 widened exactly); an
-    /// allocation, for tools.
+    /// The per-row scales and the values of tensor `name` if it is stored as int8
+    /// ([`Dtype::I8`]).
+    pub fn i8_rows(&self, name: &str) -> Option<(&[f32], &[i8])> {
+        let e = self.entry(name).filter(|e| e.dtype == Dtype::I8)?;
+        let words = self.data.get(e.offset..e.offset + e.words())?;
+        let (scales, q) = words.split_at_checked(manifest::rows(&e.shape))?;
+        Some((scales, bytemuck::cast_slice::<f32, i8>(q).get(..e.numel())?))
+    }
+
+    /// The values of tensor `name` as f32 whatever its storage (bf16 widened exactly, int8 as
+    /// `scale * q` rounded to f32); an allocation, for tools.
     pub fn values(&self, name: &str) -> Option<Vec<f32>> {
-        match self.entry(name)?.dtype {
+        let e = self.entry(name)?;
+        match e.dtype {
             Dtype::F32 => self.tensor(name).map(<[f32]>::to_vec),
             Dtype::Bf16 => Some(
                 self.bf16_bits(name)?
@@ -347,6 +395,16 @@ impl ModelFile {
                     .map(|&b| bf16_to_f32(b))
                     .collect(),
             ),
+            Dtype::I8 => {
+                let (scales, q) = self.i8_rows(name)?;
+                let cols = e.shape.last().copied().unwrap_or(1).max(1);
+                Some(
+                    q.chunks(cols)
+                        .zip(scales)
+                        .flat_map(|(row, &s)| row.iter().map(move |&v| s * v as f32))
+                        .collect(),
+                )
+            }
         }
     }
 
@@ -363,6 +421,10 @@ impl ModelFile {
                 &e.shape,
                 self.bf16_bits(&e.name).unwrap_or_default().to_vec(),
             ),
+            Dtype::I8 => {
+                let (s, q) = self.i8_rows(&e.name).unwrap_or_default();
+                w.add_i8(&e.name, &e.shape, s.to_vec(), q.to_vec())
+            }
         };
     }
 
@@ -377,9 +439,10 @@ impl ModelFile {
     }
 
     /// This file with every weight matrix ([`is_weight_matrix`]) stored as `dtype` (bf16: each
-    /// value rounded to the nearest bf16, ties to even; f32: widened exactly) and everything
-    /// else unchanged, serialised with `manifest` (its tensor table is rebuilt). Fails with
-    /// [`ModelError::NonFinite`] if a weight rounds beyond bf16's range.
+    /// value rounded to the nearest bf16, ties to even; int8: [`quantise_i8`]; f32: widened
+    /// exactly, int8 as `scale * q`) and everything else unchanged, serialised with `manifest`
+    /// (its tensor table is rebuilt). Fails with [`ModelError::NonFinite`] if a weight rounds
+    /// beyond bf16's range.
     pub fn to_bytes_with_weights(
         &self,
         manifest: &Manifest,
@@ -403,6 +466,10 @@ impl ModelFile {
                         });
                     }
                     w.add_bf16_bits(&e.name, &e.shape, bits)
+                }
+                Dtype::I8 => {
+                    let (scales, q) = quantise_i8(&values, e.shape[1]);
+                    w.add_i8(&e.name, &e.shape, scales, q)
                 }
                 Dtype::F32 => w.add(&e.name, &e.shape, values),
             };

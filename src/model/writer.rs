@@ -1,9 +1,10 @@
 //! Writing model files (used by the trainer and by test fixtures).
 #![cfg_attr(not(feature = "write"), allow(dead_code))]
 
+use super::manifest::rows;
 use super::{
-    BLOB_ALIGN, Dtype, FORMAT_VERSION, HEADER_LEN, MAGIC, MIN_FORMAT_VERSION, Manifest,
-    TensorEntry, checksum, f32_to_bf16,
+    BLOB_ALIGN, Dtype, HEADER_LEN, MAGIC, MIN_FORMAT_VERSION, Manifest, TensorEntry, checksum,
+    f32_to_bf16,
 };
 
 /// Collects tensors and writes a complete model file.
@@ -26,6 +27,8 @@ pub struct ModelWriter {
 enum Values {
     F32(Vec<f32>),
     Bf16(Vec<u16>),
+    /// Per-row scales, then the values.
+    I8(Vec<f32>, Vec<i8>),
 }
 
 impl ModelWriter {
@@ -52,15 +55,36 @@ impl ModelWriter {
         self.push(name, shape, bits.len(), Values::Bf16(bits))
     }
 
+    /// Add a tensor stored as int8 with one scale per row ([`Dtype::I8`]): `scales` has one
+    /// entry per row (every dimension of `shape` but the last), `values` one per element; the
+    /// file becomes format version 3. Panics like [`add`](Self::add), and if the scale count
+    /// does not match the rows.
+    pub fn add_i8(
+        &mut self,
+        name: &str,
+        shape: &[usize],
+        scales: Vec<f32>,
+        values: Vec<i8>,
+    ) -> &mut Self {
+        assert_eq!(
+            scales.len(),
+            rows(shape),
+            "tensor {name}: shape {shape:?} vs {} scales",
+            scales.len()
+        );
+        self.push(name, shape, values.len(), Values::I8(scales, values))
+    }
+
     fn push(&mut self, name: &str, shape: &[usize], count: usize, values: Values) -> &mut Self {
         let n: usize = shape.iter().product();
         assert_eq!(n, count, "tensor {name}: shape {shape:?} vs {count} values");
         let dtype = match values {
             Values::F32(_) => Dtype::F32,
             Values::Bf16(_) => Dtype::Bf16,
+            Values::I8(..) => Dtype::I8,
         };
         let offset = self.len.div_ceil(16) * 16;
-        self.len = offset + dtype.words(n);
+        self.len = offset + dtype.words(shape);
         self.tensors.push((
             TensorEntry {
                 name: name.to_string(),
@@ -88,14 +112,13 @@ impl ModelWriter {
         let blob_len = self.len * 4;
         let mut out = Vec::with_capacity(blob_offset + blob_len + 8);
         out.extend_from_slice(&MAGIC);
-        // Version 1 unless a tensor needs version 2 (bf16), so f32 files stay readable by
-        // runtimes that read version 1 only.
-        let bf16 = self.tensors.iter().any(|(e, _)| e.dtype != Dtype::F32);
-        let version = if bf16 {
-            FORMAT_VERSION
-        } else {
-            MIN_FORMAT_VERSION
-        };
+        // The oldest version that holds every tensor (1 for f32, 2 with bf16, 3 with int8), so
+        // files stay readable by the oldest runtimes that can read them.
+        let version = self
+            .tensors
+            .iter()
+            .map(|(e, _)| e.dtype.min_version())
+            .fold(MIN_FORMAT_VERSION, u32::max);
         out.extend_from_slice(&version.to_le_bytes());
         out.extend_from_slice(&0u32.to_le_bytes());
         out.extend_from_slice(&(text.len() as u64).to_le_bytes());
@@ -112,6 +135,12 @@ impl ModelWriter {
                 Values::Bf16(v) => v
                     .iter()
                     .for_each(|x| out.extend_from_slice(&x.to_le_bytes())),
+                Values::I8(s, v) => {
+                    s.iter()
+                        .for_each(|x| out.extend_from_slice(&x.to_le_bytes()));
+                    v.iter()
+                        .for_each(|x| out.extend_from_slice(&x.to_le_bytes()));
+                }
             }
         }
         out.resize(blob_offset + blob_len, 0);

@@ -22,7 +22,7 @@
 /// Number of independent accumulator lanes of [`dot`].
 pub const LANES: usize = 16;
 
-/// A stored weight: an f32, or a bf16 widened exactly to f32 (`model::Dtype`).
+/// A stored weight: an f32, or a bf16 or an int8 widened exactly to f32 (`model::Dtype`).
 pub(crate) trait Weight: Copy {
     /// The weight's f32 value.
     fn widen(self) -> f32;
@@ -40,6 +40,14 @@ impl Weight for u16 {
     #[inline(always)]
     fn widen(self) -> f32 {
         f32::from_bits((self as u32) << 16)
+    }
+}
+
+/// An int8 weight (its row scale is applied after the dot, `nn::linear`): exact in f32.
+impl Weight for i8 {
+    #[inline(always)]
+    fn widen(self) -> f32 {
+        self as f32
     }
 }
 

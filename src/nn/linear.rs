@@ -14,14 +14,23 @@ pub enum Precision {
     /// f32 in the kernel, which then sums in [`dot`](super::dot)'s order: the result equals the
     /// f32 layer of the widened weights bit for bit. Half the bytes to stream per tick.
     Bf16,
+    /// One i8 a weight with one f32 scale per output row: the `output` scales first, then the
+    /// weights, four a parameter word (in memory order: the words after the scales
+    /// reinterpreted as `i8`). Row `o` gives `y[o] = scale[o] * dot(q[o], x) + b[o]`, the dot
+    /// in [`dot`](super::dot)'s order on the weights widened exactly to f32. A quarter of
+    /// f32's bytes, plus the scales.
+    I8,
 }
 
 impl Precision {
-    /// Parameter words (f32 slots) that `n` weights take.
-    pub fn words(self, n: usize) -> usize {
+    /// Parameter words (f32 slots) that the weights of an `output x input` matrix take
+    /// (`None` on overflow).
+    pub fn words(self, output: usize, input: usize) -> Option<usize> {
+        let n = output.checked_mul(input)?;
         match self {
-            Precision::F32 => n,
-            Precision::Bf16 => n.div_ceil(2),
+            Precision::F32 => Some(n),
+            Precision::Bf16 => Some(n.div_ceil(2)),
+            Precision::I8 => output.checked_add(n.div_ceil(4)),
         }
     }
 }
@@ -32,8 +41,10 @@ impl Precision {
 /// The layer owns no numbers: `weight` and `bias` are offsets (in floats) into the model's
 /// parameter slice, which every method takes as `params`. With f32 weights `W[o][i]` is
 /// `params[weight + o * input + i]`; with bf16 weights ([`Precision::Bf16`]) it is the bf16 at
-/// index `o * input + i` of the words from `params[weight]` on. `b[o]` is `params[bias + o]`
-/// (always f32); offsets need no alignment.
+/// index `o * input + i` of the words from `params[weight]` on; with int8 weights
+/// ([`Precision::I8`]) the row scales are `params[weight..weight + output]` and `W[o][i]` is
+/// their scale times the i8 at index `o * input + i` of the words after them. `b[o]` is
+/// `params[bias + o]` (always f32); offsets need no alignment.
 ///
 /// Preconditions of every method (validated once by the model loader, see [`Linear::fits_in`];
 /// re-checked only with `debug_assert!`): the layer fits in `params`, and the buffers have the
@@ -57,15 +68,16 @@ impl Linear {
     /// floats (no arithmetic overflow either). The loader should check this once per layer.
     pub fn fits_in(&self, params_len: usize) -> bool {
         let w_end = self
-            .output
-            .checked_mul(self.input)
-            .and_then(|n| self.weight.checked_add(self.precision.words(n)));
+            .precision
+            .words(self.output, self.input)
+            .and_then(|n| self.weight.checked_add(n));
         let b_end = self.bias.checked_add(self.output);
         matches!((w_end, b_end), (Some(w), Some(b)) if w <= params_len && b <= params_len)
     }
 
     /// The weight matrix `W` as a row-major slice of `output * input` floats (for f32
-    /// weights; bf16 weights: [`weights_bf16`](Self::weights_bf16)).
+    /// weights; bf16 weights: [`weights_bf16`](Self::weights_bf16), int8:
+    /// [`weights_i8`](Self::weights_i8)).
     ///
     /// Precondition: `self.fits_in(params.len())`.
     #[inline]
@@ -82,8 +94,21 @@ impl Linear {
     pub fn weights_bf16<'p>(&self, params: &'p [f32]) -> &'p [u16] {
         debug_assert!(self.fits_in(params.len()), "Linear out of parameter range");
         let n = self.output * self.input;
-        let words = &params[self.weight..][..Precision::Bf16.words(n)];
+        let words = &params[self.weight..][..n.div_ceil(2)];
         &bytemuck::cast_slice::<f32, u16>(words)[..n]
+    }
+
+    /// The row scales (`output` floats) and the weight matrix as a row-major slice of
+    /// `output * input` i8 (for int8 weights).
+    ///
+    /// Precondition: `self.fits_in(params.len())`.
+    #[inline]
+    pub fn weights_i8<'p>(&self, params: &'p [f32]) -> (&'p [f32], &'p [i8]) {
+        debug_assert!(self.fits_in(params.len()), "Linear out of parameter range");
+        let n = self.output * self.input;
+        let (scales, rest) = params[self.weight..].split_at(self.output);
+        let q = &bytemuck::cast_slice::<f32, i8>(&rest[..n.div_ceil(4)])[..n];
+        (scales, q)
     }
 
     /// The bias vector `b` (`output` floats).
@@ -112,8 +137,12 @@ impl Linear {
         let b = self.biases(params);
         let x = &x[..self.input];
         match self.precision {
-            Precision::F32 => kernels::rows_on(isa, self.weights(params), b, x, y),
-            Precision::Bf16 => kernels::rows_on(isa, self.weights_bf16(params), b, x, y),
+            Precision::F32 => kernels::rows_on(isa, self.weights(params), &[], b, x, y),
+            Precision::Bf16 => kernels::rows_on(isa, self.weights_bf16(params), &[], b, x, y),
+            Precision::I8 => {
+                let (s, w) = self.weights_i8(params);
+                kernels::rows_on(isa, w, s, b, x, y)
+            }
         }
     }
 
@@ -162,9 +191,15 @@ impl Linear {
         let x = &x[..batch * self.input];
         let y = &mut y[..batch * self.output];
         match self.precision {
-            Precision::F32 => kernels::rows_batch_on(isa, self.weights(params), b, x, y, batch),
+            Precision::F32 => {
+                kernels::rows_batch_on(isa, self.weights(params), &[], b, x, y, batch)
+            }
             Precision::Bf16 => {
-                kernels::rows_batch_on(isa, self.weights_bf16(params), b, x, y, batch)
+                kernels::rows_batch_on(isa, self.weights_bf16(params), &[], b, x, y, batch)
+            }
+            Precision::I8 => {
+                let (s, w) = self.weights_i8(params);
+                kernels::rows_batch_on(isa, w, s, b, x, y, batch)
             }
         }
     }
@@ -178,23 +213,34 @@ mod kernels {
     use super::{Isa, Weight};
     use crate::nn::dot::dot_weights;
 
-    /// `y[o] = dot(W[o], x) + b[o]`; `n = x.len()`.
+    /// Row `o`'s dot product `d` scaled by `s[o]` when there are row scales (int8 weights;
+    /// `s` is empty otherwise).
     #[inline(always)]
-    pub(super) fn rows<W: Weight>(w: &[W], b: &[f32], x: &[f32], y: &mut [f32]) {
+    fn scaled(s: &[f32], o: usize, d: f32) -> f32 {
+        match s.get(o) {
+            Some(&k) => k * d,
+            None => d,
+        }
+    }
+
+    /// `y[o] = s[o] * dot(W[o], x) + b[o]` (without `s[o]` when `s` is empty); `n = x.len()`.
+    #[inline(always)]
+    pub(super) fn rows<W: Weight>(w: &[W], s: &[f32], b: &[f32], x: &[f32], y: &mut [f32]) {
         let n = x.len();
         for (o, (yo, &bo)) in y.iter_mut().zip(b).enumerate() {
-            *yo = dot_weights(&w[o * n..][..n], x) + bo;
+            *yo = scaled(s, o, dot_weights(&w[o * n..][..n], x)) + bo;
         }
     }
 
     /// Batch rows per pass of [`rows_batch`]: their inputs stay in L1 beside the weight row.
     const BLOCK: usize = 8;
 
-    /// `y[r][o] = dot(W[o], x[r]) + b[o]` for `batch` rows: per block of [`BLOCK`] rows, each
-    /// weight row is fetched once for the block.
+    /// `y[r][o] = s[o] * dot(W[o], x[r]) + b[o]` for `batch` rows (as [`rows`]): per block of
+    /// [`BLOCK`] rows, each weight row is fetched once for the block.
     #[inline(always)]
     pub(super) fn rows_batch<W: Weight>(
         w: &[W],
+        s: &[f32],
         b: &[f32],
         x: &[f32],
         y: &mut [f32],
@@ -206,7 +252,7 @@ mod kernels {
             for (o, &bo) in b.iter().enumerate() {
                 let row = &w[o * n..][..n];
                 for r in r0..r1 {
-                    y[r * m + o] = dot_weights(row, &x[r * n..][..n]) + bo;
+                    y[r * m + o] = scaled(s, o, dot_weights(row, &x[r * n..][..n])) + bo;
                 }
             }
         }
@@ -222,11 +268,12 @@ mod kernels {
         #[target_feature(enable = "avx2")]
         pub(in super::super) unsafe fn rows_avx2<W: Weight>(
             w: &[W],
+            s: &[f32],
             b: &[f32],
             x: &[f32],
             y: &mut [f32],
         ) {
-            super::rows(w, b, x, y)
+            super::rows(w, s, b, x, y)
         }
 
         /// # Safety
@@ -234,12 +281,13 @@ mod kernels {
         #[target_feature(enable = "avx2")]
         pub(in super::super) unsafe fn rows_batch_avx2<W: Weight>(
             w: &[W],
+            s: &[f32],
             b: &[f32],
             x: &[f32],
             y: &mut [f32],
             batch: usize,
         ) {
-            super::rows_batch(w, b, x, y, batch)
+            super::rows_batch(w, s, b, x, y, batch)
         }
 
         /// # Safety
@@ -247,11 +295,12 @@ mod kernels {
         #[target_feature(enable = "avx512f")]
         pub(in super::super) unsafe fn rows_avx512<W: Weight>(
             w: &[W],
+            s: &[f32],
             b: &[f32],
             x: &[f32],
             y: &mut [f32],
         ) {
-            super::rows(w, b, x, y)
+            super::rows(w, s, b, x, y)
         }
 
         /// # Safety
@@ -259,33 +308,46 @@ mod kernels {
         #[target_feature(enable = "avx512f")]
         pub(in super::super) unsafe fn rows_batch_avx512<W: Weight>(
             w: &[W],
+            s: &[f32],
             b: &[f32],
             x: &[f32],
             y: &mut [f32],
             batch: usize,
         ) {
-            super::rows_batch(w, b, x, y, batch)
+            super::rows_batch(w, s, b, x, y, batch)
         }
     }
 
     /// [`rows`] compiled for `isa` when the CPU supports it, else the baseline's.
-    pub(super) fn rows_on<W: Weight>(isa: Isa, w: &[W], b: &[f32], x: &[f32], y: &mut [f32]) {
+    pub(super) fn rows_on<W: Weight>(
+        isa: Isa,
+        w: &[W],
+        s: &[f32],
+        b: &[f32],
+        x: &[f32],
+        y: &mut [f32],
+    ) {
         #[cfg(target_arch = "x86_64")]
         match isa {
-            // SAFETY: the CPU supports AVX-512F (checked in the guard).
-            Isa::Avx512 if isa.is_supported() => return unsafe { x86::rows_avx512(w, b, x, y) },
-            // SAFETY: the CPU supports AVX2 (checked in the guard).
-            Isa::Avx2 if isa.is_supported() => return unsafe { x86::rows_avx2(w, b, x, y) },
+            Isa::Avx512 if isa.is_supported() => {
+                // SAFETY: the CPU supports AVX-512F (checked in the guard).
+                return unsafe { x86::rows_avx512(w, s, b, x, y) };
+            }
+            Isa::Avx2 if isa.is_supported() => {
+                // SAFETY: the CPU supports AVX2 (checked in the guard).
+                return unsafe { x86::rows_avx2(w, s, b, x, y) };
+            }
             _ => {}
         }
         let _ = isa;
-        rows(w, b, x, y)
+        rows(w, s, b, x, y)
     }
 
     /// [`rows_batch`] compiled for `isa` when the CPU supports it, else the baseline's.
     pub(super) fn rows_batch_on<W: Weight>(
         isa: Isa,
         w: &[W],
+        s: &[f32],
         b: &[f32],
         x: &[f32],
         y: &mut [f32],
@@ -295,16 +357,16 @@ mod kernels {
         match isa {
             Isa::Avx512 if isa.is_supported() => {
                 // SAFETY: the CPU supports AVX-512F (checked in the guard).
-                return unsafe { x86::rows_batch_avx512(w, b, x, y, batch) };
+                return unsafe { x86::rows_batch_avx512(w, s, b, x, y, batch) };
             }
             Isa::Avx2 if isa.is_supported() => {
                 // SAFETY: the CPU supports AVX2 (checked in the guard).
-                return unsafe { x86::rows_batch_avx2(w, b, x, y, batch) };
+                return unsafe { x86::rows_batch_avx2(w, s, b, x, y, batch) };
             }
             _ => {}
         }
         let _ = isa;
-        rows_batch(w, b, x, y, batch)
+        rows_batch(w, s, b, x, y, batch)
     }
 }
 
@@ -415,7 +477,7 @@ mod tests {
         params.push(f32::NAN);
         let weight = params.len();
         let mut words = bits.clone();
-        words.resize(Precision::Bf16.words(n) * 2, 0);
+        words.resize(n.div_ceil(2) * 2, 0);
         params.extend(bytemuck::pod_collect_to_vec::<u16, f32>(&words));
         let h = Linear {
             weight,
@@ -443,6 +505,65 @@ mod tests {
             assert_close(
                 &want[..output],
                 &linear_f64(&f, &params, &x[..input]),
+                &format!("case {case}"),
+            );
+            for isa in Isa::ALL {
+                let mut y = vec![f32::NAN; batch * output];
+                h.forward_batch_on(isa, &params, &x, &mut y, batch);
+                assert_eq!(bits(&y), bits(&want), "case {case} {isa:?} batch {batch}");
+                let mut y1 = vec![f32::NAN; output];
+                h.forward_on(isa, &params, &x[..input], &mut y1);
+                assert_eq!(bits(&y1), bits(&want[..output]), "case {case} {isa:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn int8_weights_scale_each_row_after_the_dot_on_every_instruction_set() {
+        let mut rng = Rng::new(15);
+        for case in 0..120 {
+            let input = rng.range(1, 400);
+            let output = rng.range(1, 70);
+            let batch = rng.range(1, 11);
+            let mut params = Vec::new();
+            let f = random_linear(&mut rng, &mut params, input, output);
+            let (scales, q) = crate::model::quantise_i8(f.weights(&params), input);
+            // One stray word before, so that the int8 matrix starts at an odd word.
+            params.push(f32::NAN);
+            let weight = params.len();
+            params.extend_from_slice(&scales);
+            let mut bytes = q.clone();
+            bytes.resize(q.len().div_ceil(4) * 4, 0);
+            params.extend(bytemuck::pod_collect_to_vec::<i8, f32>(&bytes));
+            let h = Linear {
+                weight,
+                precision: Precision::I8,
+                ..f
+            };
+            assert!(h.fits_in(params.len()) && !h.fits_in(params.len() - 1));
+            assert_eq!(h.weights_i8(&params), (&scales[..], &q[..]));
+            let x: Vec<f32> = (0..batch * input)
+                .map(|i| rng.f32() * 10f32.powi((i % 7) as i32 - 3))
+                .collect();
+            // The documented formula: scale * dot(q, x) + b, the dot in `dot`'s order.
+            let want: Vec<f32> = (0..batch * output)
+                .map(|k| {
+                    let (r, o) = (k / output, k % output);
+                    let row: Vec<f32> = q[o * input..][..input].iter().map(|&v| v as f32).collect();
+                    let d = crate::nn::dot::dot(&row, &x[r * input..][..input]);
+                    scales[o] * d + f.biases(&params)[o]
+                })
+                .collect();
+            // And near the f64 layer of the values the int8 weights stand for.
+            let mut deq = params.clone();
+            for (o, row) in q.chunks(input).enumerate() {
+                for (i, &v) in row.iter().enumerate() {
+                    deq[f.weight + o * input + i] = scales[o] * v as f32;
+                }
+            }
+            assert_close(
+                &want[..output],
+                &linear_f64(&f, &deq, &x[..input]),
                 &format!("case {case}"),
             );
             for isa in Isa::ALL {

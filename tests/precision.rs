@@ -81,13 +81,19 @@ fn bf16_streams_the_bits_of_its_widened_f32_twin() {
     );
 
     // In a crowd (the batched kernels), each character is still itself ticked alone.
-    let mut crowd = Crowd::new(mb.clone(), 5).unwrap();
-    let mut chars: Vec<Character> = (0..5)
-        .map(|i| Character::new(mb.clone(), &seeded(i % 2, 17 + i as u64)).unwrap())
-        .collect();
-    let mut alone: Vec<Character> = (0..5)
-        .map(|i| Character::new(mt.clone(), &seeded(i % 2, 17 + i as u64)).unwrap())
-        .collect();
+    crowd_ticks_as_alone(&mb, &mt);
+}
+
+/// Five characters of `crowd_model` ticked by a `Crowd` give the bits of the same five of
+/// `alone_model` ticked one by one, for 60 ticks.
+fn crowd_ticks_as_alone(crowd_model: &Arc<Model>, alone_model: &Arc<Model>) {
+    let chars_of = |m: &Arc<Model>| -> Vec<Character> {
+        (0..5)
+            .map(|i| Character::new(m.clone(), &seeded(i % 2, 17 + i as u64)).unwrap())
+            .collect()
+    };
+    let mut crowd = Crowd::new(crowd_model.clone(), 5).unwrap();
+    let (mut chars, mut alone) = (chars_of(crowd_model), chars_of(alone_model));
     for _ in 0..60 {
         crowd.tick(&mut chars).unwrap();
         for (a, c) in alone.iter_mut().zip(&chars) {
@@ -252,20 +258,7 @@ fn int8_streams_alone_and_in_a_crowd_alike() {
         si.iter().flatten().all(|&b| f32::from_bits(b).is_finite()),
         "an int8 stream stays finite"
     );
-    let mut crowd = Crowd::new(mi.clone(), 5).unwrap();
-    let mut chars: Vec<Character> = (0..5)
-        .map(|i| Character::new(mi.clone(), &seeded(i % 2, 17 + i as u64)).unwrap())
-        .collect();
-    let mut alone: Vec<Character> = (0..5)
-        .map(|i| Character::new(mi.clone(), &seeded(i % 2, 17 + i as u64)).unwrap())
-        .collect();
-    for _ in 0..60 {
-        crowd.tick(&mut chars).unwrap();
-        for (a, c) in alone.iter_mut().zip(&chars) {
-            a.tick();
-            assert_eq!(bits(a), bits(c));
-        }
-    }
+    crowd_ticks_as_alone(&mi, &mi);
 }
 
 #[test]

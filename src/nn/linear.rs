@@ -507,14 +507,7 @@ mod tests {
                 &linear_f64(&f, &params, &x[..input]),
                 &format!("case {case}"),
             );
-            for isa in Isa::ALL {
-                let mut y = vec![f32::NAN; batch * output];
-                h.forward_batch_on(isa, &params, &x, &mut y, batch);
-                assert_eq!(bits(&y), bits(&want), "case {case} {isa:?} batch {batch}");
-                let mut y1 = vec![f32::NAN; output];
-                h.forward_on(isa, &params, &x[..input], &mut y1);
-                assert_eq!(bits(&y1), bits(&want[..output]), "case {case} {isa:?}");
-            }
+            gives_on_every_set(&h, &params, &x, batch, &want, case);
         }
     }
 
@@ -566,14 +559,28 @@ mod tests {
                 &linear_f64(&f, &deq, &x[..input]),
                 &format!("case {case}"),
             );
-            for isa in Isa::ALL {
-                let mut y = vec![f32::NAN; batch * output];
-                h.forward_batch_on(isa, &params, &x, &mut y, batch);
-                assert_eq!(bits(&y), bits(&want), "case {case} {isa:?} batch {batch}");
-                let mut y1 = vec![f32::NAN; output];
-                h.forward_on(isa, &params, &x[..input], &mut y1);
-                assert_eq!(bits(&y1), bits(&want[..output]), "case {case} {isa:?}");
-            }
+            gives_on_every_set(&h, &params, &x, batch, &want, case);
+        }
+    }
+
+    /// `layer` gives `want` bit for bit on `batch` rows of `x`, batched and (the first row)
+    /// single, with every instruction set.
+    fn gives_on_every_set(
+        layer: &Linear,
+        params: &[f32],
+        x: &[f32],
+        batch: usize,
+        want: &[f32],
+        case: usize,
+    ) {
+        let (input, output) = (layer.input, layer.output);
+        for isa in Isa::ALL {
+            let mut y = vec![f32::NAN; batch * output];
+            layer.forward_batch_on(isa, params, x, &mut y, batch);
+            assert_eq!(bits(&y), bits(want), "case {case} {isa:?} batch {batch}");
+            let mut y1 = vec![f32::NAN; output];
+            layer.forward_on(isa, params, &x[..input], &mut y1);
+            assert_eq!(bits(&y1), bits(&want[..output]), "case {case} {isa:?}");
         }
     }
 

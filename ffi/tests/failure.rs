@@ -678,14 +678,14 @@ fn bad_model_bytes_are_rejected_with_their_reason() {
         assert!(msg.contains("corrupted"), "byte {at}: {msg}");
     }
     // Another format version (an intact file: its checksum matches).
-    let mut v3 = good.clone();
-    v3[8] = 3;
-    let n = v3.len();
-    let sum = dfn_rt::model::checksum(&v3[..n - 8]);
-    v3[n - 8..].copy_from_slice(&sum.to_le_bytes());
-    let (s, msg) = load_err(&v3);
+    let mut v4 = good.clone();
+    v4[8] = 4;
+    let n = v4.len();
+    let sum = dfn_rt::model::checksum(&v4[..n - 8]);
+    v4[n - 8..].copy_from_slice(&sum.to_le_bytes());
+    let (s, msg) = load_err(&v4);
     assert_eq!(s, DFN_ERR_UNSUPPORTED_VERSION);
-    assert!(msg.contains("version 3 is not supported"), "{msg}");
+    assert!(msg.contains("version 4 is not supported"), "{msg}");
     // Not a model at all.
     let (s, msg) = load_err(b"hello, world; this is not a model file at all, not even close");
     assert_eq!(s, DFN_ERR_FORMAT);

@@ -675,7 +675,7 @@ pub(super) fn evaluate(
                 seconds: sizes.measure_s,
                 window_ticks: horizon,
                 mean_error: mean(&errs),
-                worst_error: errs.iter().copied().fold(0.0, f64::max),
+                worst_error: worst(&errs),
                 commands,
             }
         })
@@ -1020,9 +1020,32 @@ fn mean(v: &[f64]) -> f64 {
     v.iter().sum::<f64>() / v.len() as f64
 }
 
+/// The largest value, with [`mean`]'s rule: NaN when empty or as soon as one value is NaN
+/// (`f64::max` would skip a NaN, and a command that could not be measured would pass).
+fn worst(v: &[f64]) -> f64 {
+    v.iter()
+        .copied()
+        .reduce(|w, e| {
+            if w.is_nan() || e.is_nan() {
+                f64::NAN
+            } else {
+                w.max(e)
+            }
+        })
+        .unwrap_or(f64::NAN)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_worst_of_figures_is_nan_when_one_could_not_be_measured() {
+        assert_eq!(worst(&[0.1, 0.3, 0.2]), 0.3);
+        assert!(worst(&[0.1, f64::NAN, 0.2]).is_nan());
+        assert!(worst(&[f64::NAN, 0.1]).is_nan());
+        assert!(worst(&[]).is_nan());
+    }
 
     #[test]
     fn selection_sizes_measure_locomotion_at_full_length_and_styles_quickly() {

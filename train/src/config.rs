@@ -226,6 +226,31 @@ pub struct ControlConfig {
     pub free_sampling: Option<dfn::model::Sampling>,
 }
 
+/// Time-scale augmentation: every training clip of the listed classes is also trained on
+/// played `k` times as fast, for every `k` of `time_scales`. The held-out clips, the data
+/// statistics and the per-style ranges the model file records stay those of the recorded data.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+pub struct AugmentConfig {
+    /// Playback speed factors (each within 0.5..=2, not 1).
+    pub time_scales: Vec<f64>,
+    /// Classes to augment (empty: all).
+    pub classes: Vec<String>,
+}
+
+impl AugmentConfig {
+    /// Refuse factors outside 0.5..=2 or equal to 1.
+    pub fn validate(&self) -> Result<(), String> {
+        for &k in &self.time_scales {
+            if !(0.5..=2.0).contains(&k) || k == 1.0 {
+                return Err(format!(
+                    "augment.time_scales: {k} must be within 0.5..=2 and not 1"
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// A training run.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct TrainConfig {
@@ -246,6 +271,10 @@ pub struct TrainConfig {
     /// 0 draws every class equally often.
     #[serde(default)]
     pub class_balance: Option<f64>,
+    /// Time-scaled copies of training clips added to the training windows (`None`: none;
+    /// `docs/training.md`, "Time-scale augmentation").
+    #[serde(default)]
+    pub augment: Option<AugmentConfig>,
     /// Sizes.
     pub dims: DimsConfig,
     /// Hidden widths.

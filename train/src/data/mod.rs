@@ -121,6 +121,13 @@ pub struct Dataset {
     pub rests: Vec<RestGroup>,
 }
 
+impl Dataset {
+    /// The clips not held out, in order.
+    pub fn training_clips(&self) -> impl Iterator<Item = &Clip> {
+        self.clips.iter().filter(|c| !c.held_out)
+    }
+}
+
 /// One calibration group of a [`Rest::Motion`] family: the clips sharing one hierarchy.
 #[derive(Clone, Debug)]
 pub struct RestGroup {

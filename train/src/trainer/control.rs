@@ -75,8 +75,7 @@ impl ControlData {
         let fd = 3 * j + 4;
         let mut style = vec![0; p.frames()];
         let mut future = vec![None; p.frames()];
-        let train = p.data.clips.iter().filter(|c| !c.held_out);
-        for (clip, &(start, len, class)) in train.zip(&p.clips) {
+        for (clip, &(start, len, class)) in p.laid_out().zip(&p.clips) {
             let root: Vec<[f32; 3]> = clip
                 .features
                 .chunks_exact(fd)
@@ -95,7 +94,9 @@ impl ControlData {
             .map(|(ci, name)| {
                 let (mut speeds, mut turns) = (Vec::new(), Vec::new());
                 let mut frames = 0usize;
-                for (s, f) in style.iter().zip(&future) {
+                // The ranges and minutes are the recorded data's, not its time-scaled copies'.
+                let recorded = style.iter().zip(&future).take(p.recorded_frames);
+                for (s, f) in recorded {
                     if *s != ci {
                         continue;
                     }

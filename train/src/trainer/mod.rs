@@ -164,10 +164,13 @@ pub fn train(c: &TrainConfig, command: &str, resume: bool) -> Result<PathBuf, St
         hold_out_every: c.hold_out_every,
         max_clips: c.max_clips,
     };
+    if let Some(a) = &c.augment {
+        a.validate()?;
+    }
     let data_dir = data::data_dir();
     let t0 = Instant::now();
     let ds = data::load(&data_dir, &opt)?;
-    let mut p = Prepared::new(ds);
+    let mut p = Prepared::new(ds, c.augment.as_ref());
     if let Some(e) = c.class_balance {
         if !(0.0..=1.0).contains(&e) {
             return Err(format!("class_balance {e} must be within 0..=1"));
@@ -175,10 +178,13 @@ pub fn train(c: &TrainConfig, command: &str, resume: bool) -> Result<PathBuf, St
         p.set_class_balance(e);
     }
     eprintln!(
-        "data: {} training clips, {} frames ({:.1} min), classes {:?}, loaded in {:.1}s",
+        "data: {} training clips, {} frames ({:.1} min; of them {} time-scaled copies, {:.1} min), \
+         classes {:?}, loaded in {:.1}s",
         p.clips.len(),
         p.frames(),
         p.frames() as f64 / 30.0 / 60.0,
+        p.augmented.len(),
+        (p.frames() - p.recorded_frames) as f64 / 30.0 / 60.0,
         p.classes,
         t0.elapsed().as_secs_f64()
     );

@@ -1,8 +1,10 @@
 //! The training data laid out for sampling: normalised features and quaternion targets of
-//! every training clip in flat arrays, the class-balanced window sampler (`docs/training.md`,
-//! data pipeline step 9), and the stateful window walk of the dynamics stage.
+//! every training clip (and of its time-scaled copies) in flat arrays, the class-balanced
+//! window sampler (`docs/training.md`, data pipeline step 9), and the stateful window walk of
+//! the dynamics stage.
 
-use crate::data::Dataset;
+use crate::config::AugmentConfig;
+use crate::data::{Clip, Dataset, RATE_HZ, clip_features, resample};
 use rand_core::Rng;
 use rand_pcg::Pcg32;
 
@@ -20,11 +22,15 @@ pub struct Prepared {
     pub classes: Vec<String>,
     /// Class sampling weights (sqrt of frames, normalised).
     pub class_weight: Vec<f64>,
+    /// Time-scaled copies of training clips, laid out after the recorded ones.
+    pub augmented: Vec<Clip>,
+    /// Frames of the recorded training clips (the first `recorded_frames` of the arrays).
+    pub recorded_frames: usize,
 }
 
 impl Prepared {
-    /// Lay out the training clips.
-    pub fn new(data: Dataset) -> Prepared {
+    /// Lay out the training clips, then their time-scaled copies (`augment`).
+    pub fn new(data: Dataset, augment: Option<&AugmentConfig>) -> Prepared {
         let j = data.skeleton.len();
         let fd = 3 * j + 4;
         let mut feats = Vec::new();
@@ -32,7 +38,12 @@ impl Prepared {
         let mut clips = Vec::new();
         let mut classes: Vec<String> = Vec::new();
         let mut frames_per_class: Vec<usize> = Vec::new();
-        for c in data.clips.iter().filter(|c| !c.held_out) {
+        let augmented = match augment {
+            Some(a) => time_scaled(&data, a),
+            None => Vec::new(),
+        };
+        let recorded_frames = data.training_clips().map(|c| c.frames()).sum();
+        for c in data.training_clips().chain(&augmented) {
             let ci = match classes.iter().position(|k| k == &c.class) {
                 Some(i) => i,
                 None => {
@@ -63,7 +74,15 @@ impl Prepared {
             clips,
             classes,
             class_weight: w.iter().map(|x| x / tot).collect(),
+            augmented,
+            recorded_frames,
         }
+    }
+
+    /// Every clip laid out, in the order of [`clips`](Self::clips): the recorded training
+    /// clips, then the time-scaled copies.
+    pub fn laid_out(&self) -> impl Iterator<Item = &Clip> {
+        self.data.training_clips().chain(&self.augmented)
     }
 
     /// Draw classes with probability proportional to (frames of the class)^`exponent`:
@@ -141,6 +160,37 @@ impl Prepared {
     }
 }
 
+/// The time-scaled copies `augment` asks for of every training clip of `data` (named
+/// `clip@k`), resampled from the model rate played `k` times as fast; copies shorter than 8
+/// frames are skipped.
+fn time_scaled(data: &Dataset, augment: &AugmentConfig) -> Vec<Clip> {
+    let j = data.skeleton.len();
+    let mut out = Vec::new();
+    for c in data.training_clips() {
+        if !augment.classes.is_empty() && !augment.classes.contains(&c.class) {
+            continue;
+        }
+        for &k in &augment.time_scales {
+            let (rotations, hips) = resample(&c.rotations, &c.hips, j, RATE_HZ * k, RATE_HZ);
+            if hips.len() < 8 {
+                continue;
+            }
+            let (features, quats, world) = clip_features(&data.skeleton, &rotations, &hips);
+            out.push(Clip {
+                name: format!("{}@{k}", c.name),
+                rotations,
+                hips,
+                features,
+                quats,
+                world,
+                ..c.clone()
+            });
+        }
+    }
+    out
+}
+
+/// A uniform draw in [0, 1) from 24 bits.
 fn uniform(rng: &mut Pcg32) -> f64 {
     (rng.next_u32() >> 8) as f64 / 16_777_216.0
 }
@@ -198,6 +248,107 @@ impl WindowWalk {
                 *r = (s0, e, 0);
                 restarted(i);
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::ControlConfig;
+    use crate::trainer::control::ControlData;
+    use std::collections::BTreeMap;
+
+    /// A clip of `n` frames walking forward (+z) at `speed` m/s at the model rate.
+    fn walk(name: &str, n: usize, speed: f32, held_out: bool) -> Clip {
+        let skel = dfn::skeleton::canonical::skeleton();
+        let j = skel.len();
+        let rotations = vec![[0.0, 0.0, 0.0, 1.0]; n * j];
+        let hips: Vec<[f32; 3]> = (0..n)
+            .map(|f| [0.0, 0.95, f as f32 * speed / RATE_HZ as f32])
+            .collect();
+        let (features, quats, world) = clip_features(&skel, &rotations, &hips);
+        Clip {
+            family: "test".into(),
+            class: "walk".into(),
+            name: name.into(),
+            subject: String::new(),
+            rotations,
+            hips,
+            features,
+            quats,
+            world,
+            trimmed: 0,
+            held_out,
+            source_hip_height: 0.95,
+            root_scale: 1.0,
+            ground_shift: 0.0,
+        }
+    }
+
+    fn dataset(clips: Vec<Clip>) -> Dataset {
+        let skeleton = dfn::skeleton::canonical::skeleton();
+        let fd = 3 * skeleton.len() + 4;
+        Dataset {
+            skeleton,
+            clips,
+            mean: vec![0.0; fd],
+            std: vec![1.0; fd],
+            maps: BTreeMap::new(),
+            unmapped: vec![],
+            rests: vec![],
+        }
+    }
+
+    #[test]
+    fn time_scaled_copies_move_faster_and_leave_the_recorded_ranges_alone() {
+        let data = dataset(vec![walk("a", 121, 1.0, false), walk("b", 61, 1.0, true)]);
+        let augment = AugmentConfig {
+            time_scales: vec![1.25],
+            classes: vec![],
+        };
+        let p = Prepared::new(data, Some(&augment));
+        // The held-out clip is neither laid out nor copied.
+        assert_eq!(p.augmented.len(), 1);
+        assert_eq!(p.augmented[0].name, "a@1.25");
+        assert_eq!(p.recorded_frames, 121);
+        // 120 frame intervals played 1.25 times as fast: 96 intervals.
+        assert_eq!(p.clips, vec![(0, 121, 0), (121, 97, 0)]);
+        let cfg = ControlConfig {
+            dropout: 0.25,
+            dropout_all: 0.2,
+            velocity_scale: 2.0,
+            turn_scale: 1.5,
+            style_guidance: None,
+            free_sampling: None,
+        };
+        let ctl = ControlData::new(&p, 16, RATE_HZ as f32, &cfg);
+        let (v, _) = ctl.future[0].unwrap();
+        assert!((v[1] - 1.0).abs() < 1e-3, "{v:?}");
+        let (v, _) = ctl.future[121].unwrap();
+        assert!((v[1] - 1.25).abs() < 1e-3, "{v:?}");
+        // The recorded range and minutes: the copies do not widen or lengthen them.
+        let style = &ctl.spec.styles[0];
+        assert!((style.speed[1] - 1.0).abs() < 1e-3, "{:?}", style.speed);
+        assert!((style.minutes - 121.0 / RATE_HZ as f32 / 60.0).abs() < 1e-6);
+        // Classes not listed are not copied.
+        let data = dataset(vec![walk("a", 121, 1.0, false)]);
+        let only_run = AugmentConfig {
+            time_scales: vec![1.25],
+            classes: vec!["run".into()],
+        };
+        assert!(Prepared::new(data, Some(&only_run)).augmented.is_empty());
+    }
+
+    #[test]
+    fn augment_factors_are_validated() {
+        let a = |k: f64| AugmentConfig {
+            time_scales: vec![k],
+            classes: vec![],
+        };
+        assert!(a(1.25).validate().is_ok());
+        for k in [1.0, 0.4, 2.5, f64::NAN] {
+            assert!(a(k).validate().is_err(), "{k}");
         }
     }
 }

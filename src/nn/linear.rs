@@ -232,11 +232,35 @@ mod kernels {
         }
     }
 
-    /// Batch rows per pass of [`rows_batch`]: their inputs stay in L1 beside the weight row.
+    /// Batch rows per pass of [`rows_batch`]: their inputs stay in L1 beside the weight rows.
     const BLOCK: usize = 8;
 
+    /// A stored weight type every instruction set's kernels take: on x86-64 also one the
+    /// AVX2 tile can load (`nn::tile`).
+    #[cfg(target_arch = "x86_64")]
+    pub(super) trait Stored: Weight + crate::nn::tile::Load8 {}
+    #[cfg(target_arch = "x86_64")]
+    impl<T: Weight + crate::nn::tile::Load8> Stored for T {}
+    /// A stored weight type every instruction set's kernels take.
+    #[cfg(not(target_arch = "x86_64"))]
+    pub(super) trait Stored: Weight {}
+    #[cfg(not(target_arch = "x86_64"))]
+    impl<T: Weight> Stored for T {}
+
+    /// Four dot products at once, `[[w0·x0, w0·x1], [w1·x0, w1·x1]]`.
+    type Tile<W> = fn(&[W], &[W], &[f32], &[f32]) -> [[f32; 2]; 2];
+
+    /// No tile, for [`rows_batch`].
+    #[inline(always)]
+    fn no_tile<W>() -> Option<Tile<W>> {
+        None
+    }
+
     /// `y[r][o] = s[o] * dot(W[o], x[r]) + b[o]` for `batch` rows (as [`rows`]): per block of
-    /// [`BLOCK`] rows, each weight row is fetched once for the block.
+    /// [`BLOCK`] rows, the weight rows are fetched once for the block. With a `tile`, two
+    /// weight rows meet two inputs at a time (a block's odd row and the layer's odd weight
+    /// row take single dots); without, each weight row meets the block's rows one by one.
+    /// Every result has the bits of [`rows`].
     #[inline(always)]
     pub(super) fn rows_batch<W: Weight>(
         w: &[W],
@@ -245,14 +269,40 @@ mod kernels {
         x: &[f32],
         y: &mut [f32],
         batch: usize,
+        tile: Option<impl Fn(&[W], &[W], &[f32], &[f32]) -> [[f32; 2]; 2]>,
     ) {
         let (n, m) = (x.len() / batch.max(1), b.len());
+        let put = |y: &mut [f32], r: usize, o: usize, d: f32| {
+            y[r * m + o] = scaled(s, o, d) + b[o];
+        };
         for r0 in (0..batch).step_by(BLOCK) {
             let r1 = (r0 + BLOCK).min(batch);
-            for (o, &bo) in b.iter().enumerate() {
+            let mut o = 0;
+            if let Some(tile) = &tile {
+                while o + 2 <= m {
+                    let (w0, w1) = (&w[o * n..][..n], &w[(o + 1) * n..][..n]);
+                    let mut r = r0;
+                    while r + 2 <= r1 {
+                        let (x0, x1) = (&x[r * n..][..n], &x[(r + 1) * n..][..n]);
+                        let [[a, b], [c, d]] = tile(w0, w1, x0, x1);
+                        put(y, r, o, a);
+                        put(y, r + 1, o, b);
+                        put(y, r, o + 1, c);
+                        put(y, r + 1, o + 1, d);
+                        r += 2;
+                    }
+                    if r < r1 {
+                        let xr = &x[r * n..][..n];
+                        put(y, r, o, dot_weights(w0, xr));
+                        put(y, r, o + 1, dot_weights(w1, xr));
+                    }
+                    o += 2;
+                }
+            }
+            for o in o..m {
                 let row = &w[o * n..][..n];
                 for r in r0..r1 {
-                    y[r * m + o] = scaled(s, o, dot_weights(row, &x[r * n..][..n])) + bo;
+                    put(y, r, o, dot_weights(row, &x[r * n..][..n]));
                 }
             }
         }
@@ -261,25 +311,43 @@ mod kernels {
     /// The same loops with AVX2 and AVX-512F enabled.
     #[cfg(target_arch = "x86_64")]
     pub(super) mod x86 {
-        use super::Weight;
+        use super::{Stored, Weight};
+        use crate::nn::tile::dot_tile;
 
         /// # Safety
         /// The CPU must support AVX2.
         #[target_feature(enable = "avx2")]
-        pub(in super::super) unsafe fn rows_avx2<W: Weight>(
+        pub(in super::super) unsafe fn rows_avx2<W: Stored>(
             w: &[W],
             s: &[f32],
             b: &[f32],
             x: &[f32],
             y: &mut [f32],
         ) {
-            super::rows(w, s, b, x, y)
+            let n = x.len();
+            let mut o = 0;
+            while o + 4 <= y.len().min(b.len()) {
+                let wr: [&[W]; 4] = std::array::from_fn(|i| &w[(o + i) * n..][..n]);
+                // SAFETY: the caller promises AVX2.
+                let d = unsafe { dot_tile(wr, [x]) };
+                for (i, di) in d.iter().enumerate() {
+                    y[o + i] = super::scaled(s, o + i, di[0]) + b[o + i];
+                }
+                o += 4;
+            }
+            super::rows(
+                &w[o * n..],
+                s.get(o..).unwrap_or(&[]),
+                &b[o..],
+                x,
+                &mut y[o..],
+            )
         }
 
         /// # Safety
         /// The CPU must support AVX2.
         #[target_feature(enable = "avx2")]
-        pub(in super::super) unsafe fn rows_batch_avx2<W: Weight>(
+        pub(in super::super) unsafe fn rows_batch_avx2<W: Stored>(
             w: &[W],
             s: &[f32],
             b: &[f32],
@@ -287,7 +355,12 @@ mod kernels {
             y: &mut [f32],
             batch: usize,
         ) {
-            super::rows_batch(w, s, b, x, y, batch)
+            let tile = |w0: &[W], w1: &[W], x0: &[f32], x1: &[f32]| {
+                // SAFETY: this closure runs only inside `rows_batch_avx2`, whose caller
+                // promises AVX2.
+                unsafe { dot_tile([w0, w1], [x0, x1]) }
+            };
+            super::rows_batch(w, s, b, x, y, batch, Some(tile))
         }
 
         /// # Safety
@@ -314,12 +387,12 @@ mod kernels {
             y: &mut [f32],
             batch: usize,
         ) {
-            super::rows_batch(w, s, b, x, y, batch)
+            super::rows_batch(w, s, b, x, y, batch, super::no_tile())
         }
     }
 
     /// [`rows`] compiled for `isa` when the CPU supports it, else the baseline's.
-    pub(super) fn rows_on<W: Weight>(
+    pub(super) fn rows_on<W: Stored>(
         isa: Isa,
         w: &[W],
         s: &[f32],
@@ -344,7 +417,7 @@ mod kernels {
     }
 
     /// [`rows_batch`] compiled for `isa` when the CPU supports it, else the baseline's.
-    pub(super) fn rows_batch_on<W: Weight>(
+    pub(super) fn rows_batch_on<W: Stored>(
         isa: Isa,
         w: &[W],
         s: &[f32],
@@ -366,7 +439,7 @@ mod kernels {
             _ => {}
         }
         let _ = isa;
-        rows_batch(w, s, b, x, y, batch)
+        rows_batch(w, s, b, x, y, batch, no_tile())
     }
 }
 
@@ -430,22 +503,25 @@ mod tests {
         for case in 0..150 {
             let input = rng.range(1, 600);
             let output = rng.range(1, 70);
-            let batch = rng.range(1, 6);
+            let batch = rng.range(1, 12);
             let mut params = Vec::new();
             let layer = random_linear(&mut rng, &mut params, input, output);
             // Mixed magnitudes, so that any other summation order changes the bits.
             let x: Vec<f32> = (0..batch * input)
                 .map(|i| rng.f32() * 10f32.powi((i % 7) as i32 - 3))
                 .collect();
+            // The batch, and every row alone.
             let run = |isa: Isa| {
                 let mut y = vec![f32::NAN; batch * output];
                 layer.forward_batch_on(isa, &params, &x, &mut y, batch);
-                let mut y1 = vec![f32::NAN; output];
-                layer.forward_on(isa, &params, &x[..input], &mut y1);
+                let mut y1 = vec![f32::NAN; batch * output];
+                for (xr, yr) in x.chunks_exact(input).zip(y1.chunks_exact_mut(output)) {
+                    layer.forward_on(isa, &params, xr, yr);
+                }
                 (bits(&y), bits(&y1))
             };
             let base = run(Isa::Portable);
-            assert_eq!(base.1, base.0[..output], "case {case}: single vs batch");
+            assert_eq!(base.1, base.0, "case {case}: single vs batch");
             for &isa in &supported {
                 assert_eq!(
                     run(isa),

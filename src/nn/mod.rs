@@ -52,6 +52,8 @@ mod linear;
 mod mlp;
 #[cfg(test)]
 mod reference;
+#[cfg(target_arch = "x86_64")]
+mod tile;
 
 #[cfg_attr(not(feature = "internals"), allow(unused_imports))]
 pub use activation::{LEAKY_SLOPE, leaky_relu, sigmoid, tanh};

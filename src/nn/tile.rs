@@ -1,23 +1,26 @@
-//! The register tile of the batched layers on AVX2: the four dot products of two weight rows
-//! with two inputs in one pass, written with `std::arch` intrinsics.
+//! Register tiles of the dense layers on AVX2 ([`dot_tile`]): the dot products of `R` weight
+//! rows with `C` inputs in one pass, written with `std::arch` intrinsics. The batched layers
+//! use 2 rows x 2 inputs, the single-input layers 4 rows x 1 (`nn::linear`).
 //!
-//! Each of the four pairs keeps the 16 lane accumulators of [`dot`](super::dot) (two 8-wide
-//! registers) and the same order: products `w[k] * x[k]` added to lane `k % 16` chunk by chunk,
-//! then the same tail and tree ([`finish`]). A multiply and an add are each correctly rounded
-//! (no FMA), so every result has the bits of `dot_weights` on that pair. What changes is only
-//! the loads: each chunk of a weight row is loaded (and widened) once for both inputs, each
-//! chunk of an input once for both rows, and the eight accumulators are independent, so the
-//! adds do not wait on each other. (Written as portable Rust, the same loop lost its
+//! Each pair keeps the 16 lane accumulators of [`dot`](super::dot) (two 8-wide registers) and
+//! its order: products `w[k] * x[k]` added to lane `k % 16` chunk by chunk, the tail summed
+//! sequentially into lane 0, then the tree `lane[i] += lane[i + w]`, `w = 8, 4, 2, 1`
+//! ([`reduce4`], [`tree4`]). A multiply and an add are each correctly rounded (no FMA), so
+//! every result has the bits of `dot_weights` on that pair. What changes is the loads and the
+//! waiting: each chunk of a weight row is loaded (and widened) once for the `C` inputs, each
+//! chunk of an input once for the `R` rows, and the `2 R C` accumulators are independent, so
+//! the adds do not wait on each other. (Written as portable Rust, the same loops lost their
 //! vectorisation and ran 2-3x slower than one dot at a time; docs/performance.md.)
 
 #![allow(unsafe_code)]
 
 use super::dot::{LANES, Weight};
 use std::arch::x86_64::{
-    __m128i, __m256, _mm_add_ps, _mm_add_ss, _mm_cvtss_f32, _mm_loadl_epi64, _mm_loadu_si128,
-    _mm_movehl_ps, _mm_shuffle_ps, _mm256_add_ps, _mm256_castps256_ps128, _mm256_castsi256_ps,
-    _mm256_cvtepi8_epi32, _mm256_cvtepi32_ps, _mm256_cvtepu16_epi32, _mm256_extractf128_ps,
-    _mm256_loadu_ps, _mm256_mul_ps, _mm256_set_ps, _mm256_setzero_ps, _mm256_slli_epi32,
+    __m128, __m128i, __m256, _mm_add_ps, _mm_add_ss, _mm_cvtss_f32, _mm_loadl_epi64,
+    _mm_loadu_si128, _mm_movehl_ps, _mm_movelh_ps, _mm_shuffle_ps, _mm_storeu_ps, _mm256_add_ps,
+    _mm256_castps256_ps128, _mm256_castsi256_ps, _mm256_cvtepi8_epi32, _mm256_cvtepi32_ps,
+    _mm256_cvtepu16_epi32, _mm256_extractf128_ps, _mm256_loadu_ps, _mm256_mul_ps, _mm256_set_ps,
+    _mm256_setzero_ps, _mm256_slli_epi32,
 };
 
 /// A stored weight type that AVX2 can load eight of and widen to f32, exactly as
@@ -78,15 +81,16 @@ unsafe fn load16<W: Load8>(c: &[W; LANES]) -> [__m256; 2] {
 }
 
 /// `dot`'s steps 2 and 3 (the module docs of `nn::dot`) on the lanes `lo` (0-7) and `hi`
-/// (8-15): the tail's products summed sequentially into `t` and added to lane 0, then the tree
-/// `lane[i] += lane[i + w]` for `w = 8, 4, 2, 1`. Each step's adds are lane-wise the scalar
-/// ones (IEEE addition is commutative), and adding `-0.0` leaves the other lanes unchanged.
+/// (8-15), up to the last two steps: the tail's products summed sequentially into `t` and
+/// added to lane 0, then `lane[i] += lane[i + w]` for `w = 8, 4`. Each step's adds are
+/// lane-wise the scalar ones (IEEE addition is commutative), and adding `-0.0` leaves the
+/// other lanes unchanged.
 ///
 /// # Safety
 /// The CPU must support AVX2.
 #[inline]
 #[target_feature(enable = "avx2")]
-unsafe fn finish<W: Weight>(lo: __m256, hi: __m256, w_tail: &[W], x_tail: &[f32]) -> f32 {
+unsafe fn reduce4<W: Weight>(lo: __m256, hi: __m256, w_tail: &[W], x_tail: &[f32]) -> __m128 {
     let mut t = 0.0f32;
     for (w, x) in w_tail.iter().zip(x_tail) {
         t += w.widen() * x;
@@ -96,9 +100,38 @@ unsafe fn finish<W: Weight>(lo: __m256, hi: __m256, w_tail: &[W], x_tail: &[f32]
         _mm256_set_ps(-0.0, -0.0, -0.0, -0.0, -0.0, -0.0, -0.0, t),
     );
     let v8 = _mm256_add_ps(lo, hi);
-    let v4 = _mm_add_ps(_mm256_castps256_ps128(v8), _mm256_extractf128_ps(v8, 1));
-    let v2 = _mm_add_ps(v4, _mm_movehl_ps(v4, v4));
-    _mm_cvtss_f32(_mm_add_ss(v2, _mm_shuffle_ps(v2, v2, 1)))
+    _mm_add_ps(_mm256_castps256_ps128(v8), _mm256_extractf128_ps(v8, 1))
+}
+
+/// The last two tree steps (`w = 2, 1`) of four pairs' lanes at once: `[l0, l1, l2, l3]` of
+/// pair `p` in `v[p]` becomes `(l0 + l2) + (l1 + l3)` in lane `p` of the result.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[inline]
+#[target_feature(enable = "avx2")]
+unsafe fn tree4(v: [__m128; 4]) -> [f32; 4] {
+    // w = 2: [a0 + a2, a1 + a3, b0 + b2, b1 + b3] for the pairs (0, 1) and (2, 3).
+    let s01 = _mm_add_ps(_mm_movelh_ps(v[0], v[1]), _mm_movehl_ps(v[1], v[0]));
+    let s23 = _mm_add_ps(_mm_movelh_ps(v[2], v[3]), _mm_movehl_ps(v[3], v[2]));
+    // w = 1: lanes 0 and 2 of each plus lanes 1 and 3.
+    let even = _mm_shuffle_ps::<0b10_00_10_00>(s01, s23);
+    let odd = _mm_shuffle_ps::<0b11_01_11_01>(s01, s23);
+    let mut out = [0.0f32; 4];
+    // SAFETY: `out` is four writable f32 (unaligned stores allowed).
+    unsafe { _mm_storeu_ps(out.as_mut_ptr(), _mm_add_ps(even, odd)) };
+    out
+}
+
+/// [`tree4`] of one pair: lane 0 of the result.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[inline]
+#[target_feature(enable = "avx2")]
+unsafe fn tree1(v: __m128) -> f32 {
+    let v2 = _mm_add_ps(v, _mm_movehl_ps(v, v));
+    _mm_cvtss_f32(_mm_add_ss(v2, _mm_shuffle_ps::<1>(v2, v2)))
 }
 
 /// `out[i][c] = w[i]·x[c]` for `R` weight rows and `C` inputs, each with the bits of
@@ -145,9 +178,16 @@ pub(crate) unsafe fn dot_tile<W: Load8, const R: usize, const C: usize>(
             }
         }
         let tail = full * LANES;
-        std::array::from_fn(|i| {
-            std::array::from_fn(|c| finish(a[i][c][0], a[i][c][1], &w[i][tail..n], &x[c][tail..n]))
-        })
+        let v: [[__m128; C]; R] = std::array::from_fn(|i| {
+            std::array::from_fn(|c| reduce4(a[i][c][0], a[i][c][1], &w[i][tail..n], &x[c][tail..n]))
+        });
+        if R * C == 4 {
+            // The four pairs' last steps together.
+            let d = tree4(std::array::from_fn(|p| v[p / C][p % C]));
+            std::array::from_fn(|i| std::array::from_fn(|c| d[i * C + c]))
+        } else {
+            v.map(|r| r.map(|p| tree1(p)))
+        }
     }
 }
 
@@ -190,6 +230,14 @@ mod tests {
         let got = unsafe { dot_tile([w0, w1], [x0, x1]) }.map(|r| r.map(f32::to_bits));
         let want = [[d(w0, x0), d(w0, x1)], [d(w1, x0), d(w1, x1)]];
         assert_eq!(got, want, "2x2, len {}", w0.len());
+        // SAFETY: as above.
+        let got = unsafe { dot_tile([w0, w1, w0], [x1, x0]) }.map(|r| r.map(f32::to_bits));
+        let want = [
+            [d(w0, x1), d(w0, x0)],
+            [d(w1, x1), d(w1, x0)],
+            [d(w0, x1), d(w0, x0)],
+        ];
+        assert_eq!(got, want, "3x2, len {}", w0.len());
         // SAFETY: as above.
         let got = unsafe { dot_tile([w0, w1, w1, w0], [x1]) }.map(|r| r.map(f32::to_bits));
         let want = [[d(w0, x1)], [d(w1, x1)], [d(w1, x1)], [d(w0, x1)]];

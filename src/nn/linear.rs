@@ -327,7 +327,10 @@ mod kernels {
             let n = x.len();
             let mut o = 0;
             while o + 4 <= y.len().min(b.len()) {
-                let wr: [&[W]; 4] = std::array::from_fn(|i| &w[(o + i) * n..][..n]);
+                let mut wr: [&[W]; 4] = [&[]; 4];
+                for (i, r) in wr.iter_mut().enumerate() {
+                    *r = &w[(o + i) * n..][..n];
+                }
                 // SAFETY: the caller promises AVX2.
                 let d = unsafe { dot_tile(wr, [x]) };
                 for (i, di) in d.iter().enumerate() {

@@ -17,10 +17,10 @@
 use super::dot::{LANES, Weight};
 use std::arch::x86_64::{
     __m128, __m128i, __m256, _mm_add_ps, _mm_add_ss, _mm_cvtss_f32, _mm_loadl_epi64,
-    _mm_loadu_si128, _mm_movehl_ps, _mm_movelh_ps, _mm_shuffle_ps, _mm_storeu_ps, _mm256_add_ps,
-    _mm256_castps256_ps128, _mm256_castsi256_ps, _mm256_cvtepi8_epi32, _mm256_cvtepi32_ps,
-    _mm256_cvtepu16_epi32, _mm256_extractf128_ps, _mm256_loadu_ps, _mm256_mul_ps, _mm256_set_ps,
-    _mm256_setzero_ps, _mm256_slli_epi32,
+    _mm_loadu_si128, _mm_movehl_ps, _mm_movelh_ps, _mm_setzero_ps, _mm_shuffle_ps, _mm_storeu_ps,
+    _mm256_add_ps, _mm256_castps256_ps128, _mm256_castsi256_ps, _mm256_cvtepi8_epi32,
+    _mm256_cvtepi32_ps, _mm256_cvtepu16_epi32, _mm256_extractf128_ps, _mm256_loadu_ps,
+    _mm256_mul_ps, _mm256_set_ps, _mm256_setzero_ps, _mm256_slli_epi32,
 };
 
 /// A stored weight type that AVX2 can load eight of and widen to f32, exactly as
@@ -147,19 +147,31 @@ pub(crate) unsafe fn dot_tile<W: Load8, const R: usize, const C: usize>(
     w: [&[W]; R],
     x: [&[f32]; C],
 ) -> [[f32; C]; R] {
-    let n = w
-        .iter()
-        .map(|r| r.len())
-        .chain(x.iter().map(|v| v.len()))
-        .min()
-        .unwrap_or(0);
+    // Plain loops over the small arrays, no closures: a closure would be compiled without
+    // AVX2 and called, not inlined.
+    let mut n = usize::MAX;
+    for r in &w {
+        n = n.min(r.len());
+    }
+    for v in &x {
+        n = n.min(v.len());
+    }
+    if R == 0 || C == 0 {
+        return [[0.0; C]; R];
+    }
     debug_assert!(
         w.iter().all(|r| r.len() == n) && x.iter().all(|v| v.len() == n),
         "dot_tile: lengths"
     );
     let full = n / LANES;
-    let wc: [&[[W; LANES]]; R] = std::array::from_fn(|i| &w[i][..n].as_chunks().0[..full]);
-    let xc: [&[[f32; LANES]]; C] = std::array::from_fn(|c| &x[c][..n].as_chunks().0[..full]);
+    let mut wc: [&[[W; LANES]]; R] = [&[]; R];
+    for i in 0..R {
+        wc[i] = &w[i][..n].as_chunks().0[..full];
+    }
+    let mut xc: [&[[f32; LANES]]; C] = [&[]; C];
+    for c in 0..C {
+        xc[c] = &x[c][..n].as_chunks().0[..full];
+    }
     // SAFETY (every intrinsic below): AVX2 is this function's precondition; the loads read
     // whole chunks borrowed above.
     unsafe {
@@ -167,7 +179,10 @@ pub(crate) unsafe fn dot_tile<W: Load8, const R: usize, const C: usize>(
         // a[i][c][half]: halves lanes 0-7 and 8-15 of pair (w[i], x[c]).
         let mut a = [[[z; 2]; C]; R];
         for k in 0..full {
-            let xv: [[__m256; 2]; C] = std::array::from_fn(|c| load16(&xc[c][k]));
+            let mut xv = [[z; 2]; C];
+            for c in 0..C {
+                xv[c] = load16(&xc[c][k]);
+            }
             for i in 0..R {
                 let wv = load16(&wc[i][k]);
                 for c in 0..C {
@@ -178,16 +193,31 @@ pub(crate) unsafe fn dot_tile<W: Load8, const R: usize, const C: usize>(
             }
         }
         let tail = full * LANES;
-        let v: [[__m128; C]; R] = std::array::from_fn(|i| {
-            std::array::from_fn(|c| reduce4(a[i][c][0], a[i][c][1], &w[i][tail..n], &x[c][tail..n]))
-        });
-        if R * C == 4 {
-            // The four pairs' last steps together.
-            let d = tree4(std::array::from_fn(|p| v[p / C][p % C]));
-            std::array::from_fn(|i| std::array::from_fn(|c| d[i * C + c]))
-        } else {
-            v.map(|r| r.map(|p| tree1(p)))
+        let mut v = [[_mm_setzero_ps(); C]; R];
+        for i in 0..R {
+            for c in 0..C {
+                v[i][c] = reduce4(a[i][c][0], a[i][c][1], &w[i][tail..n], &x[c][tail..n]);
+            }
         }
+        // The last two steps four pairs at a time, the rest one by one.
+        let mut out = [[0.0f32; C]; R];
+        let mut p = 0;
+        while p + 4 <= R * C {
+            let mut q = [_mm_setzero_ps(); 4];
+            for (k, qk) in q.iter_mut().enumerate() {
+                *qk = v[(p + k) / C][(p + k) % C];
+            }
+            let d = tree4(q);
+            for (k, dk) in d.into_iter().enumerate() {
+                out[(p + k) / C][(p + k) % C] = dk;
+            }
+            p += 4;
+        }
+        while p < R * C {
+            out[p / C][p % C] = tree1(v[p / C][p % C]);
+            p += 1;
+        }
+        out
     }
 }
 

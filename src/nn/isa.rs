@@ -4,7 +4,9 @@
 //! On x86-64 the [`Linear`](super::Linear) kernels also exist compiled for AVX2 and for
 //! AVX-512F, from the same source: the loops of [`dot`](super::dot) with their one fixed
 //! summation order, only wider registers (16 lanes = two 8-wide AVX2 or one 16-wide AVX-512
-//! register instead of four 4-wide SSE2 ones). Rust neither reassociates nor contracts
+//! register instead of four 4-wide SSE2 ones); on AVX2 the dot products run in register tiles
+//! written with intrinsics (`nn::tile`: several rows and inputs at once, each pair in that same
+//! order). Rust neither reassociates nor contracts
 //! floating-point operations (no FMA unless asked for), so every instruction set gives the same
 //! bits: a stream is bit-identical whichever the CPU picks, and the tests compare the kernels
 //! bit for bit.

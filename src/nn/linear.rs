@@ -154,12 +154,12 @@ impl Linear {
     ///
     /// Genuinely batched: per block of 8 batch rows (their inputs stay in L1) the loop runs
     /// over output rows outermost and over the block's rows inside it, so each weight row is
-    /// fetched from memory once per block and then re-read from L1 for every row. At batch 8 that measured 1.2x faster than one `forward` per row for a
-    /// 256x256 layer and 1.9x for a 1024x1024 one (weights beyond L2). Each row uses the same
-    /// [`dot`] as [`forward`](Self::forward), so row `r` of the result is bit-identical to
-    /// `forward(x[r])` — independent of `batch` and of the row's position in the batch. (A kernel
-    /// sharing each weight load between two batch rows was tried: at most 10 % faster, slower
-    /// for short rows, and its vectorisation was fragile.)
+    /// fetched from memory once per block and then re-read from L1 for every row. With AVX2,
+    /// two weight rows meet two batch rows at a time in registers (`nn::tile`: each chunk of
+    /// weights and inputs loaded once for four dot products). Each row gets the bits of the
+    /// same [`dot`](super::dot()) as [`forward`](Self::forward), so row `r` of the result is
+    /// bit-identical to `forward(x[r])`, independent of `batch` and of the row's position in
+    /// the batch. docs/performance.md measures it.
     pub fn forward_batch(&self, params: &[f32], x: &[f32], y: &mut [f32], batch: usize) {
         debug_assert_eq!(
             x.len(),
@@ -206,8 +206,8 @@ impl Linear {
 }
 
 /// The layer loops, written once (generic over the stored weight type) and compiled for each
-/// instruction set (`nn::isa`). (A four-rows-at-a-time AVX2 kernel with intrinsics was tried:
-/// faster on large layers alone, slower for the whole tick; docs/performance.md.)
+/// instruction set (`nn::isa`); on AVX2 the register tiles of `nn::tile` do the dot products
+/// (four rows of one input, two rows of two inputs).
 #[allow(unsafe_code)]
 mod kernels {
     use super::{Isa, Weight};

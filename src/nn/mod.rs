@@ -29,7 +29,7 @@
 //! * **No allocation** in any forward call: callers pass outputs and scratch
 //!   ([`Mlp::scratch_len`], [`GruCell::scratch_len`]). No threads, no locks; `unsafe` only to
 //!   call the AVX2 / AVX-512 builds of the [`Linear`] loops after checking the CPU
-//!   ([`isa`]).
+//!   ([`isa`]) and for the AVX2 intrinsics of the register tiles (`nn::tile`).
 //! * **Shapes are validated once** by the model loader (`fits_in` on each type, plus buffer
 //!   lengths); the kernels re-check them only with `debug_assert!`. With valid shapes nothing
 //!   panics.

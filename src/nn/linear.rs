@@ -206,8 +206,9 @@ impl Linear {
 }
 
 /// The layer loops, written once (generic over the stored weight type) and compiled for each
-/// instruction set (`nn::isa`); on AVX2 the register tiles of `nn::tile` do the dot products
-/// (four rows of one input, two rows of two inputs).
+/// instruction set (`nn::isa`); on AVX2 the batched loops run the register tile of `nn::tile`
+/// (two rows of two inputs). (The same tile of four rows and one input for the single-input
+/// loops, and an earlier four-row kernel, made the whole tick slower; docs/performance.md.)
 #[allow(unsafe_code)]
 mod kernels {
     use super::{Isa, Weight};
@@ -317,34 +318,14 @@ mod kernels {
         /// # Safety
         /// The CPU must support AVX2.
         #[target_feature(enable = "avx2")]
-        pub(in super::super) unsafe fn rows_avx2<W: Stored>(
+        pub(in super::super) unsafe fn rows_avx2<W: Weight>(
             w: &[W],
             s: &[f32],
             b: &[f32],
             x: &[f32],
             y: &mut [f32],
         ) {
-            let n = x.len();
-            let mut o = 0;
-            while o + 4 <= y.len().min(b.len()) {
-                let mut wr: [&[W]; 4] = [&[]; 4];
-                for (i, r) in wr.iter_mut().enumerate() {
-                    *r = &w[(o + i) * n..][..n];
-                }
-                // SAFETY: the caller promises AVX2.
-                let d = unsafe { dot_tile(wr, [x]) };
-                for (i, di) in d.iter().enumerate() {
-                    y[o + i] = super::scaled(s, o + i, di[0]) + b[o + i];
-                }
-                o += 4;
-            }
-            super::rows(
-                &w[o * n..],
-                s.get(o..).unwrap_or(&[]),
-                &b[o..],
-                x,
-                &mut y[o..],
-            )
+            super::rows(w, s, b, x, y)
         }
 
         /// # Safety
@@ -395,7 +376,7 @@ mod kernels {
     }
 
     /// [`rows`] compiled for `isa` when the CPU supports it, else the baseline's.
-    pub(super) fn rows_on<W: Stored>(
+    pub(super) fn rows_on<W: Weight>(
         isa: Isa,
         w: &[W],
         s: &[f32],

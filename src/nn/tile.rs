@@ -1,6 +1,6 @@
 //! Register tiles of the dense layers on AVX2 ([`dot_tile`]): the dot products of `R` weight
 //! rows with `C` inputs in one pass, written with `std::arch` intrinsics. The batched layers
-//! use 2 rows x 2 inputs, the single-input layers 4 rows x 1 (`nn::linear`).
+//! use 2 rows x 2 inputs (`nn::linear`).
 //!
 //! Each pair keeps the 16 lane accumulators of [`dot`](super::dot) (two 8-wide registers) and
 //! its order: products `w[k] * x[k]` added to lane `k % 16` chunk by chunk, the tail summed

@@ -168,9 +168,10 @@ fn crowds(models: &[(Dtype, Arc<dfn::Model>)]) -> f64 {
 }
 
 /// The game's margin on the tick cost when it counts the ticks that still fit: a tick in a
-/// frame's last small batch costs more than the median of a batch of 256 (and a tick's p99 is
-/// about twice its median).
-const CLOCK_MARGIN: f64 = 1.25;
+/// frame's last small batch costs more than the median of a batch of 256 (a lone character
+/// about 1.6 times as much with the AVX2 tile, docs/performance.md; and a tick's p99 is about
+/// twice its median).
+const CLOCK_MARGIN: f64 = 1.6;
 
 /// How [`frame_budget`] bounds a frame.
 #[derive(Clone, Copy, PartialEq)]

@@ -61,7 +61,7 @@ fn mac<W: Weight>(acc: &mut [f32; LANES], a: &[W; LANES], b: &[f32; LANES]) {
 
 /// Step 2 and 3 of the module-level order: sequential tail into lane 0, then the lane tree.
 #[inline(always)]
-pub(crate) fn finish<W: Weight>(mut acc: [f32; LANES], a_tail: &[W], b_tail: &[f32]) -> f32 {
+fn finish<W: Weight>(mut acc: [f32; LANES], a_tail: &[W], b_tail: &[f32]) -> f32 {
     let mut t = 0.0f32;
     for (x, y) in a_tail.iter().zip(b_tail) {
         t += x.widen() * y;

@@ -59,14 +59,21 @@ fn mac<W: Weight>(acc: &mut [f32; LANES], a: &[W; LANES], b: &[f32; LANES]) {
     }
 }
 
-/// Step 2 and 3 of the module-level order: sequential tail into lane 0, then the lane tree.
+/// Step 2 of the module-level order: the tail's products summed sequentially (the value
+/// added to lane 0).
 #[inline(always)]
-fn finish<W: Weight>(mut acc: [f32; LANES], a_tail: &[W], b_tail: &[f32]) -> f32 {
+pub(crate) fn tail_sum<W: Weight>(a_tail: &[W], b_tail: &[f32]) -> f32 {
     let mut t = 0.0f32;
     for (x, y) in a_tail.iter().zip(b_tail) {
         t += x.widen() * y;
     }
-    acc[0] += t;
+    t
+}
+
+/// Step 2 and 3 of the module-level order: sequential tail into lane 0, then the lane tree.
+#[inline(always)]
+fn finish<W: Weight>(mut acc: [f32; LANES], a_tail: &[W], b_tail: &[f32]) -> f32 {
+    acc[0] += tail_sum(a_tail, b_tail);
     let mut width = LANES;
     while width > 1 {
         width /= 2;

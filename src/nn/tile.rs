@@ -5,7 +5,8 @@
 //! Each pair keeps the 16 lane accumulators of [`dot`](super::dot) (two 8-wide registers) and
 //! its order: products `w[k] * x[k]` added to lane `k % 16` chunk by chunk, the tail summed
 //! sequentially into lane 0, then the tree `lane[i] += lane[i + w]`, `w = 8, 4, 2, 1`
-//! ([`reduce4`], [`tree4`]). A multiply and an add are each correctly rounded (no FMA), so
+//! ([`reduce4`]; [`tree4`] runs the last two steps of the four pairs together, so a tile has
+//! four pairs: 2 x 2 or 4 x 1). A multiply and an add are each correctly rounded (no FMA), so
 //! every result has the bits of `dot_weights` on that pair. What changes is the loads and the
 //! waiting: each chunk of a weight row is loaded (and widened) once for the `C` inputs, each
 //! chunk of an input once for the `R` rows, and the `2 R C` accumulators are independent, so
@@ -14,13 +15,13 @@
 
 #![allow(unsafe_code)]
 
-use super::dot::{LANES, Weight};
+use super::dot::{LANES, Weight, tail_sum};
 use std::arch::x86_64::{
-    __m128, __m128i, __m256, _mm_add_ps, _mm_add_ss, _mm_cvtss_f32, _mm_loadl_epi64,
-    _mm_loadu_si128, _mm_movehl_ps, _mm_movelh_ps, _mm_setzero_ps, _mm_shuffle_ps, _mm_storeu_ps,
-    _mm256_add_ps, _mm256_castps256_ps128, _mm256_castsi256_ps, _mm256_cvtepi8_epi32,
-    _mm256_cvtepi32_ps, _mm256_cvtepu16_epi32, _mm256_extractf128_ps, _mm256_loadu_ps,
-    _mm256_mul_ps, _mm256_set_ps, _mm256_setzero_ps, _mm256_slli_epi32,
+    __m128, __m128i, __m256, _mm_add_ps, _mm_loadl_epi64, _mm_loadu_si128, _mm_movehl_ps,
+    _mm_movelh_ps, _mm_setzero_ps, _mm_shuffle_ps, _mm_storeu_ps, _mm256_add_ps,
+    _mm256_castps256_ps128, _mm256_castsi256_ps, _mm256_cvtepi8_epi32, _mm256_cvtepi32_ps,
+    _mm256_cvtepu16_epi32, _mm256_extractf128_ps, _mm256_loadu_ps, _mm256_mul_ps, _mm256_set_ps,
+    _mm256_setzero_ps, _mm256_slli_epi32,
 };
 
 /// A stored weight type that AVX2 can load eight of and widen to f32, exactly as
@@ -91,10 +92,7 @@ unsafe fn load16<W: Load8>(c: &[W; LANES]) -> [__m256; 2] {
 #[inline]
 #[target_feature(enable = "avx2")]
 unsafe fn reduce4<W: Weight>(lo: __m256, hi: __m256, w_tail: &[W], x_tail: &[f32]) -> __m128 {
-    let mut t = 0.0f32;
-    for (w, x) in w_tail.iter().zip(x_tail) {
-        t += w.widen() * x;
-    }
+    let t = tail_sum(w_tail, x_tail);
     let lo = _mm256_add_ps(
         lo,
         _mm256_set_ps(-0.0, -0.0, -0.0, -0.0, -0.0, -0.0, -0.0, t),
@@ -123,19 +121,8 @@ unsafe fn tree4(v: [__m128; 4]) -> [f32; 4] {
     out
 }
 
-/// [`tree4`] of one pair: lane 0 of the result.
-///
-/// # Safety
-/// The CPU must support AVX2.
-#[inline]
-#[target_feature(enable = "avx2")]
-unsafe fn tree1(v: __m128) -> f32 {
-    let v2 = _mm_add_ps(v, _mm_movehl_ps(v, v));
-    _mm_cvtss_f32(_mm_add_ss(v2, _mm_shuffle_ps::<1>(v2, v2)))
-}
-
-/// `out[i][c] = w[i]·x[c]` for `R` weight rows and `C` inputs, each with the bits of
-/// `dot_weights` of that pair. All slices have the length of `w[0]` (checked with
+/// `out[i][c] = w[i]·x[c]` for `R` weight rows and `C` inputs, four pairs in all (`R * C ==
+/// 4`, checked at compile time), each with the bits of `dot_weights` of that pair. All slices have the length of `w[0]` (checked with
 /// `debug_assert!`; in release builds longer slices' extra elements are ignored, shorter ones
 /// end the products early, as `zip`).
 ///
@@ -147,6 +134,7 @@ pub(crate) unsafe fn dot_tile<W: Load8, const R: usize, const C: usize>(
     w: [&[W]; R],
     x: [&[f32]; C],
 ) -> [[f32; C]; R] {
+    const { assert!(R * C == 4, "dot_tile: four pairs") };
     // Plain loops over the small arrays, no closures: a closure would be compiled without
     // AVX2 and called, not inlined.
     let mut n = usize::MAX;
@@ -155,9 +143,6 @@ pub(crate) unsafe fn dot_tile<W: Load8, const R: usize, const C: usize>(
     }
     for v in &x {
         n = n.min(v.len());
-    }
-    if R == 0 || C == 0 {
-        return [[0.0; C]; R];
     }
     debug_assert!(
         w.iter().all(|r| r.len() == n) && x.iter().all(|v| v.len() == n),
@@ -199,23 +184,15 @@ pub(crate) unsafe fn dot_tile<W: Load8, const R: usize, const C: usize>(
                 v[i][c] = reduce4(a[i][c][0], a[i][c][1], &w[i][tail..n], &x[c][tail..n]);
             }
         }
-        // The last two steps four pairs at a time, the rest one by one.
-        let mut out = [[0.0f32; C]; R];
-        let mut p = 0;
-        while p + 4 <= R * C {
-            let mut q = [_mm_setzero_ps(); 4];
-            for (k, qk) in q.iter_mut().enumerate() {
-                *qk = v[(p + k) / C][(p + k) % C];
-            }
-            let d = tree4(q);
-            for (k, dk) in d.into_iter().enumerate() {
-                out[(p + k) / C][(p + k) % C] = dk;
-            }
-            p += 4;
+        // The last two steps of the four pairs together.
+        let mut q = [_mm_setzero_ps(); 4];
+        for (p, qp) in q.iter_mut().enumerate() {
+            *qp = v[p / C][p % C];
         }
-        while p < R * C {
-            out[p / C][p % C] = tree1(v[p / C][p % C]);
-            p += 1;
+        let d = tree4(q);
+        let mut out = [[0.0f32; C]; R];
+        for (p, dp) in d.into_iter().enumerate() {
+            out[p / C][p % C] = dp;
         }
         out
     }
@@ -260,14 +237,6 @@ mod tests {
         let got = unsafe { dot_tile([w0, w1], [x0, x1]) }.map(|r| r.map(f32::to_bits));
         let want = [[d(w0, x0), d(w0, x1)], [d(w1, x0), d(w1, x1)]];
         assert_eq!(got, want, "2x2, len {}", w0.len());
-        // SAFETY: as above.
-        let got = unsafe { dot_tile([w0, w1, w0], [x1, x0]) }.map(|r| r.map(f32::to_bits));
-        let want = [
-            [d(w0, x1), d(w0, x0)],
-            [d(w1, x1), d(w1, x0)],
-            [d(w0, x1), d(w0, x0)],
-        ];
-        assert_eq!(got, want, "3x2, len {}", w0.len());
         // SAFETY: as above.
         let got = unsafe { dot_tile([w0, w1, w1, w0], [x1]) }.map(|r| r.map(f32::to_bits));
         let want = [[d(w0, x1)], [d(w1, x1)], [d(w1, x1)], [d(w0, x1)]];

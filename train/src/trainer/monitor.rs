@@ -61,12 +61,7 @@ fn data_speeds(p: &Prepared, class: &str, rate: f64) -> (f64, f64) {
     let j = p.data.skeleton.len();
     let fd = 3 * j + 4;
     let (mut sum, mut n, mut max) = (0.0f64, 0usize, 0.0f64);
-    for c in p
-        .data
-        .clips
-        .iter()
-        .filter(|c| !c.held_out && c.class == class)
-    {
+    for c in p.data.training_clips().filter(|c| c.class == class) {
         let rel: Vec<&[f32]> = c.features.chunks_exact(fd).map(|x| &x[..3 * j]).collect();
         for w in rel.windows(2) {
             sum += mean_joint_speed(w[0], w[1], rate);

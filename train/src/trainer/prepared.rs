@@ -107,9 +107,8 @@ impl Prepared {
             .into_iter()
             .filter_map(|class| {
                 self.data
-                    .clips
-                    .iter()
-                    .filter(|k| !k.held_out && k.class == class)
+                    .training_clips()
+                    .filter(|k| k.class == class)
                     .max_by_key(|k| k.frames())
                     .map(|clip| (class, clip))
             })
@@ -177,13 +176,20 @@ fn time_scaled(data: &Dataset, augment: &AugmentConfig) -> Vec<Clip> {
             }
             let (features, quats, world) = clip_features(&data.skeleton, &rotations, &hips);
             out.push(Clip {
+                family: c.family.clone(),
+                class: c.class.clone(),
                 name: format!("{}@{k}", c.name),
+                subject: c.subject.clone(),
                 rotations,
                 hips,
                 features,
                 quats,
                 world,
-                ..c.clone()
+                trimmed: c.trimmed,
+                held_out: false,
+                source_hip_height: c.source_hip_height,
+                root_scale: c.root_scale,
+                ground_shift: c.ground_shift,
             });
         }
     }

@@ -104,6 +104,26 @@ pub struct SelectConfig {
     /// work directory, so that other scores can be tried on them without training again.
     #[serde(default)]
     pub keep: bool,
+    /// With `keep`: after the stage, this many of the best-scored kept checkpoints (over every
+    /// candidate) are evaluated once more at `dfn eval`'s full sizes under the seed set
+    /// [`FINAL_SEED_OFFSET`], and the one that meets the most targets (ties: the higher
+    /// weighted credit) is exported (docs/training.md, "Selection"). 0: the best score is.
+    #[serde(default)]
+    pub finalists: usize,
+}
+
+impl SelectConfig {
+    /// Refuse finalists without kept checkpoints to take them from.
+    pub fn validate(&self) -> Result<(), String> {
+        if self.finalists > 0 && !self.keep {
+            return Err(format!(
+                "dynamics.select.finalists: {} needs keep: true (the finalists are the kept \
+                 checkpoints' files)",
+                self.finalists
+            ));
+        }
+        Ok(())
+    }
 }
 
 fn quick_sizes() -> EvalSizes {
@@ -132,6 +152,10 @@ impl Favour {
 
 /// The first `dfn eval --seed-offset` of the selection's evaluations.
 pub const SELECT_SEED_OFFSET: u64 = 1000;
+
+/// The `dfn eval --seed-offset` of the finalists' evaluations ([`SelectConfig::finalists`]):
+/// apart from the selection's sets and from the sets `dfn eval` reports by default.
+pub const FINAL_SEED_OFFSET: u64 = 2000;
 
 /// Sizes of the latent variables and the GRU.
 #[derive(Clone, Debug, Serialize, Deserialize)]

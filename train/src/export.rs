@@ -178,3 +178,30 @@ pub fn export(
     dfn::Model::load(out).map_err(|e| e.to_string())?;
     Ok(())
 }
+
+/// Write the kept checkpoint's model file `kept` (its tensors and seed states, made by
+/// [`seeded_bytes`] during selection) to `out` with the provenance of this run: `command`,
+/// `wall_s` and `note` appended to the notes. Checks that it loads.
+#[allow(clippy::too_many_arguments)]
+pub fn export_kept(
+    c: &TrainConfig,
+    p: &Prepared,
+    control: Option<&ControlSpec>,
+    kept: &Path,
+    command: &str,
+    wall_s: f64,
+    note: &str,
+    out: &Path,
+) -> Result<(), String> {
+    let f = dfn::model::ModelFile::load(kept).map_err(|e| format!("{}: {e}", kept.display()))?;
+    let mut man = f.manifest.clone();
+    man.provenance = manifest(c, p, control, command, wall_s).provenance;
+    man.provenance.notes.push_str(note);
+    let bytes = f.to_bytes_with(&man);
+    if let Some(dir) = out.parent() {
+        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    }
+    std::fs::write(out, &bytes).map_err(|e| format!("{}: {e}", out.display()))?;
+    dfn::Model::load(out).map_err(|e| e.to_string())?;
+    Ok(())
+}

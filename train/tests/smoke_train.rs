@@ -114,26 +114,10 @@ fn fine_tune_keeps_frozen_stages(
 /// Selection: two candidates side by side, scored at steps 20 and 30 by one quick evaluation
 /// each; the model carries the dynamics of the best-scored checkpoint, a resumed run exports
 /// the same, and a second run from scratch gives the same tensors (the threads' timing does
-/// not enter).
+/// not enter). Then the same run resumed with two finalists exports the kept file of the
+/// finalist that met the most targets.
 fn selection_exports_the_best_scored_candidate(base: &TrainConfig, work: &std::path::Path) {
-    let run = |dir: &std::path::Path, resume: bool| {
-        let mut c = base.clone();
-        c.work_dir = dir.display().to_string();
-        c.out = dir.join("select.dfn").display().to_string();
-        c.dynamics.select = Some(dfn_train::config::SelectConfig {
-            candidates: 2,
-            from_step: 20,
-            evaluations: 1,
-            favour: Some(dfn_train::config::Favour {
-                figures: vec!["walk: ".into()],
-                weight: 3.0,
-            }),
-            sizes: dfn_train::eval::EvalSizes::Quick,
-            keep: true,
-        });
-        let out = dfn_train::trainer::train(&c, "selection test", resume).unwrap();
-        dfn::model::ModelFile::load(&out).unwrap()
-    };
+    let run = |dir: &std::path::Path, resume: bool| run_selection(base, dir, resume, 0);
     let dir = work.join("select");
     let model = run(&dir, false);
     let best = |name: &str| {
@@ -186,4 +170,55 @@ fn selection_exports_the_best_scored_candidate(base: &TrainConfig, work: &std::p
         same_tensors(&model, &run(&work.join("select-again"), false)),
         "a second run from scratch differs"
     );
+    // Two finalists of the four kept checkpoints, evaluated at full size.
+    let finalist = run_selection(base, &dir, true, 2);
+    let tsv = std::fs::read_to_string(dir.join("select/final/finalists.tsv")).unwrap();
+    let rows: Vec<Vec<&str>> = tsv
+        .lines()
+        .skip(1)
+        .map(|l| l.split('\t').collect())
+        .collect();
+    assert_eq!(rows.len(), 2, "{tsv}");
+    let won = rows
+        .iter()
+        .find(|r| r[5] == "true")
+        .expect("an exported finalist");
+    let most = rows.iter().map(|r| r[3].parse::<usize>().unwrap()).max();
+    assert_eq!(won[3].parse::<usize>().ok(), most, "{tsv}");
+    let kept = dir
+        .join("select")
+        .join(won[0])
+        .join(format!("step{}.dfn", won[1]));
+    let kept = dfn::model::ModelFile::load(&kept).unwrap();
+    assert!(same_tensors(&finalist, &kept), "not the finalist's tensors");
+    let prov = &finalist.manifest.provenance;
+    assert_eq!(prov.command, "selection test");
+    assert!(prov.notes.contains("the finalist"), "{}", prov.notes);
+}
+
+/// The selection run of [`selection_exports_the_best_scored_candidate`] in `dir`, with
+/// `finalists`.
+fn run_selection(
+    base: &TrainConfig,
+    dir: &std::path::Path,
+    resume: bool,
+    finalists: usize,
+) -> dfn::model::ModelFile {
+    let mut c = base.clone();
+    c.work_dir = dir.display().to_string();
+    c.out = dir.join("select.dfn").display().to_string();
+    c.dynamics.select = Some(dfn_train::config::SelectConfig {
+        candidates: 2,
+        from_step: 20,
+        evaluations: 1,
+        favour: Some(dfn_train::config::Favour {
+            figures: vec!["walk: ".into()],
+            weight: 3.0,
+        }),
+        sizes: dfn_train::eval::EvalSizes::Quick,
+        keep: true,
+        finalists,
+    });
+    let out = dfn_train::trainer::train(&c, "selection test", resume).unwrap();
+    dfn::model::ModelFile::load(&out).unwrap()
 }

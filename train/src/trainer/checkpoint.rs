@@ -27,6 +27,11 @@ impl Run {
         self.dir.join(format!("{stage}.ckpt"))
     }
 
+    /// Whether a run with `resume` continues `stage` (a checkpoint of it is in the work dir).
+    pub(super) fn continues(&self, stage: &str, resume: bool) -> bool {
+        resume && self.ckpt(stage).exists()
+    }
+
     /// With `resume` and a checkpoint of `stage` in the work dir: load it with `load` and say
     /// where the stage stands. `None` (nothing loaded) otherwise.
     pub(super) fn resume(

@@ -57,7 +57,7 @@ fn dynamics_stage(
     rng: &mut Pcg32,
     monitor: &(dyn Fn(&str, usize, &Tensors) + Sync),
     with_dynamics: &(dyn Fn(&Tensors) -> Tensors + Sync),
-) -> Result<Tensors, String> {
+) -> Result<Chosen, String> {
     let c = cx.c;
     let spec = cx.control.map(|k| &k.spec);
     let Some(sel) = &c.dynamics.select else {
@@ -66,7 +66,8 @@ fn dynamics_stage(
             score: None,
         };
         let model = dynamics::new_model(cx);
-        return Ok(dynamics::stage(cx, "dyn", model, z_all, m_all, rng, &watch)?.0);
+        let t = dynamics::stage(cx, "dyn", model, z_all, m_all, rng, &watch)?.0;
+        return Ok(Chosen::Tensors(t));
     };
     let n = sel.candidates.max(1);
     // Weights drawn in candidate order on this thread (burn draws a parameter's initial value
@@ -89,6 +90,14 @@ fn dynamics_stage(
             _ => format!("dyn{k}"),
         })
         .collect();
+    // A candidate that starts afresh drops the kept files of an earlier run in this work dir,
+    // which the finalists would otherwise take.
+    for name in &names {
+        let dir = cx.run.dir.join("select").join(name);
+        if !cx.run.continues(name, cx.resume) && dir.exists() {
+            std::fs::remove_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        }
+    }
     let stats = select::data_stats(cx.p)?;
     let score_of = |name: &str| {
         let dir = cx.run.dir.join("select").join(name);
@@ -146,9 +155,28 @@ fn dynamics_stage(
         tensors.push(t);
         scores.push(s);
     }
+    if sel.finalists > 0 {
+        let root = cx.run.dir.join("select");
+        let kept = select::kept(&root, &names);
+        let (finals, best) = select::finalists(cx.p, &stats, sel, &kept, &root, n)?;
+        let f = &finals[best];
+        eprintln!(
+            "[select] exporting finalist {} step {}",
+            f.kept.candidate, f.kept.scored.step
+        );
+        return Ok(Chosen::Kept(f.clone()));
+    }
     let k = select::best_candidate(&scores).unwrap_or(0);
     eprintln!("[select] exporting candidate {k}");
-    Ok(tensors.swap_remove(k))
+    Ok(Chosen::Tensors(tensors.swap_remove(k)))
+}
+
+/// What the dynamics stage gives the export.
+enum Chosen {
+    /// The dynamics networks' tensors.
+    Tensors(Tensors),
+    /// A kept checkpoint's model file, chosen by the finalists' evaluations.
+    Kept(select::Final),
 }
 
 /// Train all stages (resuming from checkpoints in the work dir when `resume`) and export.
@@ -166,6 +194,9 @@ pub fn train(c: &TrainConfig, command: &str, resume: bool) -> Result<PathBuf, St
     };
     if let Some(a) = &c.augment {
         a.validate()?;
+    }
+    if let Some(sel) = &c.dynamics.select {
+        sel.validate()?;
     }
     let data_dir = data::data_dir();
     let t0 = Instant::now();
@@ -272,20 +303,29 @@ pub fn train(c: &TrainConfig, command: &str, resume: bool) -> Result<PathBuf, St
         &monitor,
         &with_dynamics,
     )?;
-    let mut all = ae_t.clone();
-    all.extend(tr_t.into_iter().filter(|t| t.0.starts_with("traj_enc.")));
-    all.extend(dy_t);
     let out = PathBuf::from(&c.out);
     let wall = t_all.elapsed().as_secs_f64();
-    export::export(
-        c,
-        &p,
-        ctl.as_ref().map(|k| &k.spec),
-        &all,
-        command,
-        wall,
-        &out,
-    )?;
+    match dy_t {
+        Chosen::Tensors(dy_t) => {
+            let mut all = ae_t.clone();
+            all.extend(tr_t.into_iter().filter(|t| t.0.starts_with("traj_enc.")));
+            all.extend(dy_t);
+            export::export(c, &p, spec, &all, command, wall, &out)?;
+        }
+        Chosen::Kept(f) => {
+            let note = format!(
+                "; the finalist {} step {} (selection score {:.2}; {} targets met, credit {:.2}, \
+                 at seed offset {})",
+                f.kept.candidate,
+                f.kept.scored.step,
+                f.kept.scored.score,
+                f.passed,
+                f.credit,
+                crate::config::FINAL_SEED_OFFSET
+            );
+            export::export_kept(c, &p, spec, &f.kept.path, command, wall, &note, &out)?;
+        }
+    }
     eprintln!("exported {} after {:.1} min", out.display(), wall / 60.0);
     Ok(out)
 }

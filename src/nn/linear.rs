@@ -250,18 +250,22 @@ mod kernels {
 
     /// Four dot products at once, `[[w0·x0, w0·x1], [w1·x0, w1·x1]]`.
     type Tile<W> = fn(&[W], &[W], &[f32], &[f32]) -> [[f32; 2]; 2];
+    /// The single-input layer ([`rows`]), beside a [`Tile`].
+    type One<W> = fn(&[W], &[f32], &[f32], &[f32], &mut [f32]);
 
     /// No tile, for [`rows_batch`].
     #[inline(always)]
-    fn no_tile<W>() -> Option<Tile<W>> {
+    fn no_tile<W>() -> Option<(Tile<W>, One<W>)> {
         None
     }
 
     /// `y[r][o] = s[o] * dot(W[o], x[r]) + b[o]` for `batch` rows (as [`rows`]): per block of
     /// [`BLOCK`] rows, the weight rows are fetched once for the block. With a `tile`, two
-    /// weight rows meet two inputs at a time (a block's odd row and the layer's odd weight
-    /// row take single dots); without, each weight row meets the block's rows one by one.
-    /// Every result has the bits of [`rows`].
+    /// weight rows meet two inputs at a time, and a block's odd input row is one call of
+    /// `tile.1`, the single-input layer (inlined here, LLVM compiled the odd row's dots into
+    /// scalar loads and shuffles: a batch of 3 cost more per character than a lone tick);
+    /// without, each weight row meets the block's rows one by one. Every result has the bits
+    /// of [`rows`].
     #[inline(always)]
     pub(super) fn rows_batch<W: Weight>(
         w: &[W],
@@ -270,32 +274,32 @@ mod kernels {
         x: &[f32],
         y: &mut [f32],
         batch: usize,
-        tile: Option<impl Fn(&[W], &[W], &[f32], &[f32]) -> [[f32; 2]; 2]>,
+        tile: Option<(
+            impl Fn(&[W], &[W], &[f32], &[f32]) -> [[f32; 2]; 2],
+            impl Fn(&[W], &[f32], &[f32], &[f32], &mut [f32]),
+        )>,
     ) {
         let (n, m) = (x.len() / batch.max(1), b.len());
         let put = |y: &mut [f32], r: usize, o: usize, d: f32| {
             y[r * m + o] = scaled(s, o, d) + b[o];
         };
         for r0 in (0..batch).step_by(BLOCK) {
-            let r1 = (r0 + BLOCK).min(batch);
+            let mut r1 = (r0 + BLOCK).min(batch);
             let mut o = 0;
-            if let Some(tile) = &tile {
+            if let Some((tile, one)) = &tile {
+                if (r1 - r0) % 2 == 1 {
+                    r1 -= 1;
+                    one(w, s, b, &x[r1 * n..][..n], &mut y[r1 * m..][..m]);
+                }
                 while o + 2 <= m {
                     let (w0, w1) = (&w[o * n..][..n], &w[(o + 1) * n..][..n]);
-                    let mut r = r0;
-                    while r + 2 <= r1 {
+                    for r in (r0..r1).step_by(2) {
                         let (x0, x1) = (&x[r * n..][..n], &x[(r + 1) * n..][..n]);
                         let [[a, b], [c, d]] = tile(w0, w1, x0, x1);
                         put(y, r, o, a);
                         put(y, r + 1, o, b);
                         put(y, r, o + 1, c);
                         put(y, r + 1, o + 1, d);
-                        r += 2;
-                    }
-                    if r < r1 {
-                        let xr = &x[r * n..][..n];
-                        put(y, r, o, dot_weights(w0, xr));
-                        put(y, r, o + 1, dot_weights(w1, xr));
                     }
                     o += 2;
                 }
@@ -315,9 +319,13 @@ mod kernels {
         use super::{Stored, Weight};
         use crate::nn::tile::dot_tile;
 
+        /// Not inlined: inlined into [`rows_batch_avx2`] (its odd input row), LLVM compiled
+        /// its dots into scalar loads and shuffles.
+        ///
         /// # Safety
         /// The CPU must support AVX2.
         #[target_feature(enable = "avx2")]
+        #[inline(never)]
         pub(in super::super) unsafe fn rows_avx2<W: Weight>(
             w: &[W],
             s: &[f32],
@@ -344,7 +352,11 @@ mod kernels {
                 // promises AVX2.
                 unsafe { dot_tile([w0, w1], [x0, x1]) }
             };
-            super::rows_batch(w, s, b, x, y, batch, Some(tile))
+            let one = |w: &[W], s: &[f32], b: &[f32], x: &[f32], y: &mut [f32]| {
+                // SAFETY: as above.
+                unsafe { rows_avx2(w, s, b, x, y) }
+            };
+            super::rows_batch(w, s, b, x, y, batch, Some((tile, one)))
         }
 
         /// # Safety

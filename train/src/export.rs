@@ -170,11 +170,15 @@ pub fn export(
     wall_s: f64,
     out: &Path,
 ) -> Result<(), String> {
-    let bytes = seeded_bytes(c, p, control, t, command, wall_s)?;
+    write_model(&seeded_bytes(c, p, control, t, command, wall_s)?, out)
+}
+
+/// Write a model file's `bytes` to `out` (its directory made) and check that it loads.
+fn write_model(bytes: &[u8], out: &Path) -> Result<(), String> {
     if let Some(dir) = out.parent() {
         std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     }
-    std::fs::write(out, &bytes).map_err(|e| format!("{}: {e}", out.display()))?;
+    std::fs::write(out, bytes).map_err(|e| format!("{}: {e}", out.display()))?;
     dfn::Model::load(out).map_err(|e| e.to_string())?;
     Ok(())
 }
@@ -197,11 +201,5 @@ pub fn export_kept(
     let mut man = f.manifest.clone();
     man.provenance = manifest(c, p, control, command, wall_s).provenance;
     man.provenance.notes.push_str(note);
-    let bytes = f.to_bytes_with(&man);
-    if let Some(dir) = out.parent() {
-        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-    }
-    std::fs::write(out, &bytes).map_err(|e| format!("{}: {e}", out.display()))?;
-    dfn::Model::load(out).map_err(|e| e.to_string())?;
-    Ok(())
+    write_model(&f.to_bytes_with(&man), out)
 }

@@ -51,11 +51,11 @@ pub fn score(
     dir: &Path,
 ) -> Result<f64, String> {
     let bytes = export::seeded_bytes(c, p, control, t, "selection", 0.0)?;
+    let kept = dir.join(format!("step{step}.dfn"));
     if sel.keep {
-        let path = dir.join(format!("step{step}.dfn"));
         std::fs::create_dir_all(dir)
-            .and_then(|()| std::fs::write(&path, &bytes))
-            .map_err(|e| format!("{}: {e}", path.display()))?;
+            .and_then(|()| std::fs::write(&kept, &bytes))
+            .map_err(|e| format!("{}: {e}", kept.display()))?;
     }
     let model = Arc::new(dfn::Model::from_bytes(&bytes).map_err(|e| e.to_string())?);
     let data_dir = crate::data::data_dir();
@@ -80,7 +80,7 @@ pub fn score(
     }
     let score = total / n as f64;
     if sel.keep {
-        let path = dir.join(format!("step{step}.score"));
+        let path = kept.with_extension("score");
         std::fs::write(&path, format!("{score}\n"))
             .map_err(|e| format!("{}: {e}", path.display()))?;
     }

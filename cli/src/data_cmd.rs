@@ -46,6 +46,9 @@ fn check(out_dir: PathBuf) -> Result<(), String> {
         ds.clips.len(),
         t.elapsed().as_secs_f64()
     );
+    for o in &ds.off_floor {
+        println!("{o}");
+    }
     let (classes, families) = datacheck::summarize(&ds);
     print!("{}", datacheck::table(&classes, &families));
     for p in datacheck::render(&ds, &out_dir)? {

@@ -74,15 +74,24 @@ pub fn tpose_lead(world: &[[f32; 3]], j: usize) -> usize {
 
 /// 5th percentile over frames of the lowest joint's height.
 pub fn lowest_joint_p5(world: &[[f32; 3]], j: usize) -> f32 {
+    let low = lowest_joint_sorted(world, j);
+    low.get(low.len() / 20).copied().unwrap_or(0.0)
+}
+
+/// Median over frames of the lowest joint's height (0 for no frames).
+pub fn lowest_joint_median(world: &[[f32; 3]], j: usize) -> f32 {
+    let low = lowest_joint_sorted(world, j);
+    low.get(low.len() / 2).copied().unwrap_or(0.0)
+}
+
+/// The lowest joint's height of every frame, sorted.
+fn lowest_joint_sorted(world: &[[f32; 3]], j: usize) -> Vec<f32> {
     let mut low: Vec<f32> = world
         .chunks_exact(j)
         .map(|f| f.iter().map(|p| p[1]).fold(f32::INFINITY, f32::min))
         .collect();
-    if low.is_empty() {
-        return 0.0;
-    }
     low.sort_by(f32::total_cmp);
-    low[low.len() / 20]
+    low
 }
 
 /// Leading frames (at most 10) whose step to the next frame moves some joint faster than

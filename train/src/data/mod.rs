@@ -18,7 +18,8 @@ pub mod stats;
 
 pub use family::{Discovery, Ground, JointMap, Rest, RootPosition, RootScale, discover, maps_dir};
 pub use frames::{
-    clip_features, leading_jumps, lowest_joint_p5, resample, tpose_lead, world_positions,
+    clip_features, leading_jumps, lowest_joint_median, lowest_joint_p5, resample, tpose_lead,
+    world_positions,
 };
 pub use index::{IndexEntry, read_index};
 pub use rest::{MotionRest, RestFit, motion_rest};
@@ -119,6 +120,45 @@ pub struct Dataset {
     pub unmapped: Vec<String>,
     /// The motion-derived rest poses ([`Rest::Motion`] families), one per calibration group.
     pub rests: Vec<RestGroup>,
+    /// Clips left out because the performer is off the floor ([`OFF_FLOOR`]).
+    pub off_floor: Vec<OffFloor>,
+}
+
+/// How far above the floor ([`GROUND_HEIGHT`]) a clip's lowest joint may be at the median
+/// frame (metres). A clip above it is left out of the dataset: its performer walks on
+/// something that is not the flat floor (stairs, blocks, uneven terrain, a treadmill) or its
+/// floor is mis-calibrated, and the model would learn to float above a game's flat ground.
+/// Flight phases of runs and jumps are short, so they leave the median on the floor.
+pub const OFF_FLOOR: f32 = 0.10;
+
+/// A clip left out of the dataset because its performer is off the floor.
+#[derive(Clone, Debug)]
+pub struct OffFloor {
+    /// Family.
+    pub family: String,
+    /// Class label.
+    pub class: String,
+    /// Clip name.
+    pub name: String,
+    /// Frames at the model rate.
+    pub frames: usize,
+    /// Median over frames of the lowest joint's height (metres, after the ground handling).
+    pub lowest_median: f32,
+}
+
+impl std::fmt::Display for OffFloor {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{}/{} ({}, {:.2} min) left out: off the floor (its lowest joint is {:.3} m above \
+             the floor at the median frame, more than {OFF_FLOOR} m)",
+            self.family,
+            self.name,
+            self.class,
+            self.frames as f64 / RATE_HZ / 60.0,
+            self.lowest_median - GROUND_HEIGHT,
+        )
+    }
 }
 
 impl Dataset {
@@ -164,6 +204,27 @@ impl Default for DataOptions {
             max_clips: 0,
         }
     }
+}
+
+/// Remove the clips whose performer is off the floor ([`OFF_FLOOR`]; `j` joints per frame of
+/// `Clip::world`) and say which.
+fn leave_out_off_floor(clips: &mut Vec<Clip>, j: usize) -> Vec<OffFloor> {
+    let mut out = Vec::new();
+    clips.retain(|c| {
+        let low = lowest_joint_median(&c.world, j);
+        let on = low <= GROUND_HEIGHT + OFF_FLOOR;
+        if !on {
+            out.push(OffFloor {
+                family: c.family.clone(),
+                class: c.class.clone(),
+                name: c.name.clone(),
+                frames: c.frames(),
+                lowest_median: low,
+            });
+        }
+        on
+    });
+    out
 }
 
 /// Retarget one BVH file of a family on its own (e.g. a priming prefix that is not in the
@@ -295,6 +356,7 @@ pub fn load(dir: &Path, opt: &DataOptions) -> Result<Dataset, String> {
         c.quats = quats;
         c.world = world;
     }
+    let off_floor = leave_out_off_floor(&mut clips, j);
     split::hold_out(&mut clips, opt.hold_out_every, |c| maps[&c.family].group());
     let (mean, std) = stats(&clips, 3 * j + 4);
     Ok(Dataset {
@@ -305,6 +367,7 @@ pub fn load(dir: &Path, opt: &DataOptions) -> Result<Dataset, String> {
         maps,
         unmapped,
         rests,
+        off_floor,
     })
 }
 
@@ -326,5 +389,60 @@ mod tests {
         let hips = vec![[0.0, 0.95, 0.0]; 10];
         let w = world_positions(&s, &rot, &hips);
         assert_eq!(tpose_lead(&w, j), 4);
+    }
+
+    /// A clip standing at `lift` m above the floor for `up` of its 20 frames.
+    fn standing(name: &str, up: usize, lift: f32) -> Clip {
+        let s = canonical_skeleton();
+        let j = s.len();
+        let rot = vec![[0.0, 0.0, 0.0, 1.0]; 20 * j];
+        let floor = world_positions(&s, &rot[..j], &[[0.0, 0.0, 0.0]]);
+        let low = floor.iter().map(|p| p[1]).fold(f32::INFINITY, f32::min);
+        let hips: Vec<[f32; 3]> = (0..20)
+            .map(|f| {
+                [
+                    0.0,
+                    GROUND_HEIGHT - low + if f < up { lift } else { 0.0 },
+                    0.0,
+                ]
+            })
+            .collect();
+        Clip {
+            family: "f".into(),
+            class: "walk".into(),
+            name: name.into(),
+            subject: String::new(),
+            world: world_positions(&s, &rot, &hips),
+            rotations: rot,
+            hips,
+            features: vec![],
+            quats: vec![],
+            trimmed: 0,
+            held_out: false,
+            source_hip_height: 0.95,
+            root_scale: 1.0,
+            ground_shift: 0.0,
+        }
+    }
+
+    #[test]
+    fn clips_off_the_floor_are_left_out() {
+        let j = canonical_skeleton().len();
+        let mut clips = vec![
+            standing("flat", 0, 0.0),
+            // Jumps: a third of the frames in the air.
+            standing("jumps", 6, 0.4),
+            // On a block most of the time.
+            standing("block", 12, 0.25),
+            // Just under the limit all the time.
+            standing("low", 20, OFF_FLOOR - 0.01),
+        ];
+        let out = leave_out_off_floor(&mut clips, j);
+        let kept: Vec<&str> = clips.iter().map(|c| c.name.as_str()).collect();
+        assert_eq!(kept, ["flat", "jumps", "low"]);
+        assert_eq!(out.len(), 1);
+        assert_eq!(out[0].name, "block");
+        assert!((out[0].lowest_median - GROUND_HEIGHT - 0.25).abs() < 1e-4);
+        assert!(out[0].to_string().contains("f/block (walk"), "{}", out[0]);
     }
 }

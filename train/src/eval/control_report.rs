@@ -1,6 +1,7 @@
 //! The `control` section of `eval.json` ([`ControlReport`], present for a model with control)
 //! and its rows of the PASS/FAIL table (`docs/evaluation.md`, "Control").
 
+use super::TARGET_FOOT_HEIGHT_M;
 use super::report::{Check, FootReport, TargetRow};
 use serde::Serialize;
 
@@ -426,6 +427,18 @@ pub fn control_targets(c: &ControlReport) -> Vec<TargetRow> {
             },
             format!("<= {TARGET_CONTROL_RATIO}x"),
             Check::AtMost(q.skating.ratio, TARGET_CONTROL_RATIO),
+        );
+        row(
+            format!("{}: feet on the floor with control", q.style),
+            format!(
+                "{:.3} / {:.3} m",
+                q.skating.generated.lowest_median, q.skating.data.lowest_median
+            ),
+            format!("within {TARGET_FOOT_HEIGHT_M} m"),
+            Check::AtMost(
+                (q.skating.generated.lowest_median - q.skating.data.lowest_median).abs(),
+                TARGET_FOOT_HEIGHT_M,
+            ),
         );
         row(
             format!("{}: accel with control", q.style),

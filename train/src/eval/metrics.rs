@@ -299,7 +299,8 @@ pub fn explosion_ticks(world: &[Vec<[f32; 3]>], limits: ExplosionLimits, rate_hz
     m.counts.explosion_ticks
 }
 
-/// Foot-skating accumulator: mean horizontal speed of foot joints while in ground contact.
+/// Foot-skating accumulator: mean horizontal speed of foot joints while in ground contact,
+/// and the distribution of the lowest foot joint's height.
 ///
 /// Joint `feet[i]` is in contact on a frame when its height is below `ground[i] + threshold`
 /// on both that frame and the previous one; its horizontal (x, z) world speed then counts.
@@ -313,7 +314,17 @@ pub struct FootSkate {
     sum: f64,
     contacts: u64,
     samples: u64,
+    /// Frames per [`LOW_BIN`] of the lowest foot joint's height from [`LOW_MIN`] (the ends
+    /// collect what lies beyond); empty until a frame is pushed or merged.
+    lows: Vec<u64>,
 }
+
+/// Bin width of the lowest-foot-height histogram of a [`FootSkate`] (m).
+const LOW_BIN: f64 = 0.001;
+/// Lower end of the lowest-foot-height histogram (m).
+const LOW_MIN: f64 = -0.5;
+/// Bins of the lowest-foot-height histogram (up to 2.5 m).
+const LOW_BINS: usize = 3000;
 
 /// Result of a [`FootSkate`].
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
@@ -324,6 +335,8 @@ pub struct FootSkateResult {
     pub contact_fraction: f64,
     /// Foot-frames in contact.
     pub contacts: u64,
+    /// Median over frames of the lowest foot joint's height (m, to 1 mm); NaN without frames.
+    pub lowest_median: f64,
 }
 
 impl FootSkate {
@@ -338,6 +351,7 @@ impl FootSkate {
             sum: 0.0,
             contacts: 0,
             samples: 0,
+            lows: Vec::new(),
         }
     }
 
@@ -348,6 +362,20 @@ impl FootSkate {
 
     /// Feed one frame of world positions.
     pub fn push(&mut self, world: &[[f32; 3]]) {
+        let low = self
+            .feet
+            .iter()
+            .map(|&j| world[j][1] as f64)
+            .fold(f64::INFINITY, f64::min);
+        if low.is_finite() {
+            if self.lows.is_empty() {
+                self.lows = vec![0; LOW_BINS];
+            }
+            let b = ((low - LOW_MIN) / LOW_BIN)
+                .floor()
+                .clamp(0.0, (LOW_BINS - 1) as f64);
+            self.lows[b as usize] += 1;
+        }
         if !self.prev.is_empty() {
             for (i, &j) in self.feet.iter().enumerate() {
                 let (a, b) = (self.prev[j], world[j]);
@@ -373,6 +401,27 @@ impl FootSkate {
         self.sum += o.sum;
         self.contacts += o.contacts;
         self.samples += o.samples;
+        if !o.lows.is_empty() {
+            if self.lows.is_empty() {
+                self.lows = vec![0; LOW_BINS];
+            }
+            for (a, b) in self.lows.iter_mut().zip(&o.lows) {
+                *a += b;
+            }
+        }
+    }
+
+    /// Median of the lowest foot joint's height over the frames pushed (bin centre).
+    fn lowest_median(&self) -> f64 {
+        let n: u64 = self.lows.iter().sum();
+        let mut seen = 0;
+        for (b, &k) in self.lows.iter().enumerate() {
+            seen += k;
+            if 2 * seen >= n && n > 0 {
+                return LOW_MIN + (b as f64 + 0.5) * LOW_BIN;
+            }
+        }
+        f64::NAN
     }
 
     /// The result so far.
@@ -385,6 +434,7 @@ impl FootSkate {
             },
             contact_fraction: self.contacts as f64 / self.samples.max(1) as f64,
             contacts: self.contacts,
+            lowest_median: self.lowest_median(),
         }
     }
 }

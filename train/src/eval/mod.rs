@@ -72,6 +72,9 @@ pub const TARGET_FD: f64 = 0.3;
 pub const TARGET_APD_FRACTION: f64 = 0.5;
 /// Target: generated foot skating at most this multiple of the data's.
 pub const TARGET_FOOT_RATIO: f64 = 2.0;
+/// Target: the median height of the lowest foot joint within this distance of the data's (m):
+/// the character stands on the floor, neither floating nor sunk.
+pub const TARGET_FOOT_HEIGHT_M: f64 = 0.03;
 
 /// What to run.
 #[derive(Clone, Debug)]

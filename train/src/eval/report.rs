@@ -3,7 +3,10 @@
 use super::datastats::{DataStats, FD_COMPONENTS, FOOT_JOINTS};
 use super::linalg::{GaussAcc, Pca};
 use super::metrics::{ExplosionLimits, FootSkateResult, StabilityCounts};
-use super::{EvalOptions, LATENT_TICKS, TARGET_APD_FRACTION, TARGET_FD, TARGET_FOOT_RATIO};
+use super::{
+    EvalOptions, LATENT_TICKS, TARGET_APD_FRACTION, TARGET_FD, TARGET_FOOT_HEIGHT_M,
+    TARGET_FOOT_RATIO,
+};
 use crate::data::Dataset;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -521,7 +524,8 @@ impl Check {
 
 /// The targets of `docs/evaluation.md`, per start: 0 NaN ticks, 0 frozen windows, 0 explosions; APD
 /// rising from 1 s (APD(1 s) < APD(4 s) and APD(10 s) >= 0.95 APD(4 s)) and APD(4 s) >= 0.5x the
-/// data APD; normalised Fréchet <= 0.3; foot skating <= 2x the data's. Then, for a model with
+/// data APD; normalised Fréchet <= 0.3; foot skating <= 2x the data's; the lowest foot's median
+/// height within 0.03 m of the data's. Then, for a model with
 /// control, the control rows ([`control_targets`](super::control_report::control_targets)).
 pub fn targets(rep: &EvalReport) -> Vec<TargetRow> {
     let mut v = Vec::new();
@@ -587,6 +591,18 @@ pub fn targets(rep: &EvalReport) -> Vec<TargetRow> {
             },
             format!("<= {TARGET_FOOT_RATIO}x"),
             Check::AtMost(f.ratio, TARGET_FOOT_RATIO),
+        );
+        row(
+            "feet on the floor",
+            format!(
+                "{:.3} / {:.3} m",
+                f.generated.lowest_median, f.data.lowest_median
+            ),
+            format!("within {TARGET_FOOT_HEIGHT_M} m"),
+            Check::AtMost(
+                (f.generated.lowest_median - f.data.lowest_median).abs(),
+                TARGET_FOOT_HEIGHT_M,
+            ),
         );
     }
     if let Some(c) = &rep.control {

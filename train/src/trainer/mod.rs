@@ -201,6 +201,9 @@ pub fn train(c: &TrainConfig, command: &str, resume: bool) -> Result<PathBuf, St
     let data_dir = data::data_dir();
     let t0 = Instant::now();
     let ds = data::load(&data_dir, &opt)?;
+    for o in &ds.off_floor {
+        eprintln!("data: {o}");
+    }
     let mut p = Prepared::new(ds, c.augment.as_ref());
     if let Some(e) = c.class_balance {
         if !(0.0..=1.0).contains(&e) {

@@ -303,6 +303,7 @@ mod tests {
             maps: BTreeMap::new(),
             unmapped: vec![],
             rests: vec![],
+            off_floor: vec![],
         }
     }
 

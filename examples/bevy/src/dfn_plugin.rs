@@ -12,10 +12,12 @@
 //! panic.
 
 use bevy::app::AnimationSystems;
+use bevy::asset::LoadState;
 use bevy::ecs::message::{Message, MessageWriter};
 use bevy::mesh::skinning::{SkinnedMesh, SkinnedMeshInverseBindposes};
 use bevy::prelude::*;
 use bevy::transform::TransformSystems;
+use bevy::world_serialization::WorldAssetRoot;
 use dfn::retarget::{BindingScratch, Rig, RigBinding, Trs};
 use std::sync::Arc;
 use std::time::Instant;
@@ -166,16 +168,19 @@ fn start_characters(
     }
 }
 
-/// Bind the rig of the first skinned mesh below each waiting character.
+/// Bind the rig of the first skinned mesh below each waiting character (or report the
+/// character's scene that failed to load).
+#[allow(clippy::too_many_arguments)]
 fn bind_rigs(
-    mut states: Query<(Entity, &mut DfnState)>,
+    mut states: Query<(Entity, &mut DfnState, Option<&WorldAssetRoot>)>,
+    server: Res<AssetServer>,
     children: Query<&Children>,
     skinned: Query<&SkinnedMesh>,
     nodes: Query<(&Transform, Option<&Name>, Option<&ChildOf>)>,
     bindposes: Res<Assets<SkinnedMeshInverseBindposes>>,
     mut errors: MessageWriter<DfnError>,
 ) {
-    for (e, mut st) in &mut states {
+    for (e, mut st, scene) in &mut states {
         if !matches!(st.rig, RigState::Waiting) {
             continue;
         }
@@ -183,6 +188,12 @@ fn bind_rigs(
             .iter_descendants(e)
             .find_map(|d| skinned.get(d).ok())
         else {
+            if let Some(scene) = scene
+                && let LoadState::Failed(err) = server.load_state(&scene.0)
+            {
+                report(&mut errors, e, format!("the scene failed to load: {err}"));
+                st.rig = RigState::Failed;
+            }
             continue;
         };
         let Some(ibm) = bindposes.get(&skin.inverse_bindposes) else {
@@ -334,7 +345,12 @@ fn drive_characters(
             report(&mut errors, e, format!("retarget: {err}"));
             continue;
         }
-        for (&j, trs) in b.joints.iter().zip(&b.out) {
+        // The hips and the joints below them; the rest of the skeleton (a root bone, props)
+        // is left to whoever else animates it.
+        for &k in b.binding.driven_joints() {
+            let (Some(&j), Some(trs)) = (b.joints.get(k), b.out.get(k)) else {
+                continue;
+            };
             if let Ok(mut t) = joints.get_mut(j) {
                 t.translation = Vec3::from_array(trs.translation);
                 t.rotation = Quat::from_array(trs.rotation);

@@ -1,47 +1,20 @@
 //! The plugin without a window or GPU: a character on the mannequin for 300 frames.
 
-use bevy::app::ScheduleRunnerPlugin;
-use bevy::asset::AssetPlugin;
-use bevy::gltf::{GltfAssetLabel, GltfPlugin};
+use bevy::gltf::GltfAssetLabel;
 use bevy::prelude::*;
-use bevy::time::TimeUpdateStrategy;
-use bevy::world_serialization::{WorldAssetRoot, WorldSerializationPlugin};
-use dfn_bevy::dfn_plugin::{DfnCharacter, DfnError, DfnPlugin, DfnState};
+use bevy::world_serialization::WorldAssetRoot;
+use dfn_bevy::dfn_plugin::{DfnCharacter, DfnError, DfnState};
+use dfn_bevy::headless::repo;
 use std::sync::Arc;
-use std::time::Duration;
 
 const FRAME: f64 = 1.0 / 60.0;
-
-fn repo() -> std::path::PathBuf {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
 
 fn app() -> App {
     app_at(&repo().display().to_string())
 }
 
 fn app_at(assets: &str) -> App {
-    let mut app = App::new();
-    app.add_plugins((
-        MinimalPlugins.set(ScheduleRunnerPlugin::run_once()),
-        AssetPlugin {
-            file_path: assets.to_string(),
-            ..default()
-        },
-        bevy::transform::TransformPlugin,
-        bevy::image::ImagePlugin::default(),
-        bevy::mesh::MeshPlugin,
-        bevy::animation::AnimationPlugin,
-        WorldSerializationPlugin,
-        GltfPlugin::default(),
-        DfnPlugin,
-    ))
-    .insert_resource(TimeUpdateStrategy::ManualDuration(Duration::from_secs_f64(
-        FRAME,
-    )));
-    app.finish();
-    app.cleanup();
-    app
+    dfn_bevy::headless::app(assets, FRAME)
 }
 
 fn model() -> Arc<dfn::Model> {
@@ -101,6 +74,11 @@ fn mannequin_walks_with_the_runtime_pose() {
         .with_model_contacts(&m)
         .unwrap();
     let mut scratch = binding.scratch();
+    // The same again about the character's own root: the world pose that the entity's root
+    // motion and Bevy's transform propagation must reproduce.
+    let mut world_scratch = binding.scratch();
+    let mut world_out = vec![dfn::retarget::Trs::IDENTITY; binding.joint_count()];
+    let mut lowest = Vec::new();
     let mut pose = vec![dfn::Transform::IDENTITY; m.skeleton().len()];
     let mut want = vec![dfn::retarget::Trs::IDENTITY; binding.joint_count()];
     let feet = m.manifest().contacts.as_ref().map_or(0, |k| k.feet.len());
@@ -119,7 +97,7 @@ fn mannequin_walks_with_the_runtime_pose() {
         let Some((joints, _)) = st.rig_pose() else {
             continue;
         };
-        reference
+        let root = reference
             .interpolated_pose(reference.alpha(), &mut pose)
             .unwrap();
         let planted: Vec<bool> = (0..feet).map(|f| reference.is_foot_pinned(f)).collect();
@@ -151,6 +129,30 @@ fn mannequin_walks_with_the_runtime_pose() {
                 "frame {frame}, joint {k}: {d} from the runtime's retargeted pose"
             );
         }
+        binding
+            .apply_planted(
+                &root,
+                &pose,
+                &planted,
+                &mut world_scratch,
+                &mut world_out,
+                None,
+            )
+            .unwrap();
+        let mut low = f32::INFINITY;
+        for &k in binding.driven_joints() {
+            let got = w.get::<GlobalTransform>(joints[k]).unwrap().translation();
+            let want = Vec3::from_array(world_scratch.world_position(k).unwrap());
+            // Within 1 mm: the two-bone leg IK of the foot planting is solved in the world
+            // frame, and near full extension its angles amplify f32 rounding (the largest gap
+            // measured is 0.7 mm, in 15 of ~17,000 joint-frames above 0.02 mm).
+            assert!(
+                (got - want).length() < 1e-3,
+                "frame {frame}, joint {k}: at {got}, the runtime's world pose has {want}"
+            );
+            low = low.min(got.y);
+        }
+        lowest.push(low);
         compared += 1;
         match &first {
             None => first = Some(now),
@@ -167,6 +169,14 @@ fn mannequin_walks_with_the_runtime_pose() {
         "the rig was bound for {compared} of 300 frames"
     );
     assert!(changed, "the joints did not move");
+    // The feet stay on the ground: the lowest joint (an ankle or toe) at its median frame is
+    // within 15 cm of the floor.
+    lowest.sort_by(f32::total_cmp);
+    let median = lowest[lowest.len() / 2];
+    assert!(
+        (-0.02..0.15).contains(&median),
+        "the lowest joint is {median} m above the floor at the median frame"
+    );
     let w = app.world();
     let st = w.get::<DfnState>(e).expect("the character started");
     assert!(
@@ -219,4 +229,24 @@ fn a_rig_that_is_not_humanoid_reports_an_error() {
         .get::<DfnState>(e)
         .expect("the character still exists");
     assert!(st.rig_pose().is_none());
+}
+
+#[test]
+fn a_scene_that_fails_to_load_reports_an_error() {
+    let mut app = app();
+    let e = spawn(&mut app, "assets/no-such-rig.glb", 1);
+    let mut cursor = app.world().resource::<Messages<DfnError>>().get_cursor();
+    let mut got = Vec::new();
+    for _ in 0..120 {
+        app.update();
+        let msgs = app.world().resource::<Messages<DfnError>>();
+        got.extend(cursor.read(msgs).cloned());
+    }
+    assert_eq!(got.len(), 1, "one error, once: {got:?}");
+    assert_eq!(got[0].entity, e);
+    assert!(
+        got[0].message.contains("failed to load"),
+        "{}",
+        got[0].message
+    );
 }

@@ -290,6 +290,10 @@ pub struct TrainConfig {
     pub max_clips: usize,
     /// Hold out every n-th clip of classes with >= 3 clips.
     pub hold_out_every: usize,
+    /// Keep the clips whose performer is off the floor (`docs/training.md`, data pipeline
+    /// step 5), which are left out by default.
+    #[serde(default)]
+    pub keep_off_floor: bool,
     /// Class sampling exponent: windows are drawn by class with probability proportional to
     /// (frames of the class)^exponent, then uniformly inside the class. `None`: 0.5 (sqrt);
     /// 0 draws every class equally often.

@@ -30,12 +30,45 @@ fn have_data(family: &str) -> bool {
 }
 
 /// Every family, loaded once per test binary.
+/// Every family, every clip (those off the floor kept: the pipeline these tests pin down).
 fn all() -> Option<&'static Dataset> {
     static DS: OnceLock<Option<Dataset>> = OnceLock::new();
-    DS.get_or_init(|| {
-        have_data("cmu").then(|| load(&data_dir(), &DataOptions::default()).expect("data loads"))
-    })
-    .as_ref()
+    DS.get_or_init(|| have_data("cmu").then(|| load(&data_dir(), &keep()).expect("data loads")))
+        .as_ref()
+}
+
+/// The default options, keeping the clips off the floor.
+fn keep() -> DataOptions {
+    DataOptions {
+        keep_off_floor: true,
+        ..DataOptions::default()
+    }
+}
+
+#[test]
+fn leaving_clips_off_the_floor_out_changes_no_other_clip() {
+    let Some(every) = all() else { return };
+    let ds = load(&data_dir(), &DataOptions::default()).unwrap();
+    let left: Vec<String> = ds
+        .off_floor
+        .iter()
+        .map(|o| format!("{}/{}", o.family, o.name))
+        .collect();
+    let line = |c: &Clip| format!("{}/{} {} {}", c.family, c.name, c.frames(), c.held_out);
+    let kept: Vec<String> = every
+        .clips
+        .iter()
+        .filter(|c| !left.contains(&format!("{}/{}", c.family, c.name)))
+        .map(line)
+        .collect();
+    assert_eq!(ds.clips.iter().map(line).collect::<Vec<_>>(), kept);
+    assert_eq!(ds.clips.len() + left.len(), every.clips.len());
+    for o in &ds.off_floor {
+        assert!(
+            o.lowest_median > GROUND_HEIGHT + dfn_train::data::OFF_FLOOR,
+            "{o}"
+        );
+    }
 }
 
 fn fnv(h: &mut u64, bits: u32) {
@@ -179,7 +212,7 @@ fn canonical_offsets_and_ground_are_the_cmu_means() {
         &dir,
         &DataOptions {
             families: vec!["cmu".into()],
-            ..DataOptions::default()
+            ..keep()
         },
     )
     .unwrap();
@@ -203,7 +236,7 @@ fn cmu_and_cmu_daz_are_bit_identical_to_eb539ba() {
         &data_dir(),
         &DataOptions {
             families: vec!["cmu".into(), "cmu_daz".into()],
-            ..DataOptions::default()
+            ..keep()
         },
     )
     .unwrap();
@@ -238,7 +271,7 @@ fn every_family_with_a_map_is_loaded() {
         assert!(families.iter().any(|r| &r.family == u && !r.mapped));
     }
     // Split: deterministic, by clip, every 5th clip of each (split group, class) of 3+ clips.
-    let again = load(&data_dir(), &DataOptions::default()).unwrap();
+    let again = load(&data_dir(), &keep()).unwrap();
     let flags = |d: &Dataset| -> Vec<(String, bool)> {
         d.clips
             .iter()

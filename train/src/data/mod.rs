@@ -193,6 +193,9 @@ pub struct DataOptions {
     pub hold_out_every: usize,
     /// Read at most this many clips per family (0 = all), for smoke runs.
     pub max_clips: usize,
+    /// Keep the clips whose performer is off the floor ([`OFF_FLOOR`]) instead of leaving
+    /// them out (what models trained before the filter used).
+    pub keep_off_floor: bool,
 }
 
 impl Default for DataOptions {
@@ -202,6 +205,7 @@ impl Default for DataOptions {
             classes: vec![],
             hold_out_every: 5,
             max_clips: 0,
+            keep_off_floor: false,
         }
     }
 }
@@ -356,8 +360,13 @@ pub fn load(dir: &Path, opt: &DataOptions) -> Result<Dataset, String> {
         c.quats = quats;
         c.world = world;
     }
-    let off_floor = leave_out_off_floor(&mut clips, j);
+    // Split first, so leaving clips out never moves another clip's split.
     split::hold_out(&mut clips, opt.hold_out_every, |c| maps[&c.family].group());
+    let off_floor = if opt.keep_off_floor {
+        vec![]
+    } else {
+        leave_out_off_floor(&mut clips, j)
+    };
     let (mean, std) = stats(&clips, 3 * j + 4);
     Ok(Dataset {
         skeleton: skel,

@@ -191,6 +191,7 @@ pub fn train(c: &TrainConfig, command: &str, resume: bool) -> Result<PathBuf, St
         classes: c.classes.clone(),
         hold_out_every: c.hold_out_every,
         max_clips: c.max_clips,
+        keep_off_floor: c.keep_off_floor,
     };
     if let Some(a) = &c.augment {
         a.validate()?;

@@ -423,3 +423,55 @@ fn bad_options_are_refused() {
     let c = Character::new(m.clone(), &dfn::CharacterOptions::default()).unwrap();
     assert!(c.is_foot_lock_on());
 }
+
+/// Found by fuzzing (`fuzz/`, target `snapshot_bytes`): a snapshot with an intact checksum but
+/// a GRU state of 1e31, or a joint offset of 1e36, restored and then ticked into non-finite
+/// poses. Such values are refused, and the character is unchanged.
+#[test]
+fn snapshots_with_impossible_magnitudes_are_refused() {
+    let m = Arc::new(Model::from_bytes(&good()).unwrap());
+    let mut c = Character::new(m.clone(), &seeded(0, 1)).unwrap();
+    for _ in 0..3 {
+        c.tick();
+    }
+    let mut snap = vec![0u8; c.snapshot_len()];
+    c.snapshot(&mut snap).unwrap();
+    let joints = m.skeleton().len();
+    // Layout (src/stream/snapshot.rs): 120 fixed bytes, then the GRU state, then the current
+    // pose (per joint a rotation x, y, z, w and a translation x, y, z).
+    let state = 120;
+    let pose = state + 4 * c.gru_state().len();
+    let patched = |at: usize, v: f32| {
+        let mut b = snap.clone();
+        b[at..at + 4].copy_from_slice(&v.to_le_bytes());
+        let n = b.len();
+        let sum = dfn::model::checksum(&b[..n - 8]);
+        b[n - 8..].copy_from_slice(&sum.to_le_bytes());
+        b
+    };
+    let joint = |j: usize, k: usize| pose + 4 * (7 * j + k);
+    let before = c.pose().to_vec();
+    for (what, bytes) in [
+        ("GRU state 7.4e31", patched(state + 4, 7.4e31)),
+        ("GRU state 1.6", patched(state, 1.6)),
+        (
+            "translation -1.97e36",
+            patched(joint(joints - 1, 5), -1.97e36),
+        ),
+        ("rotation of norm 2", patched(joint(1, 3), 2.0)),
+    ] {
+        match c.restore(&bytes) {
+            Err(Error::Snapshot(s)) => assert!(s.contains("out of range"), "{what}: {s}"),
+            other => panic!("{what}: {other:?}"),
+        }
+        assert_eq!(c.pose(), &before[..], "{what}: the character changed");
+    }
+    // The snapshot as written restores and ticks on.
+    c.restore(&snap).unwrap();
+    c.tick();
+    assert!(
+        c.pose()
+            .iter()
+            .all(|t| t.rotation.iter().all(|v| v.is_finite()))
+    );
+}

@@ -283,3 +283,15 @@ fn fox_is_refused_with_the_missing_bones() {
     assert!(missing.contains(&"hips") && missing.contains(&"leftUpperLeg"));
     assert!(e.to_string().contains("leftUpperLeg"));
 }
+
+/// Found by fuzzing (`fuzz/seeds/gltf_rig/regress-mesh-accessor-oob.gltf`): a primitive whose
+/// POSITION refers to an accessor that does not exist made the gltf crate's validation panic.
+#[test]
+fn a_primitive_with_a_missing_accessor_is_an_error() {
+    let json =
+        br#"{"asset":{"version":"2.0"},"meshes":[{"primitives":[{"attributes":{"POSITION":0}}]}]}"#;
+    match dfn::retarget::GltfAsset::from_slice(json, None) {
+        Err(e) => assert!(e.to_string().contains("accessor 0 of 0"), "{e}"),
+        Ok(_) => panic!("accepted a primitive without its accessor"),
+    }
+}

@@ -152,6 +152,21 @@ impl GltfAsset {
             .map_err(|e| BindError::Gltf(format!("JSON: {e}")))?;
         // Extensions that are required for rendering do not change nodes or skins.
         root.extensions_required.clear();
+        // The gltf crate's validation indexes a primitive's POSITION accessor unchecked.
+        for (m, mesh) in root.meshes.iter().enumerate() {
+            for (p, prim) in mesh.primitives.iter().enumerate() {
+                for (semantic, a) in &prim.attributes {
+                    if a.value() >= root.accessors.len() {
+                        return Err(BindError::Gltf(format!(
+                            "mesh {m} primitive {p}: attribute {semantic:?} refers to accessor {} \
+                             of {}",
+                            a.value(),
+                            root.accessors.len()
+                        )));
+                    }
+                }
+            }
+        }
         let doc = gltf::Document::from_json(root).map_err(|e| BindError::Gltf(e.to_string()))?;
         let mut buffers = Vec::new();
         let mut bin = bin;

@@ -12,7 +12,8 @@
 //! turn `f32`; steering kind `u32`, 0 off, 1 toward, 2 along, its x, z and speed `f32`; values
 //! of absent groups are 0; command tracking: on flag `u32`, the velocity x, z and turn
 //! corrections `f32`), then an FNV-1a 64 checksum of everything before it. Restoring checks
-//! all of it (the control and steering as [`Character::set_control`] and
+//! all of it (the GRU state within ±1.5, unit rotations, joint offsets within 1 km; the
+//! control and steering as [`Character::set_control`] and
 //! [`Character::set_steering`] do, the corrections against the tracking limits) before changing
 //! the character. `DFNSNAP3` (before command tracking), `DFNSNAP2` (before the control) and
 //! `DFNSNAP1` (before the foot lock) snapshots are rejected.
@@ -39,6 +40,10 @@ const LOCK: usize = 8 + 4 * LOCK_F32S;
 /// Control bytes: style, velocity flag and 2 floats, turn flag and 1 float, steering kind and
 /// 3 floats, tracking flag and 3 floats.
 const CONTROL: usize = 4 + 4 + 8 + 4 + 4 + 4 + 12 + 4 + 12;
+/// Largest magnitude of a GRU state value a restore takes (the state stays within ±1).
+const MAX_STATE: f32 = 1.5;
+/// Largest magnitude (m) of a joint's translation a restore takes.
+const MAX_OFFSET: f32 = 1000.0;
 /// The style `u32` of "no style".
 const NO_STYLE: u32 = u32::MAX;
 
@@ -308,6 +313,25 @@ impl Character {
         };
         if !finite(&bytes[start..lock_at]) || !finite(&bytes[lock_at + 8..control_at]) {
             return Err(Error::Snapshot("holds non-finite values"));
+        }
+        // Magnitudes a stream can reach: the GRU state within ±1 (tanh outputs mixed by a
+        // convex gate; `MAX_STATE` leaves room for rounding), unit rotations, joint offsets
+        // within `MAX_OFFSET`. Anything else would tick into non-finite poses.
+        let mut v = Reader {
+            buf: bytes,
+            at: start + 3 * 16,
+        };
+        let state_ok = (0..self.h.len()).all(|_| v.f32().abs() <= MAX_STATE);
+        let poses_ok = (0..self.cur.len() + self.prev.len()).all(|_| {
+            let q = [v.f32(), v.f32(), v.f32(), v.f32()];
+            let t = [v.f32(), v.f32(), v.f32()];
+            let n2: f32 = q.iter().map(|x| x * x).sum();
+            (n2 - 1.0).abs() <= 1e-2 && t.iter().all(|x| x.abs() <= MAX_OFFSET)
+        });
+        if !(state_ok && poses_ok) {
+            return Err(Error::Snapshot(
+                "GRU state, rotations or joint offsets out of range",
+            ));
         }
         let lock = Reader {
             buf: bytes,

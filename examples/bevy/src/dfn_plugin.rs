@@ -55,6 +55,14 @@ pub struct DfnCharacter {
     pub control: dfn::Control,
 }
 
+/// Steer a [`DfnCharacter`] in Bevy's world space: toward a ground point or along a
+/// direction (`dfn::Steering`, with `target` and `direction` as world `[x, z]` and `speed` in
+/// the model's m/s, like `Control::velocity`). While it is on, its velocity and turn replace
+/// the control's; the style stays the control's. Remove the component (or set
+/// `dfn::Steering::Off`) to steer with the control again.
+#[derive(Component, Clone, Copy, Debug, Default, PartialEq)]
+pub struct DfnSteering(pub dfn::Steering);
+
 /// What went wrong with an entity's character (also logged as a warning).
 #[derive(Message, Clone, Debug)]
 pub struct DfnError {
@@ -70,6 +78,8 @@ pub struct DfnState {
     /// The runtime character.
     pub character: dfn::Character,
     control: dfn::Control,
+    /// The steering last given to the character, in its own frame.
+    steering: dfn::Steering,
     /// The entity's `Transform` when the character started: the root motion is applied on it.
     origin: Transform,
     rig: RigState,
@@ -155,6 +165,7 @@ fn start_characters(
                 commands.entity(e).insert(DfnState {
                     character,
                     control: spec.control,
+                    steering: dfn::Steering::Off,
                     origin: placed.copied().unwrap_or_default(),
                     rig: RigState::Waiting,
                     pose: vec![dfn::Transform::IDENTITY; n],
@@ -294,19 +305,63 @@ fn rig_of(
         .map_err(|e| e.to_string())
 }
 
+/// `steering` (Bevy's world space) in the character's own frame: the entity's position is its
+/// spawn `Transform` applied to the character's root position times the root scale.
+fn own_frame(steering: dfn::Steering, st: &DfnState) -> dfn::Steering {
+    let scale = match &st.rig {
+        RigState::Bound(b) => b.binding.root_scale(),
+        _ => 1.0,
+    };
+    match steering {
+        dfn::Steering::Off => dfn::Steering::Off,
+        dfn::Steering::Toward { target, speed } => {
+            let p = st
+                .origin
+                .to_matrix()
+                .inverse()
+                .transform_point3(Vec3::new(target[0], 0.0, target[1]))
+                / scale;
+            dfn::Steering::Toward {
+                target: [p.x, p.z],
+                speed,
+            }
+        }
+        dfn::Steering::Along { direction, speed } => {
+            let d = st.origin.rotation.inverse() * Vec3::new(direction[0], 0.0, direction[1]);
+            dfn::Steering::Along {
+                direction: [d.x, d.z],
+                speed,
+            }
+        }
+    }
+}
+
 /// Advance every character by the frame's time and pose its rig.
 fn drive_characters(
     time: Res<Time>,
     mut stats: ResMut<DfnStats>,
-    mut chars: Query<(Entity, &DfnCharacter, &mut DfnState, &mut Transform)>,
+    mut chars: Query<(
+        Entity,
+        &DfnCharacter,
+        Option<&DfnSteering>,
+        &mut DfnState,
+        &mut Transform,
+    )>,
     mut joints: Query<&mut Transform, Without<DfnState>>,
     mut errors: MessageWriter<DfnError>,
 ) {
     let t0 = Instant::now();
     let dt = time.delta_secs_f64();
     let mut ticks = 0;
-    for (e, spec, mut st, mut root_t) in &mut chars {
+    for (e, spec, steer, mut st, mut root_t) in &mut chars {
         let st = &mut *st;
+        let steering = own_frame(steer.map_or(dfn::Steering::Off, |s| s.0), st);
+        if steering != st.steering {
+            if let Err(err) = st.character.set_steering(steering) {
+                report(&mut errors, e, format!("steering refused: {err}"));
+            }
+            st.steering = steering; // reported once; the character keeps its own
+        }
         if spec.control != st.control {
             match st.character.set_control(spec.control) {
                 Ok(()) => st.control = spec.control,

@@ -9,7 +9,7 @@
 use bevy::asset::io::AssetSourceBuilder;
 use bevy::prelude::*;
 use bevy::render::view::screenshot::{Screenshot, save_to_disk};
-use dfn_bevy::dfn_plugin::{DfnCharacter, DfnPlugin, DfnStats};
+use dfn_bevy::dfn_plugin::{DfnCharacter, DfnPlugin, DfnStats, DfnSteering};
 use std::path::PathBuf;
 use std::sync::Arc;
 
@@ -18,6 +18,13 @@ struct Player;
 
 #[derive(Component)]
 struct Hud;
+
+/// A crowd member walking the corners of a square (world `[x, z]`), one after the other.
+#[derive(Component)]
+struct Wander {
+    corners: [[f32; 2]; 4],
+    next: usize,
+}
 
 #[derive(Resource)]
 struct Shot(Option<PathBuf>, f32);
@@ -47,7 +54,7 @@ fn main() {
     .add_plugins(DfnPlugin)
     .insert_resource(Shot(shot, 0.0))
     .add_systems(Startup, setup)
-    .add_systems(Update, (steer, follow, hud, screenshot))
+    .add_systems(Update, (steer, wander, follow, hud, screenshot))
     .run();
 }
 
@@ -108,19 +115,31 @@ fn setup(
     let styles = model.control().map_or(0, |c| c.styles.len());
     for i in 0..24 {
         let (x, z) = ((i % 6) as f32 * 2.5 - 6.0, (i / 6) as f32 * 2.5 + 4.0);
-        commands.spawn((
+        // Every fourth one walks a 4 m square; the others move freely in one style each.
+        let wanders = i % 4 == 0 && walk.is_some();
+        let mut e = commands.spawn((
             DfnCharacter {
                 model: model.clone(),
                 seed_state: None,
                 rng_seed: 100 + i as u64,
                 control: dfn::Control {
-                    style: (styles > 0).then_some(i % styles),
+                    style: if wanders {
+                        walk
+                    } else {
+                        (styles > 0).then_some(i % styles)
+                    },
                     ..dfn::Control::NONE
                 },
             },
             scene(&crowd_rig),
             Transform::from_xyz(x, 0.0, z),
         ));
+        if wanders {
+            e.insert(Wander {
+                corners: [[x, z + 4.0], [x + 4.0, z + 4.0], [x + 4.0, z], [x, z]],
+                next: 0,
+            });
+        }
     }
     commands.spawn((
         Camera3d::default(),
@@ -192,6 +211,30 @@ fn steer(
     control.turn = (turn != 0.0).then_some(turn);
     if control != c.control {
         c.control = control;
+    }
+}
+
+/// Steer each wanderer to its next corner once it is within 0.7 m of the current one.
+fn wander(
+    mut walkers: Query<(&Transform, &mut Wander, Option<&mut DfnSteering>, Entity)>,
+    mut commands: Commands,
+) {
+    for (t, mut w, steering, e) in &mut walkers {
+        let [x, z] = w.corners[w.next];
+        if Vec2::new(t.translation.x - x, t.translation.z - z).length() < 0.7 {
+            w.next = (w.next + 1) % w.corners.len();
+        }
+        let want = DfnSteering(dfn::Steering::Toward {
+            target: w.corners[w.next],
+            speed: 1.1,
+        });
+        match steering {
+            Some(mut s) if *s != want => *s = want,
+            Some(_) => {}
+            None => {
+                commands.entity(e).insert(want);
+            }
+        }
     }
 }
 

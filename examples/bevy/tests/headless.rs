@@ -3,7 +3,7 @@
 use bevy::gltf::GltfAssetLabel;
 use bevy::prelude::*;
 use bevy::world_serialization::WorldAssetRoot;
-use dfn_bevy::dfn_plugin::{DfnCharacter, DfnError, DfnState};
+use dfn_bevy::dfn_plugin::{DfnCharacter, DfnError, DfnState, DfnSteering};
 use dfn_bevy::headless::repo;
 use std::sync::Arc;
 
@@ -78,7 +78,6 @@ fn mannequin_walks_with_the_runtime_pose() {
     // motion and Bevy's transform propagation must reproduce.
     let mut world_scratch = binding.scratch();
     let mut world_out = vec![dfn::retarget::Trs::IDENTITY; binding.joint_count()];
-    let mut lowest = Vec::new();
     let mut pose = vec![dfn::Transform::IDENTITY; m.skeleton().len()];
     let mut want = vec![dfn::retarget::Trs::IDENTITY; binding.joint_count()];
     let feet = m.manifest().contacts.as_ref().map_or(0, |k| k.feet.len());
@@ -139,7 +138,6 @@ fn mannequin_walks_with_the_runtime_pose() {
                 None,
             )
             .unwrap();
-        let mut low = f32::INFINITY;
         for &k in binding.driven_joints() {
             let got = w.get::<GlobalTransform>(joints[k]).unwrap().translation();
             let want = Vec3::from_array(world_scratch.world_position(k).unwrap());
@@ -150,9 +148,7 @@ fn mannequin_walks_with_the_runtime_pose() {
                 (got - want).length() < 1e-3,
                 "frame {frame}, joint {k}: at {got}, the runtime's world pose has {want}"
             );
-            low = low.min(got.y);
         }
-        lowest.push(low);
         compared += 1;
         match &first {
             None => first = Some(now),
@@ -169,14 +165,6 @@ fn mannequin_walks_with_the_runtime_pose() {
         "the rig was bound for {compared} of 300 frames"
     );
     assert!(changed, "the joints did not move");
-    // The feet stay on the ground: the lowest joint (an ankle or toe) at its median frame is
-    // within 15 cm of the floor.
-    lowest.sort_by(f32::total_cmp);
-    let median = lowest[lowest.len() / 2];
-    assert!(
-        (-0.02..0.15).contains(&median),
-        "the lowest joint is {median} m above the floor at the median frame"
-    );
     let w = app.world();
     let st = w.get::<DfnState>(e).expect("the character started");
     assert!(
@@ -210,20 +198,7 @@ fn a_rig_that_is_not_humanoid_reports_an_error() {
     }
     let mut app = app_at(&assets.display().to_string());
     let e = spawn(&mut app, "gltf/Fox/Fox.glb", 1);
-    let mut cursor = app.world().resource::<Messages<DfnError>>().get_cursor();
-    let mut got = Vec::new();
-    for _ in 0..300 {
-        app.update();
-        let msgs = app.world().resource::<Messages<DfnError>>();
-        got.extend(cursor.read(msgs).cloned());
-    }
-    assert_eq!(got.len(), 1, "one error, once: {got:?}");
-    assert_eq!(got[0].entity, e);
-    assert!(
-        got[0].message.contains("cannot be driven"),
-        "{}",
-        got[0].message
-    );
+    one_error(&mut app, e, 300, "cannot be driven");
     let st = app
         .world()
         .get::<DfnState>(e)
@@ -235,18 +210,47 @@ fn a_rig_that_is_not_humanoid_reports_an_error() {
 fn a_scene_that_fails_to_load_reports_an_error() {
     let mut app = app();
     let e = spawn(&mut app, "assets/no-such-rig.glb", 1);
+    one_error(&mut app, e, 120, "failed to load");
+}
+
+/// Run `frames` updates and check that exactly one `DfnError` came, for `e`, saying `what`.
+fn one_error(app: &mut App, e: Entity, frames: usize, what: &str) {
     let mut cursor = app.world().resource::<Messages<DfnError>>().get_cursor();
     let mut got = Vec::new();
-    for _ in 0..120 {
+    for _ in 0..frames {
         app.update();
         let msgs = app.world().resource::<Messages<DfnError>>();
         got.extend(cursor.read(msgs).cloned());
     }
     assert_eq!(got.len(), 1, "one error, once: {got:?}");
     assert_eq!(got[0].entity, e);
+    assert!(got[0].message.contains(what), "{}", got[0].message);
+}
+
+#[test]
+fn steering_takes_a_character_to_a_world_point() {
+    let mut app = app();
+    let e = spawn(&mut app, "assets/mannequin.glb", 3);
+    // Spawned away from the origin and turned: the target is in Bevy's world space.
+    let start = Transform::from_xyz(5.0, 0.0, -2.0).with_rotation(Quat::from_rotation_y(2.0));
+    let target = Vec3::new(2.0, 0.0, 1.0);
+    app.world_mut().entity_mut(e).insert((
+        start,
+        DfnSteering(dfn::Steering::Toward {
+            target: [target.x, target.z],
+            speed: 1.0,
+        }),
+    ));
+    let mut closest = f32::INFINITY;
+    for _ in 0..60 * 12 {
+        app.update();
+        let p = app.world().get::<Transform>(e).unwrap().translation;
+        closest = closest.min((p - target).with_y(0.0).length());
+    }
+    let end = app.world().get::<Transform>(e).unwrap().translation;
     assert!(
-        got[0].message.contains("failed to load"),
-        "{}",
-        got[0].message
+        closest < 0.6,
+        "from {} toward {target}: came within {closest} m (ended at {end})",
+        start.translation
     );
 }

@@ -1,7 +1,8 @@
 //! What the plugin costs per character per frame: N characters (default 24) on the mannequin
 //! in the headless app, 60 frames per second of game time, the plugin's own timing
-//! (`DfnStats`) per frame. Prints the median, 90th and 99th percentile of the frame's DFN time,
-//! per frame and per character, over frames 120..(120 + FRAMES).
+//! (`DfnStats`) per frame. Prints the median, 90th and 99th percentile of the frame's DFN time
+//! (ticks, retargeting and writing the joints) over frames 120..(120 + FRAMES): of all frames,
+//! of the frames on which the characters ticked and of those on which they only interpolated.
 //!
 //! `cargo run --release --no-default-features --bin cost -- [N] [FRAMES]` in `examples/bevy`.
 
@@ -41,26 +42,42 @@ fn main() {
             Transform::from_xyz((i % 10) as f32 * 2.0, 0.0, (i / 10) as f32 * 2.0),
         ));
     }
-    let mut ms = Vec::with_capacity(frames);
-    let mut ticks = 0u64;
+    // (milliseconds, ticks) per frame.
+    let mut frame = Vec::with_capacity(frames);
     for f in 0..120 + frames {
         app.update();
         let s = app.world().resource::<DfnStats>();
         if f >= 120 {
-            ms.push(s.frame_seconds * 1e3);
-            ticks += s.ticks as u64;
+            frame.push((s.frame_seconds * 1e3, s.ticks));
         }
     }
-    ms.sort_by(f64::total_cmp);
-    let q = |p: f64| ms[((ms.len() - 1) as f64 * p).round() as usize];
+    let ticks: u64 = frame.iter().map(|f| f.1 as u64).sum();
     println!(
-        "{n} characters, {frames} frames at 60 fps, {:.2} ticks per frame: DFN time per frame \
-         median {:.3} ms, p90 {:.3} ms, p99 {:.3} ms; per character median {:.1} us, p99 {:.1} us",
-        ticks as f64 / frames as f64,
-        q(0.5),
-        q(0.9),
-        q(0.99),
-        q(0.5) * 1e3 / n as f64,
-        q(0.99) * 1e3 / n as f64,
+        "{n} characters, {frames} frames at 60 fps, {:.2} ticks per frame (DFN time per frame, ms)",
+        ticks as f64 / frames as f64
     );
+    for (label, keep) in [
+        ("all frames", None),
+        ("frames with ticks", Some(true)),
+        ("frames without", Some(false)),
+    ] {
+        let mut ms: Vec<f64> = frame
+            .iter()
+            .filter(|f| keep.is_none_or(|k| (f.1 > 0) == k))
+            .map(|f| f.0)
+            .collect();
+        if ms.is_empty() {
+            continue;
+        }
+        ms.sort_by(f64::total_cmp);
+        let q = |p: f64| ms[((ms.len() - 1) as f64 * p).round() as usize];
+        println!(
+            "  {label:18} {:5} frames: median {:.3}, p90 {:.3}, p99 {:.3}; per character median {:.1} us",
+            ms.len(),
+            q(0.5),
+            q(0.9),
+            q(0.99),
+            q(0.5) * 1e3 / n as f64,
+        );
+    }
 }

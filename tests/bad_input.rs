@@ -461,7 +461,9 @@ fn snapshots_with_impossible_magnitudes_are_refused() {
         ("rotation of norm 2", patched(joint(1, 3), 2.0)),
     ] {
         match c.restore(&bytes) {
-            Err(Error::Snapshot(s)) => assert!(s.contains("out of range"), "{what}: {s}"),
+            Err(Error::Snapshot(s)) => {
+                assert!(s.starts_with("GRU state, rotations"), "{what}: {s}")
+            }
             other => panic!("{what}: {other:?}"),
         }
         assert_eq!(c.pose(), &before[..], "{what}: the character changed");

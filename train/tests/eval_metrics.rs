@@ -129,6 +129,31 @@ fn foot_skating_counts_sliding_feet_on_the_ground() {
 }
 
 #[test]
+fn the_lowest_foot_height_is_the_median_over_frames_and_merges() {
+    // Two feet; the lower one counts: 0.03 m on 20 frames, 0.25 m (both up) on 11.
+    let mut a = FootSkate::new(vec![0, 1], vec![0.02, 0.02], 0.05, RATE);
+    for i in 0..31 {
+        let low = if i < 20 { 0.03 } else { 0.25 };
+        a.push(&[[0.0, low, 0.0], [0.0, low + 0.1, 0.0]]);
+    }
+    assert!(
+        (a.result().lowest_median - 0.03).abs() <= 0.001,
+        "{:?}",
+        a.result()
+    );
+    // Merged with 40 frames at 0.25 m, the median moves up; an empty accumulator has none.
+    let mut b = FootSkate::new(vec![0, 1], vec![0.02, 0.02], 0.05, RATE);
+    for _ in 0..40 {
+        b.push(&[[0.0, 0.25, 0.0], [0.0, 0.3, 0.0]]);
+    }
+    let mut all = FootSkate::new(vec![], vec![], 0.0, RATE);
+    assert!(all.result().lowest_median.is_nan());
+    all.merge(&a);
+    all.merge(&b);
+    assert!((all.result().lowest_median - 0.25).abs() <= 0.001);
+}
+
+#[test]
 fn acceleration_separates_jitter_from_motion() {
     // Constant velocity: zero acceleration; a 1 cm alternating jitter: 2 cm second differences.
     let at = |x: f32| -> Vec<f32> { (0..J).flat_map(|k| [x, 0.07 * k as f32, 0.0]).collect() };

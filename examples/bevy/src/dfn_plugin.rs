@@ -8,8 +8,8 @@
 //! advances the character's own fixed-timestep clock by the frame's time, writes the
 //! interpolated retargeted pose into the joints' `Transform`s and the root motion into the
 //! entity's `Transform`. Bevy's `Time<Fixed>` is not touched. Problems (a rig that is not
-//! humanoid, a bad control value) are sent as [`DfnError`] messages and logged; they never
-//! panic.
+//! humanoid, a scene that fails to load, a bad control value) are sent as [`DfnError`]
+//! messages and logged; they never panic.
 
 use bevy::app::AnimationSystems;
 use bevy::asset::LoadState;
@@ -51,7 +51,8 @@ pub struct DfnCharacter {
     /// same motion.
     pub rng_seed: u64,
     /// What the character is asked to do (style, velocity, turn; `Control::NONE` lets it
-    /// move freely). Ignored by a model without control.
+    /// move freely). A model without control takes only `Control::NONE`; anything else is
+    /// reported as a [`DfnError`].
     pub control: dfn::Control,
 }
 

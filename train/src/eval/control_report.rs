@@ -1,7 +1,6 @@
 //! The `control` section of `eval.json` ([`ControlReport`], present for a model with control)
 //! and its rows of the PASS/FAIL table (`docs/evaluation.md`, "Control").
 
-use super::TARGET_FOOT_HEIGHT_M;
 use super::report::{Check, FootReport, TargetRow};
 use serde::Serialize;
 
@@ -430,15 +429,9 @@ pub fn control_targets(c: &ControlReport) -> Vec<TargetRow> {
         );
         row(
             format!("{}: feet on the floor with control", q.style),
-            format!(
-                "{:.3} / {:.3} m",
-                q.skating.generated.lowest_median, q.skating.data.lowest_median
-            ),
-            format!("within {TARGET_FOOT_HEIGHT_M} m"),
-            Check::AtMost(
-                (q.skating.generated.lowest_median - q.skating.data.lowest_median).abs(),
-                TARGET_FOOT_HEIGHT_M,
-            ),
+            q.skating.floor_value(),
+            q.skating.floor_target(),
+            q.skating.floor_check(),
         );
         row(
             format!("{}: accel with control", q.style),

@@ -361,6 +361,29 @@ pub struct FootReport {
     pub ratio: f64,
 }
 
+impl FootReport {
+    /// The "feet on the floor" row's value: generated / data median lowest-foot height.
+    pub fn floor_value(&self) -> String {
+        format!(
+            "{:.3} / {:.3} m",
+            self.generated.lowest_median, self.data.lowest_median
+        )
+    }
+
+    /// The "feet on the floor" row's target.
+    pub fn floor_target(&self) -> String {
+        format!("within {TARGET_FOOT_HEIGHT_M} m")
+    }
+
+    /// The "feet on the floor" check: the medians within [`TARGET_FOOT_HEIGHT_M`].
+    pub fn floor_check(&self) -> Check {
+        Check::AtMost(
+            (self.generated.lowest_median - self.data.lowest_median).abs(),
+            TARGET_FOOT_HEIGHT_M,
+        )
+    }
+}
+
 /// Action transitions by nearest-training-frame class.
 #[derive(Clone, Debug, Serialize)]
 pub struct TransitionReport {
@@ -594,15 +617,9 @@ pub fn targets(rep: &EvalReport) -> Vec<TargetRow> {
         );
         row(
             "feet on the floor",
-            format!(
-                "{:.3} / {:.3} m",
-                f.generated.lowest_median, f.data.lowest_median
-            ),
-            format!("within {TARGET_FOOT_HEIGHT_M} m"),
-            Check::AtMost(
-                (f.generated.lowest_median - f.data.lowest_median).abs(),
-                TARGET_FOOT_HEIGHT_M,
-            ),
+            f.floor_value(),
+            f.floor_target(),
+            f.floor_check(),
         );
     }
     if let Some(c) = &rep.control {

@@ -309,3 +309,14 @@ fn reduced_precision_ticks_allocate_nothing() {
         assert_eq!(n, 0, "the {} tick path allocated {n} times", dtype.name());
     }
 }
+
+#[test]
+fn a_character_holds_at_most_16_kb() {
+    // The bundled model's real sizes (docs/performance.md, "Memory per character"): the
+    // `Character` struct and everything it allocates.
+    let model = common::bundled(dfn::model::Dtype::F32);
+    let (c, _, heap) = common::counted_bytes(|| Character::new(model.clone(), &seeded(0, 1)));
+    let bytes = std::mem::size_of::<Character>() + heap;
+    assert!(bytes <= 16_000, "a character holds {bytes} B");
+    drop(c);
+}

@@ -152,13 +152,8 @@ pub fn generate_batch<R: AsStepRow>(
         let a = rows[i].step_row();
         let stats = &mut bs.stats_f[r * 2 * d.f..(r + 1) * 2 * d.f];
         if d.control > 0 {
-            step::guide_style_row(
-                model,
-                a.sc,
-                &bs.in_f[r * wf..(r + 1) * wf],
-                stats,
-                a.control,
-            );
+            step::set_prior_input(a.sc, &bs.in_f[r * wf..(r + 1) * wf]);
+            step::guide_style_row(model, a.sc, stats, a.control);
         }
         step::sample_f(a.sc, stats, a.scale.future, clamp);
         put(&mut bs.in_m, d.f + d.h, r, 0, a.sc.f());

@@ -26,28 +26,28 @@ use crate::model::Sampling;
 use rand_pcg::Pcg32;
 
 /// Scratch buffers for stepping one character, sized for one model at creation.
+///
+/// Buffers that are never live at the same time are one buffer, which keeps a character's
+/// memory small (docs/performance.md, "Memory per character"): `input` holds the input of
+/// whichever network runs (each is built just before its call and dead after it), and `work`
+/// the scratch of whichever MLP or GRU runs (none calls another).
 #[derive(Clone, Debug)]
 pub struct StepScratch {
     eps: Vec<f32>,
-    /// `[h, c]` (prior) or `[h, m, c]` (posterior) for a model with control.
-    in_f: Vec<f32>,
+    /// The concatenated input of the network that runs next: `[h, c]` for the future prior
+    /// (`[h]` without control; `[h, m, c]` for the posterior), `[f, h]`, `[h, m]`, `[s, h]`,
+    /// `[h, z, m]` or `[s, f]` (the GRU's).
+    input: Vec<f32>,
     stats_f: Vec<f32>,
-    /// Style guidance: the future prior's input and statistics without the style group.
-    in_g: Vec<f32>,
+    /// Style guidance: the future prior's statistics without the style group.
     stats_g: Vec<f32>,
     f: Vec<f32>,
-    in_m: Vec<f32>,
     m: Vec<f32>,
-    in_s: Vec<f32>,
     stats_s: Vec<f32>,
     s: Vec<f32>,
-    in_z: Vec<f32>,
     z: Vec<f32>,
-    in_post_s: Vec<f32>,
-    gru_in: Vec<f32>,
-    h_new: Vec<f32>,
-    mlp: Vec<f32>,
-    gru: Vec<f32>,
+    /// The scratch of one MLP or GRU call.
+    work: Vec<f32>,
     traj_a: Vec<f32>,
     traj_b: Vec<f32>,
     /// Decoded raw quaternions (4 per joint), normalised in [`decode`](Self) order.
@@ -62,38 +62,32 @@ impl StepScratch {
         let d = *model.dims();
         let net = &model.net;
         let z = d.z();
-        let mlp = net
-            .all_mlps()
-            .iter()
-            .map(|m| m.scratch_len(1))
-            .max()
-            .unwrap_or(0);
+        let mlp = net.all_mlps().iter().map(|m| m.scratch_len(1)).max();
         let gru = net
             .dyn_gru
             .iter()
             .chain(std::iter::once(&net.traj_enc))
             .map(|g| g.scratch_len(1))
-            .max()
-            .unwrap_or(0);
+            .max();
+        let input = [
+            d.h + d.m + d.control,
+            d.f + d.h,
+            d.h + d.m,
+            d.s + d.h,
+            d.h + z + d.m,
+            d.s + d.f,
+        ];
         StepScratch {
             eps: vec![0.0; d.f + d.s],
-            in_f: vec![0.0; d.h + d.m + d.control],
+            input: vec![0.0; input.into_iter().max().unwrap_or(0)],
             stats_f: vec![0.0; 2 * d.f],
-            in_g: vec![0.0; if d.control > 0 { d.h + d.control } else { 0 }],
             stats_g: vec![0.0; if d.control > 0 { 2 * d.f } else { 0 }],
             f: vec![0.0; d.f],
-            in_m: vec![0.0; d.f + d.h],
             m: vec![0.0; d.m],
-            in_s: vec![0.0; d.h + d.m],
             stats_s: vec![0.0; 2 * d.s],
             s: vec![0.0; d.s],
-            in_z: vec![0.0; d.s + d.h],
             z: vec![0.0; z],
-            in_post_s: vec![0.0; d.h + z + d.m],
-            gru_in: vec![0.0; d.s + d.f],
-            h_new: vec![0.0; d.h_layers * d.h],
-            mlp: vec![0.0; mlp],
-            gru: vec![0.0; gru],
+            work: vec![0.0; mlp.max(gru).unwrap_or(0)],
             traj_a: vec![0.0; d.m],
             traj_b: vec![0.0; d.m],
             quat: vec![0.0; 4 * d.joints],
@@ -127,9 +121,12 @@ impl StepScratch {
     }
 }
 
-fn cat(out: &mut [f32], a: &[f32], b: &[f32]) {
+/// `[a, b]` written at the start of `out`; returns that prefix.
+fn cat<'a>(out: &'a mut [f32], a: &[f32], b: &[f32]) -> &'a [f32] {
+    let n = a.len() + b.len();
     out[..a.len()].copy_from_slice(a);
-    out[a.len()..a.len() + b.len()].copy_from_slice(b);
+    out[a.len()..n].copy_from_slice(b);
+    &out[..n]
 }
 
 fn sample(stats: &[f32], eps: &[f32], temperature: f32, clamp: [f32; 2], out: &mut [f32]) {
@@ -140,21 +137,17 @@ fn sample(stats: &[f32], eps: &[f32], temperature: f32, clamp: [f32; 2], out: &m
     }
 }
 
-/// Run the dynamics GRU stack on input `sc.gru_in`, updating `h` (layer-major) in place.
+/// Run the dynamics GRU stack on `[s, f]` (the step's latents), updating `h` (layer-major)
+/// in place: layer `l` takes the new state of layer `l - 1` (layer 0 takes `[s, f]`).
 fn gru_update(model: &Model, h: &mut [f32], sc: &mut StepScratch) {
     let p = &model.file.data[..];
-    let net = &model.net;
     let hs = model.dims().h;
-    for (l, cell) in net.dyn_gru.iter().enumerate() {
-        let (done, rest) = sc.h_new.split_at_mut(l * hs);
-        let x: &[f32] = if l == 0 {
-            &sc.gru_in
-        } else {
-            &done[(l - 1) * hs..]
-        };
-        cell.forward(p, x, &h[l * hs..(l + 1) * hs], &mut rest[..hs], &mut sc.gru);
+    let x0 = cat(&mut sc.input, &sc.s, &sc.f);
+    for (l, cell) in model.net.dyn_gru.iter().enumerate() {
+        let (done, rest) = h.split_at_mut(l * hs);
+        let x = if l == 0 { x0 } else { &done[(l - 1) * hs..] };
+        cell.forward_in_place(p, x, &mut rest[..hs], &mut sc.work);
     }
-    h.copy_from_slice(&sc.h_new);
 }
 
 /// Decode `sc.z` into `sc.quat` (unit quaternions, `[x, y, z, w]` per joint) and `sc.root`.
@@ -165,9 +158,9 @@ pub fn decode(model: &Model, sc: &mut StepScratch) {
     let net = &model.net;
     let d = model.dims();
     net.dec_quat
-        .forward(p, &sc.z[..d.z_pose], &mut sc.quat, &mut sc.mlp);
+        .forward(p, &sc.z[..d.z_pose], &mut sc.quat, &mut sc.work);
     net.dec_vel
-        .forward(p, &sc.z[d.z_pose..], &mut sc.root, &mut sc.mlp);
+        .forward(p, &sc.z[d.z_pose..], &mut sc.root, &mut sc.work);
     finish_decode(model, sc);
 }
 
@@ -222,31 +215,27 @@ pub fn generate(
     fill_normal(rng, &mut sc.eps);
     {
         let ht = &h[top..];
-        if d.control == 0 {
-            net.prior_f.forward(p, ht, &mut sc.stats_f, &mut sc.mlp);
-        } else {
-            let n = d.h + d.control;
-            cat(&mut sc.in_f[..n], ht, control);
-            net.prior_f
-                .forward(p, &sc.in_f[..n], &mut sc.stats_f, &mut sc.mlp);
-            guide_style(model, sc, control);
+        let x = cat(&mut sc.input, ht, control);
+        net.prior_f.forward(p, x, &mut sc.stats_f, &mut sc.work);
+        if d.control > 0 {
+            let mut stats = std::mem::take(&mut sc.stats_f);
+            guide_style_row(model, sc, &mut stats, control);
+            sc.stats_f = stats;
         }
         let stats = std::mem::take(&mut sc.stats_f);
         sample_f(sc, &stats, scale.future, clamp);
         sc.stats_f = stats;
-        cat(&mut sc.in_m, &sc.f, ht);
-        net.m_net.forward(p, &sc.in_m, &mut sc.m, &mut sc.mlp);
-        cat(&mut sc.in_s, ht, &sc.m);
-        net.prior_s
-            .forward(p, &sc.in_s, &mut sc.stats_s, &mut sc.mlp);
+        let x = cat(&mut sc.input, &sc.f, ht);
+        net.m_net.forward(p, x, &mut sc.m, &mut sc.work);
+        let x = cat(&mut sc.input, ht, &sc.m);
+        net.prior_s.forward(p, x, &mut sc.stats_s, &mut sc.work);
         let stats = std::mem::take(&mut sc.stats_s);
         sample_s(sc, &stats, scale.current, clamp, d.f);
         sc.stats_s = stats;
-        cat(&mut sc.in_z, &sc.s, ht);
-        net.z_net.forward(p, &sc.in_z, &mut sc.z, &mut sc.mlp);
+        let x = cat(&mut sc.input, &sc.s, ht);
+        net.z_net.forward(p, x, &mut sc.z, &mut sc.work);
     }
     decode(model, sc);
-    cat(&mut sc.gru_in, &sc.s, &sc.f);
     gru_update(model, h, sc);
 }
 
@@ -268,26 +257,15 @@ pub(super) fn sample_s(
 }
 
 /// Style guidance (`docs/control.md`): when the control gives a style and the model states a
-/// guidance `g`, move the future prior's mean (in `sc.stats_f`, computed from
-/// `sc.in_f = [h, c]`) to `mu(h, c) + g (mu(h, c) - mu(h, c'))`, `c'` being `c` with its style
-/// group zeroed. The log-sigma half is the conditioned prior's. Allocation-free.
-fn guide_style(model: &Model, sc: &mut StepScratch, control: &[f32]) {
-    let d = *model.dims();
-    let n = d.h + d.control;
-    let (in_f, mut stats) = (
-        std::mem::take(&mut sc.in_f),
-        std::mem::take(&mut sc.stats_f),
-    );
-    guide_style_row(model, sc, &in_f[..n], &mut stats, control);
-    (sc.in_f, sc.stats_f) = (in_f, stats);
-}
-
-/// [`guide_style`] on explicit buffers: `in_f = [h, c]` and its prior statistics `stats`
-/// (`2 f` values, the mean half moved in place); `sc` lends its guidance buffers.
+/// guidance `g`, move the future prior's mean (in `stats`, `2 f` values, computed from `[h,
+/// c]`) in place to `mu(h, c) + g (mu(h, c) - mu(h, c'))`, `c'` being `c` with its style group
+/// zeroed. The log-sigma half is the conditioned prior's.
+///
+/// Precondition: `sc.input` starts with `[h, c]` (its style group is zeroed here).
+/// Allocation-free.
 pub(super) fn guide_style_row(
     model: &Model,
     sc: &mut StepScratch,
-    in_f: &[f32],
     stats: &mut [f32],
     control: &[f32],
 ) {
@@ -299,15 +277,20 @@ pub(super) fn guide_style_row(
     if g == 0.0 || control.get(k) != Some(&1.0) {
         return;
     }
-    sc.in_g.copy_from_slice(in_f);
-    sc.in_g[d.h..d.h + k + 1].fill(0.0);
+    let x = &mut sc.input[..d.h + d.control];
+    x[d.h..d.h + k + 1].fill(0.0);
     model
         .net
         .prior_f
-        .forward(&model.file.data, &sc.in_g, &mut sc.stats_g, &mut sc.mlp);
+        .forward(&model.file.data, x, &mut sc.stats_g, &mut sc.work);
     for (mu, free) in stats[..d.f].iter_mut().zip(&sc.stats_g[..d.f]) {
         *mu += g * (*mu - free);
     }
+}
+
+/// Lends `[h, c]` to [`guide_style_row`] for a row whose prior input was built elsewhere.
+pub(super) fn set_prior_input(sc: &mut StepScratch, x: &[f32]) {
+    sc.input[..x.len()].copy_from_slice(x);
 }
 
 /// Encode one normalised frame feature vector into `z_out` with PoseEnc.
@@ -315,7 +298,7 @@ pub fn encode_pose(model: &Model, feature_norm: &[f32], z_out: &mut [f32], sc: &
     model
         .net
         .pose_enc
-        .forward(&model.file.data, feature_norm, z_out, &mut sc.mlp);
+        .forward(&model.file.data, feature_norm, z_out, &mut sc.work);
 }
 
 /// Normalise a raw feature vector in place with the model's statistics.
@@ -341,7 +324,7 @@ pub fn encode_future<'a>(
     let cell = &model.net.traj_enc;
     sc.traj_a.fill(0.0);
     for z in zs {
-        cell.forward(p, z, &sc.traj_a, &mut sc.traj_b, &mut sc.gru);
+        cell.forward(p, z, &sc.traj_a, &mut sc.traj_b, &mut sc.work);
         std::mem::swap(&mut sc.traj_a, &mut sc.traj_b);
     }
     m_out.copy_from_slice(&sc.traj_a);
@@ -364,30 +347,23 @@ pub fn posterior_step(
     let top = (d.h_layers - 1) * d.h;
     {
         let ht = &h[top..];
-        if d.control == 0 {
-            cat(&mut sc.in_s, ht, m);
-            net.post_f
-                .forward(p, &sc.in_s, &mut sc.stats_f, &mut sc.mlp);
-        } else {
-            let n = d.h + d.m;
-            sc.in_f[..d.h].copy_from_slice(ht);
-            sc.in_f[d.h..n].copy_from_slice(m);
-            sc.in_f[n..].copy_from_slice(control);
-            net.post_f
-                .forward(p, &sc.in_f, &mut sc.stats_f, &mut sc.mlp);
-        }
+        let n = d.h + d.m;
+        sc.input[..d.h].copy_from_slice(ht);
+        sc.input[d.h..n].copy_from_slice(m);
+        sc.input[n..n + d.control].copy_from_slice(control);
+        let x = &sc.input[..n + d.control];
+        net.post_f.forward(p, x, &mut sc.stats_f, &mut sc.work);
         sc.f.copy_from_slice(&sc.stats_f[..d.f]);
         let n = ht.len() + z.len();
-        sc.in_post_s[..ht.len()].copy_from_slice(ht);
-        sc.in_post_s[ht.len()..n].copy_from_slice(z);
-        sc.in_post_s[n..].copy_from_slice(m);
-        net.post_s
-            .forward(p, &sc.in_post_s, &mut sc.stats_s, &mut sc.mlp);
+        sc.input[..ht.len()].copy_from_slice(ht);
+        sc.input[ht.len()..n].copy_from_slice(z);
+        sc.input[n..n + d.m].copy_from_slice(m);
+        let x = &sc.input[..n + d.m];
+        net.post_s.forward(p, x, &mut sc.stats_s, &mut sc.work);
         sc.s.copy_from_slice(&sc.stats_s[..d.s]);
         sc.z.copy_from_slice(z);
         sc.m.copy_from_slice(m);
     }
-    cat(&mut sc.gru_in, &sc.s, &sc.f);
     gru_update(model, h, sc);
 }
 

@@ -105,6 +105,25 @@ impl GruCell {
         gates(self.hidden, gi, gh, h, h_out);
     }
 
+    /// [`forward`](Self::forward) with `h_out` in place of `h`: `h` becomes the new state.
+    /// The same bits as `forward`.
+    ///
+    /// Preconditions: as `forward`'s.
+    pub fn forward_in_place(&self, params: &[f32], x: &[f32], h: &mut [f32], scratch: &mut [f32]) {
+        debug_assert_eq!(x.len(), self.input, "GruCell::forward_in_place: x length");
+        debug_assert_eq!(h.len(), self.hidden, "GruCell::forward_in_place: h length");
+        debug_assert!(
+            scratch.len() >= self.scratch_len(1),
+            "GruCell::forward_in_place: scratch"
+        );
+        let g = 3 * self.hidden;
+        let (gi, rest) = scratch.split_at_mut(g);
+        let gh = &mut rest[..g];
+        self.input_linear().forward(params, x, gi);
+        self.hidden_linear().forward(params, h, gh);
+        gates_in_place(self.hidden, gi, gh, h);
+    }
+
     /// One GRU step for `batch` independent sequences, rows row-major: `x` is `batch * input`
     /// floats, `h` and `h_out` are `batch * hidden`.
     ///
@@ -149,10 +168,18 @@ impl GruCell {
     }
 }
 
-/// The element-wise part of the cell, from the pre-activations `gi = W_i* x + b_i*` and
-/// `gh = W_h* h + b_h*` (each `[r; z; n]`, `3 * hidden` floats).
+/// [`gates_in_place`] from the old state `h` into `h_out`.
 #[inline]
 fn gates(hidden: usize, gi: &[f32], gh: &[f32], h: &[f32], h_out: &mut [f32]) {
+    h_out[..hidden].copy_from_slice(&h[..hidden]);
+    gates_in_place(hidden, gi, gh, h_out);
+}
+
+/// The element-wise part of the cell, from the pre-activations `gi = W_i* x + b_i*` and
+/// `gh = W_h* h + b_h*` (each `[r; z; n]`, `3 * hidden` floats): the new state is written over
+/// the old state `h` (element `j` of `h` is read only to compute element `j`).
+#[inline]
+fn gates_in_place(hidden: usize, gi: &[f32], gh: &[f32], h: &mut [f32]) {
     // Equal-length re-slices let LLVM drop the bounds checks and vectorise the loop.
     let (ir, iz, in_) = (
         &gi[..hidden],
@@ -164,12 +191,12 @@ fn gates(hidden: usize, gi: &[f32], gh: &[f32], h: &[f32], h_out: &mut [f32]) {
         &gh[hidden..][..hidden],
         &gh[2 * hidden..][..hidden],
     );
-    let (h, h_out) = (&h[..hidden], &mut h_out[..hidden]);
+    let h = &mut h[..hidden];
     for j in 0..hidden {
         let r = sigmoid(ir[j] + hr[j]);
         let z = sigmoid(iz[j] + hz[j]);
         let n = tanh(in_[j] + r * hn[j]);
-        h_out[j] = (1.0 - z) * n + z * h[j];
+        h[j] = (1.0 - z) * n + z * h[j];
     }
 }
 
@@ -217,6 +244,28 @@ mod tests {
                     &want,
                     &format!("case {case} ({input}->{hidden}) step {step}"),
                 );
+                core::mem::swap(&mut h, &mut h_next);
+            }
+        }
+    }
+
+    #[test]
+    fn in_place_steps_give_the_bits_of_forward() {
+        let mut rng = Rng::new(31);
+        for _ in 0..20 {
+            let (input, hidden) = (rng.range(1, 200), rng.range(1, 130));
+            let mut params = Vec::new();
+            let cell = random_cell(&mut rng, &mut params, input, hidden);
+            let mut scratch = vec![f32::NAN; cell.scratch_len(1)];
+            let mut h = rng.vec(hidden);
+            let mut h_next = vec![f32::NAN; hidden];
+            let mut in_place = h.clone();
+            for _ in 0..6 {
+                let x: Vec<f32> = rng.vec(input).iter().map(|v| 3.0 * v).collect();
+                cell.forward(&params, &x, &h, &mut h_next, &mut scratch);
+                cell.forward_in_place(&params, &x, &mut in_place, &mut scratch);
+                let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&in_place), bits(&h_next));
                 core::mem::swap(&mut h, &mut h_next);
             }
         }

@@ -10,7 +10,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
 /// Forwards to the system allocator and counts the allocations (`alloc`, `alloc_zeroed`,
-/// `realloc`) a thread makes while it runs [`counted`]. Flag and count are per thread: the
+/// `realloc`) a thread makes while it runs [`counted`], and the bytes they ask for. Flag and count are per thread: the
 /// test harness's own threads (its timeout watcher allocates when a test runs past 60 s) and
 /// tests running in parallel on other threads do not count.
 pub struct Counting;
@@ -18,13 +18,15 @@ pub struct Counting;
 thread_local! {
     static COUNTING: Cell<bool> = const { Cell::new(false) };
     static ALLOCS: Cell<usize> = const { Cell::new(0) };
+    static BYTES: Cell<usize> = const { Cell::new(0) };
 }
 
-fn count() {
+fn count(bytes: usize) {
     // `try_with`: never panic inside the allocator (e.g. during thread teardown).
     let _ = COUNTING.try_with(|c| {
         if c.get() {
             let _ = ALLOCS.try_with(|a| a.set(a.get() + 1));
+            let _ = BYTES.try_with(|a| a.set(a.get() + bytes));
         }
     });
 }
@@ -32,12 +34,12 @@ fn count() {
 // SAFETY: forwards every call unchanged to the system allocator; only counts calls.
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        count();
+        count(layout.size());
         // SAFETY: same contract as the caller's.
         unsafe { System.alloc(layout) }
     }
     unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        count();
+        count(layout.size());
         // SAFETY: same contract as the caller's.
         unsafe { System.alloc_zeroed(layout) }
     }
@@ -46,7 +48,7 @@ unsafe impl GlobalAlloc for Counting {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        count();
+        count(new_size.saturating_sub(layout.size()));
         // SAFETY: same contract as the caller's.
         unsafe { System.realloc(ptr, layout, new_size) }
     }
@@ -54,9 +56,16 @@ unsafe impl GlobalAlloc for Counting {
 
 /// Run `f` and return its result with the number of allocations the calling thread made in it.
 pub fn counted<R>(f: impl FnOnce() -> R) -> (R, usize) {
+    let (r, n, _) = counted_bytes(f);
+    (r, n)
+}
+
+/// [`counted`], with the bytes those allocations asked for (a `realloc` counts its growth).
+pub fn counted_bytes<R>(f: impl FnOnce() -> R) -> (R, usize, usize) {
     ALLOCS.with(|a| a.set(0));
+    BYTES.with(|a| a.set(0));
     COUNTING.with(|c| c.set(true));
     let r = f();
     COUNTING.with(|c| c.set(false));
-    (r, ALLOCS.with(|a| a.get()))
+    (r, ALLOCS.with(|a| a.get()), BYTES.with(|a| a.get()))
 }

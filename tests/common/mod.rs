@@ -5,7 +5,7 @@ use dfn::Character;
 
 mod alloc;
 
-pub use alloc::{Counting, counted};
+pub use alloc::{Counting, counted, counted_bytes};
 
 /// Default options starting from seed state `seed_state` with RNG seed `rng_seed`.
 pub fn seeded(seed_state: usize, rng_seed: u64) -> dfn::CharacterOptions<'static> {

@@ -58,6 +58,7 @@ pub mod generator;
 #[cfg(not(feature = "internals"))]
 #[allow(dead_code)]
 mod generator;
+mod math;
 pub mod model;
 #[cfg(feature = "internals")]
 pub mod nn;

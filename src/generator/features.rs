@@ -7,6 +7,7 @@
 //! backward difference). The trainer and the runtime's priming both use these functions, so the
 //! two agree by construction.
 
+use crate::math;
 use crate::model::FacingJoints;
 use crate::skeleton::wrap_angle;
 use glam::{Quat, Vec3};
@@ -22,12 +23,12 @@ pub fn facing_yaw(world_pos: &[[f32; 3]], facing: &FacingJoints) -> f32 {
     if fwd.x * fwd.x + fwd.z * fwd.z < 1e-12 || !fwd.is_finite() {
         return 0.0;
     }
-    fwd.x.atan2(fwd.z)
+    math::atan2(fwd.x, fwd.z)
 }
 
 /// The root (hips, joint 0) rotation relative to the facing frame: `Ry(-yaw) * q_world`.
 pub fn facing_relative(q_world: [f32; 4], yaw: f32) -> [f32; 4] {
-    (Quat::from_rotation_y(-yaw) * Quat::from_array(q_world)).to_array()
+    (math::rotation_y(-yaw) * Quat::from_array(q_world)).to_array()
 }
 
 /// Write the `3 J + 4` features of one frame.
@@ -43,7 +44,7 @@ pub fn frame_features(
     out: &mut [f32],
 ) {
     let j = pos.len();
-    let inv = Quat::from_rotation_y(-yaw);
+    let inv = math::rotation_y(-yaw);
     let root = Vec3::new(pos[0][0], 0.0, pos[0][2]);
     for (k, p) in pos.iter().enumerate() {
         let r = inv * (Vec3::from_array(*p) - root);

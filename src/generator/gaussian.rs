@@ -3,6 +3,8 @@
 use rand_core::Rng;
 use rand_pcg::Pcg32;
 
+use crate::math;
+
 /// A uniform sample in `(0, 1]` with 24 bits of resolution.
 #[inline]
 fn uniform_open0(rng: &mut Pcg32) -> f32 {
@@ -28,8 +30,8 @@ pub fn fill_normal(rng: &mut Pcg32, out: &mut [f32]) {
 fn box_muller(rng: &mut Pcg32) -> (f32, f32) {
     let u1 = uniform_open0(rng);
     let u2 = uniform_open0(rng);
-    let r = (-2.0 * u1.ln()).sqrt();
-    let (s, c) = (std::f32::consts::TAU * u2).sin_cos();
+    let r = (-2.0 * math::ln(u1)).sqrt();
+    let (s, c) = math::sin_cos(std::f32::consts::TAU * u2);
     (r * c, r * s)
 }
 

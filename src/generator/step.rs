@@ -133,7 +133,7 @@ fn sample(stats: &[f32], eps: &[f32], temperature: f32, clamp: [f32; 2], out: &m
     let n = out.len();
     for i in 0..n {
         let ls = stats[n + i].clamp(clamp[0], clamp[1]);
-        out[i] = stats[i] + temperature * ls.exp() * eps[i];
+        out[i] = stats[i] + temperature * crate::math::exp(ls) * eps[i];
     }
 }
 

@@ -106,8 +106,10 @@ impl ModelWriter {
     pub fn to_bytes(&self, manifest: &Manifest) -> Vec<u8> {
         let mut m = manifest.clone();
         m.tensors = self.tensors.iter().map(|(e, _)| e.clone()).collect();
-        let text = ron::ser::to_string_pretty(&m, ron::ser::PrettyConfig::default())
-            .expect("manifest serialises");
+        // "\n" on every platform (ron's default is "\r\n" on Windows): the same model gives
+        // the same bytes, hence the same fingerprint, everywhere.
+        let pretty = ron::ser::PrettyConfig::default().new_line("\n");
+        let text = ron::ser::to_string_pretty(&m, pretty).expect("manifest serialises");
         let blob_offset = (HEADER_LEN + text.len()).div_ceil(BLOB_ALIGN) * BLOB_ALIGN;
         let blob_len = self.len * 4;
         let mut out = Vec::with_capacity(blob_offset + blob_len + 8);

@@ -305,7 +305,7 @@ pub(crate) fn fit_rotation(pairs: &[(Vec3, Vec3)]) -> Option<Quat> {
             a.try_normalize().unwrap_or(a0),
             b.try_normalize().unwrap_or(b0),
         );
-        return Some(Quat::from_rotation_arc(a, b));
+        return Some(crate::math::rotation_arc(a, b));
     }
     // S = sum a b^T; the best rotation is the eigenvector of Horn's N(S) with the largest
     // eigenvalue.

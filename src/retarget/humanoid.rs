@@ -235,9 +235,10 @@ impl BoneMapFile {
         })
     }
 
-    /// Serialise to pretty RON.
+    /// Serialise to pretty RON, with "\n" line ends on every platform.
     pub fn to_ron(&self) -> String {
-        ron::ser::to_string_pretty(self, ron::ser::PrettyConfig::default()).unwrap_or_default()
+        let pretty = ron::ser::PrettyConfig::default().new_line("\n");
+        ron::ser::to_string_pretty(self, pretty).unwrap_or_default()
     }
 }
 

@@ -1,6 +1,6 @@
 //! Root motion: the ground-projected, facing-aligned root transform and its integration.
 
-use glam::{Quat, Vec3};
+use glam::Vec3;
 
 /// Wrap an angle to `(-pi, pi]`.
 pub fn wrap_angle(a: f32) -> f32 {
@@ -39,7 +39,7 @@ impl Default for RootMotion {
 impl RootMotion {
     /// The yaw as a quaternion `[x, y, z, w]`.
     pub fn rotation(&self) -> [f32; 4] {
-        Quat::from_rotation_y(self.yaw).to_array()
+        crate::math::rotation_y(self.yaw).to_array()
     }
 
     /// Advance by one frame of root velocity: `(vx, vz)` is the planar displacement in the
@@ -47,7 +47,7 @@ impl RootMotion {
     /// Non-finite inputs are treated as zero so the root can never become NaN.
     pub fn integrate(&mut self, vx: f32, vz: f32, yaw_rate: f32) {
         let f = |v: f32| if v.is_finite() { v } else { 0.0 };
-        let d = Quat::from_rotation_y(self.yaw) * Vec3::new(f(vx), 0.0, f(vz));
+        let d = crate::math::rotation_y(self.yaw) * Vec3::new(f(vx), 0.0, f(vz));
         self.position[0] += d.x;
         self.position[2] += d.z;
         self.yaw = wrap_angle(self.yaw + f(yaw_rate));

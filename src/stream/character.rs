@@ -468,7 +468,7 @@ impl Character {
         let Some(c) = model.manifest().contacts.as_ref() else {
             return;
         };
-        let yaw = Quat::from_rotation_y(self.cur_root.yaw);
+        let yaw = crate::math::rotation_y(self.cur_root.yaw);
         let mut changed = false;
         for (f, pin) in c.feet.iter().zip(self.lock.pins.iter_mut()) {
             let a = self.fk_pos[f.ankle];
@@ -515,7 +515,7 @@ impl Character {
                 d + Vec3::new(toe_offset.x, 0.0, toe_offset.y)
             };
             let turn = match (d.try_normalize(), aim.try_normalize()) {
-                (Some(from), Some(to)) => Quat::from_rotation_arc(from, to),
+                (Some(from), Some(to)) => crate::math::rotation_arc(from, to),
                 _ => Quat::IDENTITY,
             };
             let r_ankle = turn * self.fk_rot[f.ankle];
@@ -541,7 +541,7 @@ impl Character {
         for (l, t) in self.local.iter_mut().zip(&self.cur) {
             *l = Quat::from_array(t.rotation);
         }
-        self.local[0] = Quat::from_rotation_y(root.yaw) * self.local[0];
+        self.local[0] = crate::math::rotation_y(root.yaw) * self.local[0];
         let hips = Vec3::from_array(root.position) + Vec3::from_array(self.cur[0].translation);
         forward_kinematics(
             self.model.skeleton(),

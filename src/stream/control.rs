@@ -6,6 +6,7 @@ use super::character::Character;
 use super::tracking::{achieved, limits};
 use crate::Error;
 use crate::generator::control::{clamped, write};
+use crate::math;
 use crate::model::ControlSpec;
 use crate::skeleton::RootMotion;
 
@@ -174,7 +175,7 @@ pub(super) fn steer(steering: Steering, root: &RootMotion) -> Option<([f32; 2], 
                 target[0] as f64 - root.position[0] as f64,
                 target[1] as f64 - root.position[2] as f64,
             ];
-            let dist = d[0].hypot(d[1]);
+            let dist = math::hypot_f64(d[0], d[1]);
             if dist == 0.0 {
                 return Some(([0.0, 0.0], 0.0));
             }
@@ -187,16 +188,16 @@ pub(super) fn steer(steering: Steering, root: &RootMotion) -> Option<([f32; 2], 
             1.0,
         ),
     };
-    let n = d[0].hypot(d[1]);
+    let n = math::hypot_f64(d[0], d[1]);
     if !(n > 0.0 && n.is_finite()) {
         return Some(([0.0, 0.0], 0.0));
     }
     let dir = [d[0] / n, d[1] / n];
     let yaw = root.yaw as f64;
-    let (s, c) = yaw.sin_cos();
+    let (s, c) = math::sin_cos_f64(yaw);
     let (wx, wz) = (dir[0] * speed, dir[1] * speed);
     let velocity = [(c * wx - s * wz) as f32, (s * wx + c * wz) as f32];
-    let mut error = (dir[0].atan2(dir[1]) - yaw) % TAU;
+    let mut error = (math::atan2_f64(dir[0], dir[1]) - yaw) % TAU;
     if error > PI {
         error -= TAU;
     } else if error <= -PI {

@@ -17,6 +17,7 @@
 //!
 //! The contact test uses the ground heights of the model's [`FootContacts`].
 
+use crate::math;
 use crate::model::{FootContact, FootContacts, MAX_FEET};
 use crate::skeleton::wrap_angle;
 use glam::{Quat, Vec2, Vec3};
@@ -173,13 +174,13 @@ pub fn refit_step(
     let k = wsum.min(1.0);
     let mut yaw_rate = step[2];
     if spread > 1e-8 {
-        let fit = cross.atan2(dot);
+        let fit = math::atan2(cross, dot);
         let trust = k * (spread / wsum / ROTATION_SPREAD).min(1.0);
         yaw_rate +=
             (trust * wrap_angle(fit - yaw_rate)).clamp(-MAX_YAW_CORRECTION, MAX_YAW_CORRECTION);
     }
     // Shift so the weighted centroid stays put: v + R(yaw) cb = ca.
-    let rb = Quat::from_rotation_y(yaw_rate) * Vec3::new(cb.x, 0.0, cb.y);
+    let rb = math::rotation_y(yaw_rate) * Vec3::new(cb.x, 0.0, cb.y);
     let v = Vec2::new(ca.x - rb.x, ca.y - rb.z);
     let out = [
         step[0] + k * (v.x - step[0]),
@@ -209,9 +210,8 @@ pub fn two_bone_ik(h: Vec3, k: Vec3, a: Vec3, target: Vec3, bend: Vec3) -> Optio
         .length()
         .clamp((l1 - l2).abs() + 1e-4, l1 + l2 - 1e-4);
     // Interior knee angle for the reach (law of cosines).
-    let theta = ((l1 * l1 + l2 * l2 - reach * reach) / (2.0 * l1 * l2))
-        .clamp(-1.0, 1.0)
-        .acos();
+    let theta =
+        math::acos(((l1 * l1 + l2 * l2 - reach * reach) / (2.0 * l1 * l2)).clamp(-1.0, 1.0));
     // The knee's plane: its normal is (k->h) x (k->a). A nearly straight knee's plane is
     // noise, so the hint's plane (normal bend x (k->h)) is mixed in, fading in as the knee's
     // sine drops below KNEE_HINT: the knee cannot flip sides between ticks, and a bent knee
@@ -223,12 +223,13 @@ pub fn two_bone_ik(h: Vec3, k: Vec3, a: Vec3, target: Vec3, bend: Vec3) -> Optio
     let n = (normal + bend.cross(e1).normalize_or_zero() * w).try_normalize()?;
     // The lower bone's new direction: at angle theta from k->h, in the knee's plane.
     let e2 = n.cross(e1);
-    let dir = e1 * theta.cos() + e2 * theta.sin();
-    let lower = Quat::from_rotation_arc(l / l2, dir);
+    let (sin, cos) = math::sin_cos(theta);
+    let dir = e1 * cos + e2 * sin;
+    let lower = math::rotation_arc(l / l2, dir);
     let a1 = k + lower * l;
     let from = (a1 - h).try_normalize()?;
     let to = (target - h).try_normalize()?;
-    let upper = Quat::from_rotation_arc(from, to);
+    let upper = math::rotation_arc(from, to);
     (upper.is_finite() && lower.is_finite()).then_some((upper, lower))
 }
 

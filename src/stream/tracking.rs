@@ -37,7 +37,7 @@ pub(crate) struct Tracking {
 pub(crate) fn achieved(prev: &RootMotion, cur: &RootMotion, dt: f32) -> ([f32; 2], f32) {
     let dx = cur.position[0] - prev.position[0];
     let dz = cur.position[2] - prev.position[2];
-    let (s, c) = prev.yaw.sin_cos();
+    let (s, c) = crate::math::sin_cos(prev.yaw);
     let v = [(c * dx - s * dz) / dt, (s * dx + c * dz) / dt];
     (v, wrap_angle(cur.yaw - prev.yaw) / dt)
 }

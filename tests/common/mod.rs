@@ -4,8 +4,10 @@
 use dfn::Character;
 
 mod alloc;
+pub mod stream_hash;
 
 pub use alloc::{Counting, counted, counted_bytes};
+pub use stream_hash::bits;
 
 /// Default options starting from seed state `seed_state` with RNG seed `rng_seed`.
 pub fn seeded(seed_state: usize, rng_seed: u64) -> dfn::CharacterOptions<'static> {
@@ -14,19 +16,6 @@ pub fn seeded(seed_state: usize, rng_seed: u64) -> dfn::CharacterOptions<'static
         rng_seed,
         ..Default::default()
     }
-}
-
-/// Every bit of a character's current pose, root translation and world positions.
-pub fn bits(c: &Character) -> Vec<u32> {
-    let mut v: Vec<u32> = c
-        .pose()
-        .iter()
-        .flat_map(|t| t.rotation.iter().chain(&t.translation))
-        .map(|x| x.to_bits())
-        .collect();
-    v.extend(c.root_transform().translation.iter().map(|x| x.to_bits()));
-    v.extend(c.world_positions().iter().flatten().map(|x| x.to_bits()));
-    v
 }
 
 /// The bundled model (`assets/models/dfn-control.dfn`, its real weights) with its weight

@@ -1,5 +1,5 @@
-//! Elementary functions of the tick path, computed from `+ - * /`, `sqrt` and exact bit
-//! operations only, so that their bits are the same on every IEEE-754 target and with every
+//! Elementary functions and quaternion products of the tick path, computed from `+ - * /`,
+//! `sqrt` and exact bit operations only, in one order of operations, so that their bits are the same on every IEEE-754 target and with every
 //! libm (glibc, musl, MSVC and Apple's differ in the last bits of `exp`, `sin`, `atan2`...;
 //! docs/reliability.md, "The same stream on every platform").
 //!
@@ -223,6 +223,48 @@ pub(crate) fn hypot_f64(x: f64, y: f64) -> f64 {
     (x * x + y * y).sqrt()
 }
 
+/// The Hamilton product `a b` (rotate by `b`, then by `a`), in one order of operations on every
+/// target: glam's own product has other roundings on SSE2, NEON and without SIMD.
+#[inline]
+pub fn quat_mul(a: Quat, b: Quat) -> Quat {
+    Quat::from_xyzw(
+        a.w * b.x + a.x * b.w + a.y * b.z - a.z * b.y,
+        a.w * b.y - a.x * b.z + a.y * b.w + a.z * b.x,
+        a.w * b.z + a.x * b.y - a.y * b.x + a.z * b.w,
+        a.w * b.w - a.x * b.x - a.y * b.y - a.z * b.z,
+    )
+}
+
+/// `v` rotated by the unit quaternion `q` (glam's `q * v`, in one order of operations):
+/// `v + w t + u × t` with `u` the vector part and `t = 2 u × v`.
+#[inline]
+pub fn rotate(q: Quat, v: Vec3) -> Vec3 {
+    let (x, y, z, w) = (q.x, q.y, q.z, q.w);
+    let t = [
+        2.0 * (y * v.z - z * v.y),
+        2.0 * (z * v.x - x * v.z),
+        2.0 * (x * v.y - y * v.x),
+    ];
+    Vec3::new(
+        v.x + w * t[0] + (y * t[2] - z * t[1]),
+        v.y + w * t[1] + (z * t[0] - x * t[2]),
+        v.z + w * t[2] + (x * t[1] - y * t[0]),
+    )
+}
+
+/// The 4-D dot product `((ax bx + ay by) + az bz) + aw bw`.
+#[inline]
+pub fn quat_dot(a: Quat, b: Quat) -> f32 {
+    a.x * b.x + a.y * b.y + a.z * b.z + a.w * b.w
+}
+
+/// `q / |q|` ([`quat_dot`] for the length). Non-finite for a zero or non-finite `q`, as glam's.
+#[inline]
+pub fn quat_normalize(q: Quat) -> Quat {
+    let inv = 1.0 / quat_dot(q, q).sqrt();
+    Quat::from_xyzw(q.x * inv, q.y * inv, q.z * inv, q.w * inv)
+}
+
 /// A rotation of `angle` radians about +Y: glam's `Quat::from_rotation_y` with [`sin_cos`].
 pub fn rotation_y(angle: f32) -> Quat {
     let (s, c) = sin_cos(angle * 0.5);
@@ -242,7 +284,7 @@ pub fn rotation_arc(from: Vec3, to: Vec3) -> Quat {
         Quat::from_xyzw(axis.x, axis.y, axis.z, 0.0)
     } else {
         let c = from.cross(to);
-        Quat::from_xyzw(c.x, c.y, c.z, 1.0 + dot).normalize()
+        quat_normalize(Quat::from_xyzw(c.x, c.y, c.z, 1.0 + dot))
     }
 }
 
@@ -362,6 +404,26 @@ mod tests {
         }
         assert_eq!(hypot_f64(3e38, 3e38) as f32, f32::INFINITY);
         assert_eq!(hypot_f64(3.0, 4.0), 5.0);
+    }
+
+    #[test]
+    fn quaternion_products_match_glam() {
+        let q = |a: f32, b: f32, c: f32| {
+            rotation_y(a) * Quat::from_rotation_x(b) * Quat::from_rotation_z(c)
+        };
+        let mut worst = 0.0f32;
+        for i in 0..2000 {
+            let t = i as f32 * 0.37;
+            let (a, b) = (q(t, 0.5 * t, -0.3 * t), q(-0.7 * t, 1.3 + t, 0.2 * t));
+            let v = Vec3::new(t.sin(), 1.0 - 0.01 * t, 0.5 * t.cos());
+            worst = worst.max((quat_mul(a, b) - a * b).length());
+            worst = worst.max((rotate(a, v) - a * v).length());
+            worst = worst.max((quat_dot(a, b) - a.dot(b)).abs());
+            let s = Quat::from_xyzw(a.x * 3.0, a.y * 3.0, a.z * 3.0, a.w * 3.0);
+            worst = worst.max((quat_normalize(s) - s.normalize()).length());
+        }
+        assert!(worst < 1e-5, "{worst}");
+        assert!(!quat_normalize(Quat::from_xyzw(0.0, 0.0, 0.0, 0.0)).is_finite());
     }
 
     #[test]

@@ -28,7 +28,7 @@ pub fn facing_yaw(world_pos: &[[f32; 3]], facing: &FacingJoints) -> f32 {
 
 /// The root (hips, joint 0) rotation relative to the facing frame: `Ry(-yaw) * q_world`.
 pub fn facing_relative(q_world: [f32; 4], yaw: f32) -> [f32; 4] {
-    (math::rotation_y(-yaw) * Quat::from_array(q_world)).to_array()
+    math::quat_mul(math::rotation_y(-yaw), Quat::from_array(q_world)).to_array()
 }
 
 /// Write the `3 J + 4` features of one frame.
@@ -47,12 +47,12 @@ pub fn frame_features(
     let inv = math::rotation_y(-yaw);
     let root = Vec3::new(pos[0][0], 0.0, pos[0][2]);
     for (k, p) in pos.iter().enumerate() {
-        let r = inv * (Vec3::from_array(*p) - root);
+        let r = math::rotate(inv, Vec3::from_array(*p) - root);
         out[3 * k..3 * k + 3].copy_from_slice(&r.to_array());
     }
     let a = Vec3::new(vel_from.0[0][0], 0.0, vel_from.0[0][2]);
     let b = Vec3::new(vel_to.0[0][0], 0.0, vel_to.0[0][2]);
-    let v = inv * (b - a);
+    let v = math::rotate(inv, b - a);
     out[3 * j] = v.x;
     out[3 * j + 1] = v.z;
     out[3 * j + 2] = wrap_angle(vel_to.1 - vel_from.1);

@@ -1,6 +1,7 @@
 //! The retarget math: precomputed per-joint corrections and the allocation-free `apply`.
 
 use super::align::{AlignFrame, Alignment, aligned_rest, world_rest};
+use crate::math;
 use crate::skeleton::{Skeleton, forward_kinematics};
 use glam::{Quat, Vec3};
 
@@ -282,15 +283,15 @@ impl Retarget {
         for j in 0..nt {
             let parent = (j > 0).then(|| sc.tgt_world[self.target.parents[j] as usize]);
             let w = match self.source_of[j] {
-                Some(s) => sc.src_world[s] * self.correction[j],
-                None => parent.unwrap_or(Quat::IDENTITY) * self.rest_local[j],
+                Some(s) => math::quat_mul(sc.src_world[s], self.correction[j]),
+                None => math::quat_mul(parent.unwrap_or(Quat::IDENTITY), self.rest_local[j]),
             };
             sc.tgt_world[j] = w;
             let local = match parent {
-                Some(p) => p.inverse() * w,
+                Some(p) => math::quat_mul(p.inverse(), w),
                 None => w,
             };
-            out_local[j] = local.normalize().to_array();
+            out_local[j] = math::quat_normalize(local).to_array();
         }
         Some((Vec3::from_array(src_root) * self.root_scale).to_array())
     }

@@ -1,9 +1,11 @@
 //! Forward kinematics: local joint rotations to model-space transforms.
 
 use super::Skeleton;
+use crate::math;
 use glam::{Quat, Vec3};
 
-/// Compose local rotations down the hierarchy.
+/// Compose local rotations down the hierarchy (with the products of `math`, the same bits on
+/// every platform).
 ///
 /// `local[j]` is joint `j`'s rotation relative to its parent; joint `j` sits at its bone offset in
 /// its parent's frame, except the root, which sits at `root_translation`. Writes the model-space
@@ -30,8 +32,8 @@ pub fn forward_kinematics(
     for j in 1..n {
         let p = skeleton.parents[j] as usize;
         let pr = world_rot[p];
-        world_pos[j] = world_pos[p] + pr * Vec3::from_array(skeleton.offsets[j]);
-        world_rot[j] = pr * local[j];
+        world_pos[j] = world_pos[p] + math::rotate(pr, Vec3::from_array(skeleton.offsets[j]));
+        world_rot[j] = math::quat_mul(pr, local[j]);
     }
 }
 

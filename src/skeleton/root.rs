@@ -47,7 +47,10 @@ impl RootMotion {
     /// Non-finite inputs are treated as zero so the root can never become NaN.
     pub fn integrate(&mut self, vx: f32, vz: f32, yaw_rate: f32) {
         let f = |v: f32| if v.is_finite() { v } else { 0.0 };
-        let d = crate::math::rotation_y(self.yaw) * Vec3::new(f(vx), 0.0, f(vz));
+        let d = crate::math::rotate(
+            crate::math::rotation_y(self.yaw),
+            Vec3::new(f(vx), 0.0, f(vz)),
+        );
         self.position[0] += d.x;
         self.position[2] += d.z;
         self.yaw = wrap_angle(self.yaw + f(yaw_rate));

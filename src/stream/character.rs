@@ -7,6 +7,7 @@ use crate::Error;
 use crate::generator::Model;
 use crate::generator::features::{facing_relative, facing_yaw, frame_features};
 use crate::generator::step::{self, StepScratch};
+use crate::math;
 use crate::model::Sampling;
 use crate::skeleton::{RootMotion, forward_kinematics};
 use glam::{Quat, Vec3};
@@ -468,7 +469,7 @@ impl Character {
         let Some(c) = model.manifest().contacts.as_ref() else {
             return;
         };
-        let yaw = crate::math::rotation_y(self.cur_root.yaw);
+        let yaw = math::rotation_y(self.cur_root.yaw);
         let mut changed = false;
         for (f, pin) in c.feet.iter().zip(self.lock.pins.iter_mut()) {
             let a = self.fk_pos[f.ankle];
@@ -498,13 +499,13 @@ impl Character {
             let (up, lo) = if shift == glam::Vec2::ZERO {
                 (Quat::IDENTITY, Quat::IDENTITY)
             } else {
-                foot_lock::two_bone_ik(h, k, a, goal, yaw * Vec3::Z)
+                foot_lock::two_bone_ik(h, k, a, goal, math::rotate(yaw, Vec3::Z))
                     .unwrap_or((Quat::IDENTITY, Quat::IDENTITY))
             };
             let parent = model.skeleton().parents[f.upper].max(0) as usize;
             let r_parent = self.fk_rot[parent];
-            let r_upper = up * self.fk_rot[f.upper];
-            let r_lower = up * lo * self.fk_rot[f.lower];
+            let r_upper = math::quat_mul(up, self.fk_rot[f.upper]);
+            let r_lower = math::quat_mul(math::quat_mul(up, lo), self.fk_rot[f.lower]);
             // Turn the foot about the ankle so the toe reaches its pin: the pinned x, z at the
             // foot's length from the ankle (toe below the ankle as in the animation).
             let reach = glam::Vec2::new(d.x + toe_offset.x, d.z + toe_offset.y);
@@ -515,18 +516,18 @@ impl Character {
                 d + Vec3::new(toe_offset.x, 0.0, toe_offset.y)
             };
             let turn = match (d.try_normalize(), aim.try_normalize()) {
-                (Some(from), Some(to)) => crate::math::rotation_arc(from, to),
+                (Some(from), Some(to)) => math::rotation_arc(from, to),
                 _ => Quat::IDENTITY,
             };
-            let r_ankle = turn * self.fk_rot[f.ankle];
+            let r_ankle = math::quat_mul(turn, self.fk_rot[f.ankle]);
             let locals = [
-                (f.upper, r_parent.inverse() * r_upper),
-                (f.lower, r_upper.inverse() * r_lower),
-                (f.ankle, r_lower.inverse() * r_ankle),
+                (f.upper, math::quat_mul(r_parent.inverse(), r_upper)),
+                (f.lower, math::quat_mul(r_upper.inverse(), r_lower)),
+                (f.ankle, math::quat_mul(r_lower.inverse(), r_ankle)),
             ];
             if locals.iter().all(|(_, q)| q.is_finite()) {
                 for (j, q) in locals {
-                    self.cur[j].rotation = q.normalize().to_array();
+                    self.cur[j].rotation = math::quat_normalize(q).to_array();
                 }
                 changed = true;
             }
@@ -541,7 +542,7 @@ impl Character {
         for (l, t) in self.local.iter_mut().zip(&self.cur) {
             *l = Quat::from_array(t.rotation);
         }
-        self.local[0] = crate::math::rotation_y(root.yaw) * self.local[0];
+        self.local[0] = math::quat_mul(math::rotation_y(root.yaw), self.local[0]);
         let hips = Vec3::from_array(root.position) + Vec3::from_array(self.cur[0].translation);
         forward_kinematics(
             self.model.skeleton(),
@@ -723,9 +724,7 @@ impl Character {
         let yl = yaw[last % 2];
         let hp = hips[last];
         for k in 0..j {
-            let q = Quat::from_array(rotations[last * j + k])
-                .normalize()
-                .to_array();
+            let q = math::quat_normalize(Quat::from_array(rotations[last * j + k])).to_array();
             self.cur[k].rotation = if k == 0 { facing_relative(q, yl) } else { q };
             self.cur[k].translation = model.skeleton().offsets[k];
         }
@@ -747,7 +746,7 @@ impl Character {
     fn prime_fk(&mut self, i: usize, rotations: &[[f32; 4]], hips: &[[f32; 3]]) -> f32 {
         let j = self.cur.len();
         for (l, q) in self.local.iter_mut().zip(&rotations[i * j..(i + 1) * j]) {
-            *l = Quat::from_array(*q).normalize();
+            *l = math::quat_normalize(Quat::from_array(*q));
         }
         forward_kinematics(
             self.model.skeleton(),

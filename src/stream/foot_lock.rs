@@ -180,7 +180,7 @@ pub fn refit_step(
             (trust * wrap_angle(fit - yaw_rate)).clamp(-MAX_YAW_CORRECTION, MAX_YAW_CORRECTION);
     }
     // Shift so the weighted centroid stays put: v + R(yaw) cb = ca.
-    let rb = math::rotation_y(yaw_rate) * Vec3::new(cb.x, 0.0, cb.y);
+    let rb = math::rotate(math::rotation_y(yaw_rate), Vec3::new(cb.x, 0.0, cb.y));
     let v = Vec2::new(ca.x - rb.x, ca.y - rb.z);
     let out = [
         step[0] + k * (v.x - step[0]),
@@ -226,7 +226,7 @@ pub fn two_bone_ik(h: Vec3, k: Vec3, a: Vec3, target: Vec3, bend: Vec3) -> Optio
     let (sin, cos) = math::sin_cos(theta);
     let dir = e1 * cos + e2 * sin;
     let lower = math::rotation_arc(l / l2, dir);
-    let a1 = k + lower * l;
+    let a1 = k + math::rotate(lower, l);
     let from = (a1 - h).try_normalize()?;
     let to = (target - h).try_normalize()?;
     let upper = math::rotation_arc(from, to);

@@ -45,11 +45,11 @@ impl Transform {
 fn nlerp(a: [f32; 4], b: [f32; 4], t: f32) -> [f32; 4] {
     let qa = Quat::from_array(a);
     let mut qb = Quat::from_array(b);
-    if qa.dot(qb) < 0.0 {
+    if crate::math::quat_dot(qa, qb) < 0.0 {
         qb = -qb;
     }
     let q = qa * (1.0 - t) + qb * t;
-    let n = q.length();
+    let n = crate::math::quat_dot(q, q).sqrt();
     if n > 1e-12 && n.is_finite() {
         (q / n).to_array()
     } else {

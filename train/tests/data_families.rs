@@ -86,7 +86,7 @@ fn hash<'a>(v: impl Iterator<Item = &'a f32>) -> u64 {
     h
 }
 
-/// A clip's line of `tests/data/cmu_clips_eb539ba.tsv`.
+/// A clip's line of `tests/data/cmu_clips.tsv`.
 fn clip_line(c: &Clip) -> String {
     format!(
         "{}\t{}\t{}\t{}\t{}\t{}\t{:016x}\t{:016x}\t{:016x}\t{:016x}\t{:016x}",
@@ -104,8 +104,10 @@ fn clip_line(c: &Clip) -> String {
     )
 }
 
+const RECORD: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/cmu_clips.tsv");
+
 fn golden() -> Vec<String> {
-    include_str!("data/cmu_clips_eb539ba.tsv")
+    include_str!("data/cmu_clips.tsv")
         .lines()
         .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
         .map(str::to_string)
@@ -226,11 +228,10 @@ fn canonical_offsets_and_ground_are_the_cmu_means() {
 }
 
 #[test]
-fn cmu_and_cmu_daz_are_bit_identical_to_eb539ba() {
+fn cmu_and_cmu_daz_are_bit_identical_to_the_record() {
     if !(have_data("cmu") && have_data("cmu_daz")) {
         return;
     }
-    let want = golden();
     // The two families alone, as the configs list them.
     let ds = load(
         &data_dir(),
@@ -241,6 +242,16 @@ fn cmu_and_cmu_daz_are_bit_identical_to_eb539ba() {
     )
     .unwrap();
     let got: Vec<String> = ds.clips.iter().map(clip_line).collect();
+    if std::env::var_os("DFN_BLESS").is_some() {
+        let head: String = include_str!("data/cmu_clips.tsv")
+            .lines()
+            .take_while(|l| l.starts_with('#'))
+            .map(|l| format!("{l}\n"))
+            .collect();
+        std::fs::write(RECORD, head + &got.join("\n") + "\n").unwrap();
+        return;
+    }
+    let want = golden();
     assert_eq!(got, want);
     // Within the load of every family: the same clips, frames, split and values.
     let ds = all().unwrap();

@@ -43,7 +43,7 @@ pub const CANONICAL_OFFSETS: [[f32; 3]; 24] = [
 /// The floor height of the canonical data (metres): the 5th percentile of the lowest canonical
 /// joint's height, averaged over the clips of the `cmu` family (which stand on y = 0 as
 /// captured). Families with [`Ground::Align`](super::Ground::Align) are shifted to it.
-pub const GROUND_HEIGHT: f32 = 0.035556458;
+pub const GROUND_HEIGHT: f32 = 0.035556532;
 
 /// The canonical skeleton: canonical topology with [`CANONICAL_OFFSETS`].
 pub fn canonical_skeleton() -> Skeleton {

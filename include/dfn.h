@@ -656,8 +656,11 @@ dfn_status dfn_character_tick_seconds(const struct dfn_character *character,
 dfn_status dfn_character_ticks(const struct dfn_character *character,
                                uint64_t *ticks);
 
-// Store the number of ticks whose decoded output was not finite and was replaced by the
-// previous pose in `*ticks` (a health counter; 0 for a sound model).
+// Store in `*ticks` the number of ticks that faulted since the last reset or priming (a
+// health counter; 0 for a sound model): a decoded rotation that was not finite (the previous
+// tick's was kept), a root step not finite or beyond any motion (the character stood still
+// that tick), or a GRU state out of its range (the character went on from the model's first
+// seed state). No call ever returns a non-finite or exploded value (docs/reliability.md).
 //
 // # Safety
 // `character` must be a live character handle; `ticks` valid for a write.

@@ -339,3 +339,20 @@ fn idle_walk_model(dims: Dims, hidden: &Hidden) -> crate::Model {
     crate::Model::from_bytes(&model_bytes(dims, hidden, &["idle", "walk"], 1))
         .expect("fixture model is valid")
 }
+
+/// Bytes of the tiny fixture (seed states `idle` and `walk`) with its root decoder's output
+/// bias set to 1e30, so that every decoded root step is beyond any motion: a broken model for
+/// the self-healing tests (docs/reliability.md).
+pub fn exploding_root_model_bytes() -> Vec<u8> {
+    let bytes = model_bytes(tiny_dims(), &Hidden::tiny(), &["idle", "walk"], 1);
+    let mut f = crate::model::ModelFile::from_bytes(&bytes).expect("fixture model is valid");
+    let name = (0..)
+        .map(|i| format!("dec_vel.{i}.bias"))
+        .take_while(|n| f.entry(n).is_some())
+        .last()
+        .expect("the root decoder has layers");
+    let e = f.entry(&name).expect("the tensor exists").clone();
+    f.data[e.offset..e.offset + e.numel()].fill(1e30);
+    let manifest = f.manifest.clone();
+    f.to_bytes_with(&manifest)
+}

@@ -1462,3 +1462,33 @@ fn a_model_without_control_refuses_commands() {
     assert_eq!(f.state(), before);
     f.still_works();
 }
+
+#[test]
+fn a_broken_model_never_hands_out_an_exploded_value() {
+    // Every decoded root step of this model is beyond any motion (docs/reliability.md).
+    let m = load(&dfn_rt::fixture::exploding_root_model_bytes());
+    let c = character(m, 4);
+    let mut joints = 0;
+    // SAFETY: live handles, valid out pointers and buffers of the sizes given.
+    unsafe {
+        assert_eq!(dfn_character_joint_count(c, &mut joints), DFN_OK);
+        let mut xyz = vec![0.0f32; 3 * joints];
+        let mut ran = 0u32;
+        for _ in 0..100 {
+            assert_eq!(dfn_character_advance(c, 0.1, &mut ran), DFN_OK);
+            let s = dfn_character_world_positions(c, xyz.as_mut_ptr(), joints);
+            assert_eq!(s, DFN_OK);
+            assert!(
+                xyz.iter().all(|v| v.is_finite() && v.abs() < 10.0),
+                "{xyz:?}"
+            );
+        }
+        let (mut ticks, mut faults) = (0, 0);
+        assert_eq!(dfn_character_ticks(c, &mut ticks), DFN_OK);
+        assert_eq!(dfn_character_fault_ticks(c, &mut faults), DFN_OK);
+        assert!(ticks > 100);
+        assert_eq!(faults, ticks);
+        dfn_character_free(c);
+        dfn_model_free(m);
+    }
+}

@@ -25,6 +25,16 @@ const MAX_POINTS: usize = crate::model::MAX_FEET * POINTS;
 /// The largest `f32` below 1: [`Character::alpha`] never reaches 1.
 const ALPHA_MAX: f32 = 1.0 - f32::EPSILON / 2.0;
 
+/// Largest magnitude of a GRU state value a sound tick gives (a GRU's state stays within ±1;
+/// the margin is for rounding) and a restore takes.
+pub(super) const MAX_STATE: f32 = 1.5;
+/// Largest root speed (m/s) a sound tick gives: a decoded step beyond it has exploded.
+const MAX_ROOT_SPEED: f32 = 20.0;
+/// Largest root turn rate (rad/s) a sound tick gives.
+const MAX_TURN_RATE: f32 = 30.0;
+/// Range of the hips' height (m) a sound tick gives.
+const HIPS_HEIGHT: [f32; 2] = [-1.0, 5.0];
+
 /// A temperature must be finite and within `0..=10`.
 fn check_temperature(t: f32) -> Result<(), Error> {
     if t.is_finite() && (0.0..=10.0).contains(&t) {
@@ -397,11 +407,24 @@ impl Character {
             };
         }
         let mut r = self.sc.root;
-        if r.iter().any(|v| !v.is_finite()) {
+        let dt = self.tick_dt as f32;
+        let sound = (r[0] * r[0] + r[1] * r[1]).sqrt() <= MAX_ROOT_SPEED * dt
+            && r[2].abs() <= MAX_TURN_RATE * dt
+            && (HIPS_HEIGHT[0]..=HIPS_HEIGHT[1]).contains(&r[3]);
+        if !sound {
             fault = true;
             r = [0.0, 0.0, 0.0, self.prev[0].translation[1]];
         }
         self.cur[0].translation = [0.0, r[3], 0.0];
+        // A state that left the GRU's range (a bad model, or extreme inputs) would fault every
+        // tick from now on: the character goes on from the model's first seed state instead,
+        // standing where it stands (docs/reliability.md, "Self-healing streams").
+        if !self.h.iter().all(|v| v.abs() <= MAX_STATE) {
+            fault = true;
+            if let Some(seed) = self.model.seed_state(0) {
+                self.h.copy_from_slice(seed);
+            }
+        }
         self.faults += fault as u64;
         if self.lock.enabled {
             self.refit_root();
@@ -566,10 +589,22 @@ impl Character {
         self.ticks
     }
 
-    /// Ticks whose decoded output was not finite and was replaced by the previous pose (a
-    /// health counter; 0 for a sound model).
+    /// Ticks that faulted since the last reset or priming (a health counter; 0 for a sound
+    /// model): a decoded rotation that was not finite (the previous tick's was kept), a root
+    /// step that was not finite or beyond any motion (faster than 20 m/s, turning faster than
+    /// 30 rad/s, hips outside -1..5 m: the character stood still that tick), or a GRU state
+    /// that left its range (the character went on from the model's first seed state). The
+    /// caller never receives a non-finite or exploded value (docs/reliability.md).
     pub fn fault_ticks(&self) -> u64 {
         self.faults
+    }
+
+    /// Sets the GRU state to NaN, as a bad model or a hardware fault could (feature
+    /// `internals`, for the self-healing tests): the next tick faults and recovers.
+    #[cfg(feature = "internals")]
+    #[doc(hidden)]
+    pub fn corrupt_state_for_tests(&mut self) {
+        self.h.fill(f32::NAN);
     }
 
     /// Render-time interpolation factor: the accumulated time since the last tick as a fraction

@@ -40,8 +40,7 @@ const LOCK: usize = 8 + 4 * LOCK_F32S;
 /// Control bytes: style, velocity flag and 2 floats, turn flag and 1 float, steering kind and
 /// 3 floats, tracking flag and 3 floats.
 const CONTROL: usize = 4 + 4 + 8 + 4 + 4 + 4 + 12 + 4 + 12;
-/// Largest magnitude of a GRU state value a restore takes (the state stays within ±1).
-const MAX_STATE: f32 = 1.5;
+use super::character::MAX_STATE;
 /// Largest magnitude (m) of a joint's translation a restore takes.
 const MAX_OFFSET: f32 = 1000.0;
 /// The style `u32` of "no style".

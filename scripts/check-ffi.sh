@@ -22,7 +22,9 @@
 #    positions it reaches: every corner must be reached (within 0.5 m, in at most 8 s each).
 # 8. All three examples run again under valgrind: 0 errors, 0 bytes definitely/indirectly/
 #    possibly lost, and the same output.
-# 9. The header compiles as C++17 (examples/c/header_check.cpp) and as C99/C11/C17.
+# 9. examples/c/threads.c shares one model between 4 pthreads and moves 8 characters between
+#    them: the same streams as on one thread; again under ASan + UBSan and under helgrind.
+# 10. The header compiles as C++17 (examples/c/header_check.cpp) and as C99/C11/C17.
 #
 # Honours CARGO_TARGET_DIR. Needs cargo, cc, c++, valgrind (installed with apt-get if missing).
 set -euo pipefail
@@ -195,6 +197,27 @@ grep -E "ERROR SUMMARY|definitely lost|indirectly lost|possibly lost|in use at e
   "$work/valgrind-steer.log" | sed 's/^==[0-9]*== */valgrind (steer): /'
 cmp -s "$work/steer.out" "$work/valgrind-steer.out" ||
   { echo "the steer example's output differs under valgrind" >&2; exit 1; }
+
+# ---------------------------------------------------------------------------------------------
+step "examples/c/threads.c: one model, characters moved between 4 pthreads"
+# shellcheck disable=SC2086 # $native is a list of flags
+cc -std=c99 -Wall -Wextra -Werror -pedantic -pthread -O2 -Iinclude examples/c/threads.c "$lib" \
+  $native -o "$work/threads"
+"$work/threads" assets/models/dfn-control.dfn | tail -n 1
+# The same under AddressSanitizer + UndefinedBehaviorSanitizer (the C side is instrumented,
+# the Rust library is not: its calls are checked at the boundary), and under helgrind (the
+# whole process, the library included: no data race), on fewer ticks.
+# shellcheck disable=SC2086
+cc -std=c99 -Wall -Wextra -Werror -pthread -O1 -g -fsanitize=address,undefined \
+  -fno-omit-frame-pointer -Iinclude examples/c/threads.c "$lib" $native -o "$work/threads-asan"
+ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
+  "$work/threads-asan" assets/models/dfn-control.dfn | tail -n 1 | sed 's/^/asan+ubsan: /'
+valgrind --tool=helgrind --error-exitcode=3 "$work/threads" assets/models/dfn-control.dfn 100 \
+  >"$work/helgrind.out" 2>"$work/helgrind.log" ||
+  { cat "$work/helgrind.log" >&2; echo "helgrind found errors in threads.c" >&2; exit 1; }
+grep -q '^threads: same streams$' "$work/helgrind.out" ||
+  { echo "the threads example's streams differ under helgrind" >&2; exit 1; }
+grep -E "ERROR SUMMARY" "$work/helgrind.log" | sed 's/^==[0-9]*== */helgrind: /'
 
 # ---------------------------------------------------------------------------------------------
 step "header as C++17, C99, C11, C17"

@@ -14,6 +14,11 @@ const THREADS: usize = 4;
 const ROUND: usize = 25;
 const ROUNDS: usize = 12;
 
+/// A character with the bits of its stream so far.
+type Stream = (Character, Vec<u32>);
+/// The streams one thread owns this round, with their indices.
+type Owned = Vec<(usize, Stream)>;
+
 fn create(model: &Arc<Model>, i: usize) -> Character {
     Character::new(model.clone(), &seeded(i % 2, 100 + i as u64)).unwrap()
 }
@@ -38,7 +43,7 @@ fn characters_moved_between_threads_stream_as_on_one_thread() {
         .collect();
     // Created on the threads at once, then handed on: thread k owns the characters i with
     // (i + round) % THREADS == k.
-    let mut slots: Vec<Option<(Character, Vec<u32>)>> = std::thread::scope(|s| {
+    let mut slots: Vec<Option<Stream>> = std::thread::scope(|s| {
         let handles: Vec<_> = (0..CHARS)
             .map(|i| {
                 let model = model.clone();
@@ -51,12 +56,11 @@ fn characters_moved_between_threads_stream_as_on_one_thread() {
             .collect()
     });
     for round in 0..ROUNDS {
-        let mut owned: Vec<Vec<(usize, (Character, Vec<u32>))>> =
-            (0..THREADS).map(|_| Vec::new()).collect();
+        let mut owned: Vec<Owned> = (0..THREADS).map(|_| Vec::new()).collect();
         for (i, slot) in slots.iter_mut().enumerate() {
             owned[(i + round) % THREADS].push((i, slot.take().unwrap()));
         }
-        let back: Vec<Vec<(usize, (Character, Vec<u32>))>> = std::thread::scope(|s| {
+        let back: Vec<Owned> = std::thread::scope(|s| {
             let handles: Vec<_> = owned
                 .into_iter()
                 .map(|mut mine| {

@@ -90,23 +90,14 @@ impl GruCell {
         h_out: &mut [f32],
         scratch: &mut [f32],
     ) {
-        debug_assert_eq!(x.len(), self.input, "GruCell::forward: x length");
         debug_assert_eq!(h.len(), self.hidden, "GruCell::forward: h length");
         debug_assert_eq!(h_out.len(), self.hidden, "GruCell::forward: h_out length");
-        debug_assert!(
-            scratch.len() >= self.scratch_len(1),
-            "GruCell::forward: scratch"
-        );
-        let g = 3 * self.hidden;
-        let (gi, rest) = scratch.split_at_mut(g);
-        let gh = &mut rest[..g];
-        self.input_linear().forward(params, x, gi);
-        self.hidden_linear().forward(params, h, gh);
-        gates(self.hidden, gi, gh, h, h_out);
+        let n = self.hidden;
+        h_out[..n].copy_from_slice(&h[..n]);
+        self.forward_in_place(params, x, &mut h_out[..n], scratch);
     }
 
     /// [`forward`](Self::forward) with `h_out` in place of `h`: `h` becomes the new state.
-    /// The same bits as `forward`.
     ///
     /// Preconditions: as `forward`'s.
     pub fn forward_in_place(&self, params: &[f32], x: &[f32], h: &mut [f32], scratch: &mut [f32]) {

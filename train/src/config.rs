@@ -294,6 +294,11 @@ pub struct TrainConfig {
     /// step 5), which are left out by default.
     #[serde(default)]
     pub keep_off_floor: bool,
+    /// Keep the clips whose performer is off the floor, with their ground brought to the
+    /// floor frame by frame (`docs/training.md`, data pipeline step 5). Not with
+    /// `keep_off_floor`.
+    #[serde(default)]
+    pub flatten_off_floor: bool,
     /// Class sampling exponent: windows are drawn by class with probability proportional to
     /// (frames of the class)^exponent, then uniformly inside the class. `None`: 0.5 (sqrt);
     /// 0 draws every class equally often.

@@ -7,10 +7,10 @@
 
 use dfn::model::ModelFile;
 use dfn_train::data::{
-    CANONICAL_OFFSETS, CMU_UNIT, Clip, DataOptions, Dataset, GROUND_HEIGHT, JointMap, Rest,
-    bvh_skeleton, canonical_skeleton, data_dir, discover, hierarchy_key, load, lowest_joint_p5,
-    mean_canonical_offsets, motion_rest, read_index, retarget_bvh, retarget_clip, retarget_file,
-    source_map, world_positions,
+    CANONICAL_OFFSETS, CMU_UNIT, Clip, DataOptions, Dataset, GROUND_HEIGHT, JointMap,
+    OffFloorPolicy, Rest, bvh_skeleton, canonical_skeleton, data_dir, discover, hierarchy_key,
+    load, lowest_joint_p5, mean_canonical_offsets, motion_rest, read_index, retarget_bvh,
+    retarget_clip, retarget_file, source_map, world_positions,
 };
 use dfn_train::eval::datacheck;
 use glam::Quat;
@@ -40,7 +40,7 @@ fn all() -> Option<&'static Dataset> {
 /// The default options, keeping the clips off the floor.
 fn keep() -> DataOptions {
     DataOptions {
-        keep_off_floor: true,
+        off_floor: OffFloorPolicy::Keep,
         ..DataOptions::default()
     }
 }

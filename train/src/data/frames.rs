@@ -74,14 +74,47 @@ pub fn tpose_lead(world: &[[f32; 3]], j: usize) -> usize {
 
 /// 5th percentile over frames of the lowest joint's height.
 pub fn lowest_joint_p5(world: &[[f32; 3]], j: usize) -> f32 {
-    let low = lowest_joint_sorted(world, j);
-    low.get(low.len() / 20).copied().unwrap_or(0.0)
+    lowest_joint_percentile(world, j, 5)
 }
 
 /// Median over frames of the lowest joint's height (0 for no frames).
 pub fn lowest_joint_median(world: &[[f32; 3]], j: usize) -> f32 {
+    lowest_joint_percentile(world, j, 50)
+}
+
+/// The `q`-th percentile (0..100, the frame at index `frames * q / 100` in sorted order) over
+/// frames of the lowest joint's height (0 for no frames).
+pub fn lowest_joint_percentile(world: &[[f32; 3]], j: usize, q: usize) -> f32 {
     let low = lowest_joint_sorted(world, j);
-    low.get(low.len() / 2).copied().unwrap_or(0.0)
+    low.get(low.len() * q.min(99) / 100).copied().unwrap_or(0.0)
+}
+
+/// Frames either side of a frame in [`ground_track`]'s windows: a sixth of a second at the
+/// model rate, so that a window of 0.37 s holds a stance foot of a walk (single support lasts
+/// about 0.4 s) and the track still follows a step onto a block within a stance.
+pub const GROUND_TRACK_HALF: usize = 5;
+
+/// The height of the ground under the performer at every frame, estimated from the motion:
+/// the lowest joint's lowest height over a window of [`GROUND_TRACK_HALF`] frames either side
+/// (a stance foot stands on the ground), then averaged over the same window so that the
+/// estimate moves smoothly. On a flat floor it stays within a few centimetres of the floor
+/// (the heel-to-toe roll); on stairs, blocks or uneven terrain it follows them.
+pub fn ground_track(world: &[[f32; 3]], j: usize) -> Vec<f32> {
+    let low: Vec<f32> = world
+        .chunks_exact(j)
+        .map(|f| f.iter().map(|p| p[1]).fold(f32::INFINITY, f32::min))
+        .collect();
+    let n = low.len();
+    let window = |f: usize| f.saturating_sub(GROUND_TRACK_HALF)..(f + GROUND_TRACK_HALF + 1).min(n);
+    let floor: Vec<f32> = (0..n)
+        .map(|f| low[window(f)].iter().copied().fold(f32::INFINITY, f32::min))
+        .collect();
+    (0..n)
+        .map(|f| {
+            let w = &floor[window(f)];
+            w.iter().sum::<f32>() / w.len() as f32
+        })
+        .collect()
 }
 
 /// The lowest joint's height of every frame, sorted.

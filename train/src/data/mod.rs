@@ -18,8 +18,8 @@ pub mod stats;
 
 pub use family::{Discovery, Ground, JointMap, Rest, RootPosition, RootScale, discover, maps_dir};
 pub use frames::{
-    clip_features, leading_jumps, lowest_joint_median, lowest_joint_p5, resample, tpose_lead,
-    world_positions,
+    GROUND_TRACK_HALF, clip_features, ground_track, leading_jumps, lowest_joint_median,
+    lowest_joint_p5, lowest_joint_percentile, resample, tpose_lead, world_positions,
 };
 pub use index::{IndexEntry, read_index};
 pub use rest::{MotionRest, RestFit, motion_rest};
@@ -120,7 +120,8 @@ pub struct Dataset {
     pub unmapped: Vec<String>,
     /// The motion-derived rest poses ([`Rest::Motion`] families), one per calibration group.
     pub rests: Vec<RestGroup>,
-    /// Clips left out because the performer is off the floor ([`OFF_FLOOR`]).
+    /// Clips whose performer is off the floor ([`OFF_FLOOR`]), left out or moved down
+    /// ([`DataOptions::off_floor`]).
     pub off_floor: Vec<OffFloor>,
 }
 
@@ -144,13 +145,35 @@ pub struct OffFloor {
     pub frames: usize,
     /// Median over frames of the lowest joint's height (metres, after the ground handling).
     pub lowest_median: f32,
+    /// With [`OffFloorPolicy::Flatten`]: how its ground was moved.
+    pub flattened: Option<Flattened>,
+}
+
+/// How the ground of a clip off the floor was brought to the floor
+/// ([`OffFloorPolicy::Flatten`]).
+#[derive(Clone, Copy, Debug)]
+pub struct Flattened {
+    /// The smallest and the largest downward move of a frame (metres).
+    pub by: (f32, f32),
+    /// 5th percentile over frames of the lowest joint's height afterwards (metres).
+    pub low_p5: f32,
+    /// 95th percentile over frames of the lowest joint's height afterwards (metres).
+    pub low_p95: f32,
 }
 
 impl std::fmt::Display for OffFloor {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let what = match self.flattened {
+            None => "left out".to_string(),
+            Some(l) => format!(
+                "flattened: moved down {:.3}-{:.3} m (its lowest joint then spans {:.3} to \
+                 {:.3} m, p5-p95)",
+                l.by.0, l.by.1, l.low_p5, l.low_p95
+            ),
+        };
         write!(
             f,
-            "{}/{} ({}, {:.2} min) left out: off the floor (its lowest joint is {:.3} m above \
+            "{}/{} ({}, {:.2} min) {what}: off the floor (its lowest joint is {:.3} m above \
              the floor at the median frame, more than {OFF_FLOOR} m)",
             self.family,
             self.name,
@@ -193,9 +216,20 @@ pub struct DataOptions {
     pub hold_out_every: usize,
     /// Read at most this many clips per family (0 = all), for smoke runs.
     pub max_clips: usize,
-    /// Keep the clips whose performer is off the floor ([`OFF_FLOOR`]) instead of leaving
-    /// them out (what models trained before the filter used).
-    pub keep_off_floor: bool,
+    /// What to do with the clips whose performer is off the floor ([`OFF_FLOOR`]).
+    pub off_floor: OffFloorPolicy,
+}
+
+/// What the pipeline does with a clip whose performer is off the floor ([`OFF_FLOOR`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum OffFloorPolicy {
+    /// Leave it out of the dataset.
+    #[default]
+    Leave,
+    /// Keep it as it is (what models trained before the filter used).
+    Keep,
+    /// Keep it, with its ground brought to the floor frame by frame ([`flatten_off_floor`]).
+    Flatten,
 }
 
 impl Default for DataOptions {
@@ -205,8 +239,25 @@ impl Default for DataOptions {
             classes: vec![],
             hold_out_every: 5,
             max_clips: 0,
-            keep_off_floor: false,
+            off_floor: OffFloorPolicy::Leave,
         }
+    }
+}
+
+/// Whether a clip's lowest joint at its median frame (`low`) is off the floor ([`OFF_FLOOR`]).
+fn is_off_floor(low: f32) -> bool {
+    low > GROUND_HEIGHT + OFF_FLOOR
+}
+
+/// The record of a clip off the floor whose lowest joint's median height is `low`.
+fn off_floor_record(c: &Clip, low: f32, flattened: Option<Flattened>) -> OffFloor {
+    OffFloor {
+        family: c.family.clone(),
+        class: c.class.clone(),
+        name: c.name.clone(),
+        frames: c.frames(),
+        lowest_median: low,
+        flattened,
     }
 }
 
@@ -216,18 +267,83 @@ fn leave_out_off_floor(clips: &mut Vec<Clip>, j: usize) -> Vec<OffFloor> {
     let mut out = Vec::new();
     clips.retain(|c| {
         let low = lowest_joint_median(&c.world, j);
-        let on = low <= GROUND_HEIGHT + OFF_FLOOR;
-        if !on {
-            out.push(OffFloor {
-                family: c.family.clone(),
-                class: c.class.clone(),
-                name: c.name.clone(),
-                frames: c.frames(),
-                lowest_median: low,
-            });
+        if is_off_floor(low) {
+            out.push(off_floor_record(c, low, None));
         }
-        on
+        !is_off_floor(low)
     });
+    out
+}
+
+/// Bring the ground of every clip whose performer is off the floor ([`OFF_FLOOR`]) to the
+/// floor, frame by frame: each frame's hips move down by the clip's [`ground_track`] there,
+/// less the median of the ground tracks of its class's clips on the floor (of every clip on the
+/// floor when its class has none; [`GROUND_HEIGHT`] when no clip is). A walk over blocks or
+/// uneven terrain then walks on the flat floor a game has (its hips' vertical motion changes by
+/// the terrain's smoothed slope); the record's percentiles say how flat it came out. `skel` is
+/// the canonical skeleton.
+fn flatten_off_floor(clips: &mut [Clip], skel: &Skeleton) -> Vec<OffFloor> {
+    let j = skel.len();
+    let lows: Vec<f32> = clips
+        .iter()
+        .map(|c| lowest_joint_median(&c.world, j))
+        .collect();
+    let floors: Vec<f32> = clips
+        .iter()
+        .zip(&lows)
+        .map(|(c, &l)| {
+            if is_off_floor(l) {
+                return f32::NAN;
+            }
+            let mut t = ground_track(&c.world, j);
+            t.sort_by(f32::total_cmp);
+            t.get(t.len() / 2).copied().unwrap_or(GROUND_HEIGHT)
+        })
+        .collect();
+    let median_on = |class: Option<&str>| {
+        let mut v: Vec<f32> = clips
+            .iter()
+            .zip(&floors)
+            .filter(|(c, g)| !g.is_nan() && class.is_none_or(|k| c.class == k))
+            .map(|(_, g)| *g)
+            .collect();
+        v.sort_by(f32::total_cmp);
+        v.get(v.len() / 2).copied()
+    };
+    // Every target first, from the clips as they were.
+    let targets: Vec<Option<f32>> = clips
+        .iter()
+        .zip(&lows)
+        .map(|(c, &l)| {
+            is_off_floor(l).then(|| {
+                median_on(Some(&c.class))
+                    .or_else(|| median_on(None))
+                    .unwrap_or(GROUND_HEIGHT)
+            })
+        })
+        .collect();
+    let mut out = Vec::new();
+    for ((c, &low), target) in clips.iter_mut().zip(&lows).zip(targets) {
+        let Some(target) = target else { continue };
+        let track = ground_track(&c.world, j);
+        let mut by = (f32::INFINITY, f32::NEG_INFINITY);
+        for (h, g) in c.hips.iter_mut().zip(&track) {
+            let d = g - target;
+            h[1] -= d;
+            by = (by.0.min(d), by.1.max(d));
+        }
+        let mut d: Vec<f32> = track.iter().map(|g| g - target).collect();
+        d.sort_by(f32::total_cmp);
+        c.ground_shift -= d.get(d.len() / 2).copied().unwrap_or(0.0);
+        let (features, quats, world) = clip_features(skel, &c.rotations, &c.hips);
+        (c.features, c.quats, c.world) = (features, quats, world);
+        let flattened = Flattened {
+            by,
+            low_p5: lowest_joint_percentile(&c.world, j, 5),
+            low_p95: lowest_joint_percentile(&c.world, j, 95),
+        };
+        out.push(off_floor_record(c, low, Some(flattened)));
+    }
     out
 }
 
@@ -362,10 +478,10 @@ pub fn load(dir: &Path, opt: &DataOptions) -> Result<Dataset, String> {
     }
     // Split first, so leaving clips out never moves another clip's split.
     split::hold_out(&mut clips, opt.hold_out_every, |c| maps[&c.family].group());
-    let off_floor = if opt.keep_off_floor {
-        vec![]
-    } else {
-        leave_out_off_floor(&mut clips, j)
+    let off_floor = match opt.off_floor {
+        OffFloorPolicy::Leave => leave_out_off_floor(&mut clips, j),
+        OffFloorPolicy::Keep => vec![],
+        OffFloorPolicy::Flatten => flatten_off_floor(&mut clips, &skel),
     };
     let (mean, std) = stats(&clips, 3 * j + 4);
     Ok(Dataset {
@@ -453,5 +569,83 @@ mod tests {
         assert_eq!(out[0].name, "block");
         assert!((out[0].lowest_median - GROUND_HEIGHT - 0.25).abs() < 1e-4);
         assert!(out[0].to_string().contains("f/block (walk"), "{}", out[0]);
+    }
+
+    /// A clip of `n` frames standing `lift` m above the floor from frame `from` on.
+    fn stepping_up(name: &str, n: usize, from: usize, lift: f32) -> Clip {
+        let skel = canonical_skeleton();
+        let j = skel.len();
+        let mut c = standing(name, 0, 0.0);
+        c.rotations = vec![[0.0, 0.0, 0.0, 1.0]; n * j];
+        c.hips = (0..n)
+            .map(|f| {
+                let mut h = c.hips[0];
+                h[1] += if f >= from { lift } else { 0.0 };
+                h
+            })
+            .collect();
+        (c.features, c.quats, c.world) = clip_features(&skel, &c.rotations, &c.hips);
+        c
+    }
+
+    #[test]
+    fn clips_off_the_floor_are_flattened_onto_their_class_floor() {
+        let skel = canonical_skeleton();
+        let j = skel.len();
+        let low = |c: &Clip, f: usize| {
+            c.world[f * j..(f + 1) * j]
+                .iter()
+                .map(|p| p[1])
+                .fold(f32::INFINITY, f32::min)
+        };
+        // On the floor for a second, then on a 0.25 m block for three.
+        let block = stepping_up("block", 120, 30, 0.25);
+        let before = block.features.clone();
+        let mut clips = vec![
+            stepping_up("flat", 60, 60, 0.0),
+            stepping_up("low", 60, 0, 0.04),
+            stepping_up("lower", 60, 0, 0.02),
+            block,
+        ];
+        clips[2].class = "run".into();
+        let out = flatten_off_floor(&mut clips, &skel);
+        assert_eq!(clips.len(), 4, "nothing is left out");
+        assert_eq!(out.len(), 1);
+        assert_eq!(out[0].name, "block");
+        let l = out[0].flattened.expect("the record says how");
+        // The walks on the floor stand at GROUND_HEIGHT and GROUND_HEIGHT + 0.04: the median
+        // of those two (the upper) is the target; the run is another class.
+        let target = GROUND_HEIGHT + 0.04;
+        for f in [0, 10, 60, 100, 119] {
+            assert!((low(&clips[3], f) - target).abs() < 1e-4, "frame {f}");
+        }
+        // The step itself is spread over a second.
+        assert!(low(&clips[3], 30) > target + 0.05, "{}", low(&clips[3], 30));
+        assert!(
+            (l.by.0 + 0.04).abs() < 1e-4 && (l.by.1 - 0.21).abs() < 1e-4,
+            "{:?}",
+            l.by
+        );
+        assert!((clips[3].ground_shift + 0.21).abs() < 1e-4, "median move");
+        assert!((l.low_p5 - target).abs() < 1e-4, "{}", l.low_p5);
+        assert_ne!(clips[3].features, before, "features follow the hips");
+        assert!(
+            out[0]
+                .to_string()
+                .contains("flattened: moved down -0.040-0.210 m"),
+            "{}",
+            out[0]
+        );
+        // The clips on the floor are untouched.
+        assert_eq!(clips[0].ground_shift, 0.0);
+        assert!((low(&clips[1], 0) - (GROUND_HEIGHT + 0.04)).abs() < 1e-6);
+        // A class with no clip on the floor goes to the median over every clip on it.
+        let mut clips = vec![
+            stepping_up("flat", 60, 60, 0.0),
+            stepping_up("box", 60, 0, 0.3),
+        ];
+        clips[1].class = "boxing".into();
+        flatten_off_floor(&mut clips, &skel);
+        assert!((low(&clips[1], 30) - GROUND_HEIGHT).abs() < 1e-4);
     }
 }

@@ -79,6 +79,10 @@
 // style's speed range then clamps it.
 #define DFN_STEERING_MAX_SPEED 20.0
 
+// The largest distance (metres, along x or z) from the world origin a character may be
+// placed at (`dfn_character_set_position`): a million kilometres.
+#define DFN_MAX_WORLD_DISTANCE 1.0e9
+
 
 
 // Result of every fallible `dfn_*` call. `DFN_OK` is 0; every other value is an error, and the
@@ -998,6 +1002,47 @@ dfn_status dfn_character_command_tracking(const struct dfn_character *character,
 // `character` must be a live character handle not in use by another thread.
 dfn_status dfn_character_set_command_tracking(struct dfn_character *character,
                                               int32_t enabled);
+
+// Write the current tick's root position in the world, exactly, into `xyz` (3 doubles:
+// x, y = 0, z; metres). `dfn_character_pose`'s root translation is the same rounded to
+// `float`. Allocation-free.
+//
+// Errors: `DFN_ERR_NULL`.
+//
+// # Safety
+// `character` must be a live character handle; `xyz` valid for writes of 3 doubles.
+dfn_status dfn_character_root_position(const struct dfn_character *character,
+                                       double *xyz);
+
+// Move the character so that its current root stands at `(x, z)` on the ground (metres,
+// within `DFN_MAX_WORLD_DISTANCE` of the world origin), with its pinned feet and its next
+// tick: the motion goes on unchanged, only where it happens (spawning, teleporting). The
+// facing is kept; a steering target stays where it is in the world. Allocation-free.
+//
+// Errors: `DFN_ERR_NULL`, `DFN_ERR_NON_FINITE` (NaN or infinite), `DFN_ERR_INVALID_ARG`
+// (beyond `DFN_MAX_WORLD_DISTANCE`); nothing changes then.
+//
+// # Safety
+// `character` must be a live character handle not in use by another thread.
+dfn_status dfn_character_set_position(struct dfn_character *character,
+                                      double x,
+                                      double z);
+
+// Write the world-space position of every joint of the current tick relative to `origin`
+// (3 doubles) into `xyz`, as `dfn_character_world_positions` does (`capacity_joints`
+// triples): each `world - origin`, computed in double precision and rounded once, so as
+// precise far from the world origin as near it when `origin` is near the character (a game
+// with a floating origin passes its own). Allocation-free.
+//
+// Errors: `DFN_ERR_NULL`, `DFN_ERR_NON_FINITE` (`origin`), `DFN_ERR_BUFFER_TOO_SMALL`.
+//
+// # Safety
+// `character` must be a live character handle; `origin` valid for reads of 3 doubles; `xyz`
+// valid for writes of `3 * capacity_joints` floats.
+dfn_status dfn_character_world_positions_from(const struct dfn_character *character,
+                                              const double *origin,
+                                              float *xyz,
+                                              size_t capacity_joints);
 
 // Load a glTF 2.0 rig (`.glb`, or `.gltf` with external buffers read relative to it or
 // `data:` URIs) and bind one of its skins to `model`'s canonical skeleton. On success stores a

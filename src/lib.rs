@@ -75,6 +75,6 @@ pub use error::Error;
 pub use stream::foot_lock;
 pub use stream::{
     Budget, BudgetReport, Character, CharacterOptions, Control, Crowd,
-    DEFAULT_MAX_TICKS_PER_ADVANCE, MAX_CROWD, MAX_GATED_BATCH, MAX_PREFIX_FRAMES, Start, Steering,
-    TRACKING_GAIN, TRACKING_LIMIT, Transform,
+    DEFAULT_MAX_TICKS_PER_ADVANCE, MAX_CROWD, MAX_GATED_BATCH, MAX_PREFIX_FRAMES,
+    MAX_WORLD_DISTANCE, Start, Steering, TRACKING_GAIN, TRACKING_LIMIT, Transform,
 };

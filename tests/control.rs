@@ -639,7 +639,8 @@ fn snapshots_carry_control_and_steering() {
 fn patched(snap: &[u8], at: usize, v: [u8; 4]) -> Vec<u8> {
     let mut b = snap.to_vec();
     let n = b.len();
-    let base = n - 8 - 56;
+    // The control block (56 bytes) sits before the frame (16) and the checksum (8).
+    let base = n - 8 - 16 - 56;
     b[base + at..base + at + 4].copy_from_slice(&v);
     let sum = dfn::model::checksum(&b[..n - 8]);
     b[n - 8..].copy_from_slice(&sum.to_le_bytes());
@@ -657,7 +658,7 @@ fn snapshots_with_bad_control_are_refused() {
     })
     .unwrap();
     let snap = state(&c);
-    assert_eq!(&snap[..8], b"DFNSNAP4");
+    assert_eq!(&snap[..8], b"DFNSNAP5");
     // The unpatched bytes restore (the patch helper is right).
     assert!(c.restore(&patched(&snap, 0, 1u32.to_le_bytes())).is_ok());
     assert_eq!(c.control().style, Some(1));

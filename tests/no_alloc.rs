@@ -320,3 +320,50 @@ fn a_character_holds_at_most_16_kb() {
     assert!(bytes <= 16_000, "a character holds {bytes} B");
     drop(c);
 }
+
+#[test]
+fn placement_and_far_ticks_allocate_nothing() {
+    let model = Arc::new(fixture::dfn_sized_model());
+    let mut c = Character::new(model.clone(), &seeded(0, 3)).unwrap();
+    let mut out = vec![[0.0f32; 3]; model.joint_count()];
+    let ((), n) = counted(|| {
+        c.set_position(10_000.0, -10_000.0).unwrap();
+        assert!(c.set_position(f64::NAN, 0.0).is_err());
+        assert!(c.set_position(1e12, 0.0).is_err());
+        for i in 0..600 {
+            c.tick();
+            // Far out of its frame every tick, so that every tick moves the frame.
+            c.set_position(10_000.0 + 300.0 * (i % 2) as f64, 0.0)
+                .unwrap();
+            c.world_positions_from(c.root_position(), &mut out).unwrap();
+            assert!(c.world_positions_from([f64::NAN; 3], &mut out).is_err());
+            assert!(c.world_positions_from([0.0; 3], &mut out[1..]).is_err());
+        }
+    });
+    assert_eq!(n, 0, "placement allocated {n} times");
+}
+
+#[test]
+fn faulting_ticks_allocate_nothing() {
+    // A model whose root steps explode, and a GRU state broken by the test hook: every tick
+    // faults and recovers (docs/reliability.md, "Self-healing streams").
+    let model = Arc::new(dfn::Model::from_bytes(&fixture::exploding_root_model_bytes()).unwrap());
+    let mut c = Character::new(model.clone(), &seeded(0, 3)).unwrap();
+    let sound = Arc::new(fixture::dfn_sized_model());
+    let mut d = Character::new(sound.clone(), &seeded(0, 3)).unwrap();
+    let mut crowd = dfn::Crowd::new(model.clone(), 2).unwrap();
+    let mut chars = vec![c.clone(), c.clone()];
+    let ((), n) = counted(|| {
+        for _ in 0..300 {
+            c.tick();
+            d.corrupt_state_for_tests();
+            d.tick();
+            chars[1].corrupt_state_for_tests();
+            crowd.tick(&mut chars).unwrap();
+        }
+    });
+    assert_eq!(n, 0, "faulting ticks allocated {n} times");
+    assert_eq!(c.fault_ticks(), c.ticks());
+    assert!(d.fault_ticks() >= 300);
+    assert!(chars.iter().all(|c| c.fault_ticks() >= 300));
+}

@@ -33,6 +33,8 @@ mod character;
 
 mod control;
 
+mod placement;
+
 mod rig;
 
 mod crowd;
@@ -44,6 +46,7 @@ pub use control::*;
 pub use crowd::*;
 pub use error::{DFN_ERROR_MESSAGE_MAX, dfn_status};
 pub use model::*;
+pub use placement::*;
 pub use rig::*;
 
 use error::{Failure, fail, guard};

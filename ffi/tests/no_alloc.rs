@@ -4,8 +4,10 @@
 //! model queries and the last-error message, and (after `dfn_rig_load_*` and
 //! `dfn_rig_scratch_new`) `dfn_rig_apply` and the rig queries, on their success *and* error
 //! paths (NULL arguments, bad numbers, small buffers, bad snapshots, a scratch of another rig),
-//! must allocate zero times; so must the control surface (styles, `dfn_character_set_control`,
-//! `_set_style_by_name`, steering, and ticking while steering) on a controllable model.
+//! must allocate zero times; so must placing a character and reading its place
+//! (`dfn_character_set_position`, `_root_position`, `_world_positions_from`), and the control
+//! surface (styles, `dfn_character_set_control`, `_set_style_by_name`, steering, and ticking
+//! while steering) on a controllable model.
 //!
 //! Allocations are counted per thread (the test harness's other threads do not count).
 
@@ -579,6 +581,58 @@ fn crowd_surface_allocates_nothing() {
         for c in cs {
             dfn_character_free(c);
         }
+        dfn_model_free(m);
+    }
+}
+
+#[test]
+fn placement_allocates_nothing() {
+    let m = load(&dfn_sized_bytes());
+    let c = character(m, 7);
+    let mut xyz = vec![0.0f32; 3 * 24];
+    let mut p = [0.0f64; 3];
+    let ((), n) = counted(|| {
+        // SAFETY: live handles, buffers of the sizes passed; the error paths get NULL, bad
+        // numbers and a small buffer.
+        unsafe {
+            for i in 0..300 {
+                let x = 10_000.0 + 300.0 * (i % 2) as f64;
+                assert_eq!(dfn_character_set_position(c, x, -x), DFN_OK);
+                assert_eq!(dfn_character_tick(c), DFN_OK);
+                assert_eq!(dfn_character_root_position(c, p.as_mut_ptr()), DFN_OK);
+                let s = dfn_character_world_positions_from(c, p.as_ptr(), xyz.as_mut_ptr(), 24);
+                assert_eq!(s, DFN_OK);
+            }
+            let e = |s: dfn_status| assert_ne!(s, DFN_OK);
+            e(dfn_character_set_position(c, f64::NAN, 0.0));
+            e(dfn_character_set_position(c, 1e12, 0.0));
+            e(dfn_character_set_position(null_mut(), 0.0, 0.0));
+            e(dfn_character_root_position(null(), p.as_mut_ptr()));
+            e(dfn_character_world_positions_from(
+                c,
+                null(),
+                xyz.as_mut_ptr(),
+                24,
+            ));
+            e(dfn_character_world_positions_from(
+                c,
+                p.as_ptr(),
+                xyz.as_mut_ptr(),
+                1,
+            ));
+            let bad = [f64::INFINITY; 3];
+            e(dfn_character_world_positions_from(
+                c,
+                bad.as_ptr(),
+                xyz.as_mut_ptr(),
+                24,
+            ));
+        }
+    });
+    assert_eq!(n, 0, "placement allocated {n} times");
+    // SAFETY: live handles, freed once.
+    unsafe {
+        dfn_character_free(c);
         dfn_model_free(m);
     }
 }

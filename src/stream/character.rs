@@ -87,7 +87,12 @@ pub struct Character {
     pub(super) prev_root: RootMotion,
     pub(super) cur: Vec<Transform>,
     pub(super) prev: Vec<Transform>,
+    /// Joint positions of the current pose in the character's frame.
     pub(super) world: Vec<[f32; 3]>,
+    /// Where the character's frame is in the world, `[x, z]` (`stream::placement`).
+    pub(super) frame: [f64; 2],
+    /// The joint positions in the world, handed out by [`world_positions`](Self::world_positions).
+    pub(super) world_out: Vec<[f32; 3]>,
     local: Vec<Quat>,
     fk_pos: Vec<Vec3>,
     fk_rot: Vec<Quat>,
@@ -184,6 +189,8 @@ impl Character {
             prev: cur.clone(),
             cur,
             world: vec![[0.0; 3]; j],
+            frame: [0.0; 2],
+            world_out: vec![[0.0; 3]; j],
             local: vec![Quat::IDENTITY; j],
             fk_pos: vec![Vec3::ZERO; j],
             fk_rot: vec![Quat::IDENTITY; j],
@@ -221,6 +228,7 @@ impl Character {
 
     fn restart(&mut self, root: RootMotion, rng_seed: u64) {
         self.rng = Pcg32::seed_from_u64(rng_seed);
+        self.frame = [0.0; 2];
         self.root = root;
         self.cur_root = root;
         self.prev_root = root;
@@ -436,6 +444,8 @@ impl Character {
         }
         self.root = self.cur_root;
         self.root.integrate(r[0], r[1], r[2]);
+        self.recentre();
+        self.publish_world();
         self.ticks += 1;
         // (The first tick after a restart starts where the previous one stood: nothing to measure.)
         let tracked = self.track && self.ticks > 1 && self.is_directed();
@@ -626,22 +636,25 @@ impl Character {
         &self.prev
     }
 
-    /// The current tick's root transform in the world (ground point under the hips, yaw only).
+    /// The current tick's root transform in the world (ground point under the hips, yaw only;
+    /// the translation rounded to `f32`: [`root_position`](Self::root_position) is exact).
     pub fn root_transform(&self) -> Transform {
         Transform {
             rotation: self.cur_root.rotation(),
-            translation: self.cur_root.position,
+            translation: self.root_in_world(self.cur_root).position,
         }
     }
 
-    /// The current tick's root motion state.
+    /// The current tick's root motion state (its position in the world, rounded to `f32`).
     pub fn current_root(&self) -> RootMotion {
-        self.cur_root
+        self.root_in_world(self.cur_root)
     }
 
-    /// World-space joint positions of the current tick.
+    /// World-space joint positions of the current tick (each rounded once to `f32`: half an
+    /// `f32` step of the coordinate, 0.5 mm at 10 km from the world origin;
+    /// [`world_positions_from`](Self::world_positions_from) is as precise anywhere).
     pub fn world_positions(&self) -> &[[f32; 3]] {
-        &self.world
+        &self.world_out
     }
 
     /// Write the pose interpolated between the previous and current tick into `out` (at least
@@ -665,7 +678,7 @@ impl Character {
         for ((o, a), b) in out.iter_mut().zip(&self.prev).zip(&self.cur) {
             *o = a.lerp(b, alpha);
         }
-        let r = self.prev_root.lerp(&self.cur_root, alpha);
+        let r = self.root_in_world(self.prev_root.lerp(&self.cur_root, alpha));
         Ok(Transform {
             rotation: r.rotation(),
             translation: r.position,
@@ -773,6 +786,8 @@ impl Character {
         self.root.integrate(root_vel[0], root_vel[1], root_vel[2]);
         self.prev.copy_from_slice(&self.cur);
         self.update_world();
+        self.recentre();
+        self.publish_world();
         self.encode_control();
         Ok(())
     }
@@ -867,6 +882,6 @@ impl Character {
     /// feature `internals`).
     #[cfg(feature = "internals")]
     pub fn next_root(&self) -> RootMotion {
-        self.root
+        self.root_in_world(self.root)
     }
 }

@@ -159,21 +159,26 @@ pub(super) fn check_steering(spec: Option<&ControlSpec>, s: &Steering) -> Result
 }
 
 /// The facing-frame velocity (m/s) and turn rate (rad/s) that `steering` asks of a character
-/// whose next tick starts at `root`, before clamping to the style's ranges; `None` for
+/// whose next tick starts at `root` of its frame at `frame` (`stream::placement`), before
+/// clamping to the style's ranges; `None` for
 /// [`Steering::Off`]. `steering` must have passed [`check_steering`].
 ///
 /// The world velocity `w = speed * unit(direction)` in the facing frame is `R(-yaw) w` (the
 /// frame in which the trainer measures the data's velocity, `docs/control.md`); the turn rate
 /// is the heading error `wrap(atan2(dx, dz) - yaw)` (facing is `(sin yaw, cos yaw)`) divided
 /// by [`Steering::TURN_TIME`]. Computed in `f64`, so no distance overflows.
-pub(super) fn steer(steering: Steering, root: &RootMotion) -> Option<([f32; 2], f32)> {
+pub(super) fn steer(
+    steering: Steering,
+    root: &RootMotion,
+    frame: [f64; 2],
+) -> Option<([f32; 2], f32)> {
     use std::f64::consts::{PI, TAU};
     let (d, speed, fade) = match steering {
         Steering::Off => return None,
         Steering::Toward { target, speed } => {
             let d = [
-                target[0] as f64 - root.position[0] as f64,
-                target[1] as f64 - root.position[2] as f64,
+                target[0] as f64 - (frame[0] + root.position[0] as f64),
+                target[1] as f64 - (frame[1] + root.position[2] as f64),
             ];
             let dist = math::hypot_f64(d[0], d[1]);
             if dist == 0.0 {
@@ -311,7 +316,7 @@ impl Character {
             return;
         };
         let c = self.control;
-        let (velocity, turn) = match steer(self.steering, &self.root) {
+        let (velocity, turn) = match steer(self.steering, &self.root, self.frame) {
             Some((v, w)) => (Some(v), Some(w)),
             None => (c.velocity, c.turn),
         };
@@ -345,6 +350,11 @@ impl Character {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// [`steer`] of a character whose frame is at the world origin.
+    fn steer_here(s: Steering, root: &RootMotion) -> Option<([f32; 2], f32)> {
+        steer(s, root, [0.0; 2])
+    }
     use glam::{Quat, Vec3};
     use std::f32::consts::{FRAC_PI_2, PI};
 
@@ -365,7 +375,7 @@ mod tests {
         // facing frame, whose +x is left).
         let r = root(0.0, 0.0, FRAC_PI_2);
         let along = |d: [f32; 2]| {
-            steer(
+            steer_here(
                 Steering::Along {
                     direction: d,
                     speed: 2.0,
@@ -395,7 +405,7 @@ mod tests {
         for yaw in [-3.0f32, -1.2, 0.0, 0.4, 2.9, PI] {
             for d in [[1.0f32, 0.0], [0.3, -0.8], [-2.0, 5.0]] {
                 let speed = 1.5;
-                let (v, _) = steer(
+                let (v, _) = steer_here(
                     Steering::Along {
                         direction: d,
                         speed,
@@ -421,10 +431,10 @@ mod tests {
         // Facing just left of -z (yaw pi - 0.1); the target is just right of -z.
         let r = root(0.0, 0.0, PI - 0.1);
         let target = [(-PI + 0.1f32).sin() * 10.0, (-PI + 0.1f32).cos() * 10.0];
-        let (_, w) = steer(Steering::Toward { target, speed: 1.0 }, &r).unwrap();
+        let (_, w) = steer_here(Steering::Toward { target, speed: 1.0 }, &r).unwrap();
         assert!(close(w, 0.2 / Steering::TURN_TIME), "{w}");
         // Facing +z, the target to the left (+x): a positive (left) turn.
-        let (_, w) = steer(
+        let (_, w) = steer_here(
             Steering::Toward {
                 target: [5.0, 0.0],
                 speed: 1.0,
@@ -439,7 +449,7 @@ mod tests {
     fn toward_slows_down_on_arrival() {
         let r = root(1.0, 1.0, 0.0);
         let at = |x: f32| {
-            steer(
+            steer_here(
                 Steering::Toward {
                     target: [x, 1.0],
                     speed: 2.0,
@@ -455,7 +465,7 @@ mod tests {
         assert!(close(w, FRAC_PI_2 / Steering::TURN_TIME / 2.0), "{w}");
         assert_eq!(at(1.0), ([0.0, 0.0], 0.0));
         // Far targets do not overflow.
-        let (v, _) = steer(
+        let (v, _) = steer_here(
             Steering::Toward {
                 target: [f32::MAX, 0.0],
                 speed: 2.0,
@@ -472,7 +482,7 @@ mod tests {
         let mut r = root(0.0, 0.0, 2.5);
         let target = [4.0, -3.0];
         for _ in 0..30 * 20 {
-            let (v, w) = steer(Steering::Toward { target, speed: 1.2 }, &r).unwrap();
+            let (v, w) = steer_here(Steering::Toward { target, speed: 1.2 }, &r).unwrap();
             r.integrate(v[0] / 30.0, v[1] / 30.0, w / 30.0);
         }
         let d = (r.position[0] - target[0]).hypot(r.position[2] - target[1]);
@@ -480,7 +490,7 @@ mod tests {
         // Along a direction: the facing converges to it.
         let mut r = root(0.0, 0.0, -2.0);
         for _ in 0..30 * 5 {
-            let (v, w) = steer(
+            let (v, w) = steer_here(
                 Steering::Along {
                     direction: [-1.0, 1.0],
                     speed: 1.0,

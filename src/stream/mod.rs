@@ -8,6 +8,7 @@ mod crowd;
 // `internals` (this module is private).
 pub mod foot_lock;
 mod options;
+mod placement;
 mod pose;
 mod snapshot;
 mod tracking;
@@ -17,5 +18,6 @@ pub use character::{Character, DEFAULT_MAX_TICKS_PER_ADVANCE};
 pub use control::{Control, Steering};
 pub use crowd::{Crowd, MAX_CROWD, MAX_GATED_BATCH};
 pub use options::{CharacterOptions, MAX_PREFIX_FRAMES, Start};
+pub use placement::MAX_WORLD_DISTANCE;
 pub use pose::Transform;
 pub use tracking::{TRACKING_GAIN, TRACKING_LIMIT};

@@ -11,16 +11,19 @@
 //! style as `u32`, `u32::MAX` for none; velocity flag `u32` and x, z `f32`; turn flag `u32` and
 //! turn `f32`; steering kind `u32`, 0 off, 1 toward, 2 along, its x, z and speed `f32`; values
 //! of absent groups are 0; command tracking: on flag `u32`, the velocity x, z and turn
-//! corrections `f32`), then an FNV-1a 64 checksum of everything before it. Restoring checks
+//! corrections `f32`), the character's frame in the world (x, z as `f64`,
+//! `stream::placement`), then an FNV-1a 64 checksum of everything before it. Restoring checks
 //! all of it (the GRU state within ±1.5, unit rotations, joint offsets within 1 km; the
 //! control and steering as [`Character::set_control`] and
-//! [`Character::set_steering`] do, the corrections against the tracking limits) before changing
-//! the character. `DFNSNAP3` (before command tracking), `DFNSNAP2` (before the control) and
-//! `DFNSNAP1` (before the foot lock) snapshots are rejected.
+//! [`Character::set_steering`] do, the corrections against the tracking limits, the frame within
+//! `MAX_WORLD_DISTANCE`) before changing the character. `DFNSNAP4` (before the frame),
+//! `DFNSNAP3` (before command tracking), `DFNSNAP2` (before the control) and `DFNSNAP1` (before
+//! the foot lock) snapshots are rejected.
 
 use super::character::Character;
 use super::control::{Control, Steering, check_control, check_steering};
 use super::foot_lock::{FootLock, Hold, POINTS};
+use super::placement::MAX_WORLD_DISTANCE;
 use super::pose::Transform;
 use super::tracking::{Tracking, limits};
 use crate::Error;
@@ -29,7 +32,7 @@ use crate::skeleton::RootMotion;
 use glam::{Vec2, Vec3};
 use rand_pcg::Pcg32;
 
-const MAGIC: [u8; 8] = *b"DFNSNAP4";
+const MAGIC: [u8; 8] = *b"DFNSNAP5";
 const FIXED: usize = 8 + 8 + 4 + 4 + 8 + 8 + 8 + 8 + 8 + 4 + 4 + 3 * 16;
 /// Foot-lock floats: step, previous contact points, pins.
 const LOCK_F32S: usize = 3 + MAX_FEET * POINTS * 3 + MAX_FEET * PIN_F32S;
@@ -40,6 +43,8 @@ const LOCK: usize = 8 + 4 * LOCK_F32S;
 /// Control bytes: style, velocity flag and 2 floats, turn flag and 1 float, steering kind and
 /// 3 floats, tracking flag and 3 floats.
 const CONTROL: usize = 4 + 4 + 8 + 4 + 4 + 4 + 12 + 4 + 12;
+/// Frame bytes: x and z as `f64`.
+const FRAME: usize = 16;
 use super::character::MAX_STATE;
 /// Largest magnitude (m) of a joint's translation a restore takes.
 const MAX_OFFSET: f32 = 1000.0;
@@ -209,11 +214,11 @@ impl Character {
     /// Bytes needed by [`snapshot`](Self::snapshot) (fixed for a model).
     pub fn snapshot_len(&self) -> usize {
         let j = self.cur.len();
-        FIXED + 4 * (self.h.len() + 2 * 7 * j + 3 * j) + LOCK + CONTROL + 8
+        FIXED + 4 * (self.h.len() + 2 * 7 * j + 3 * j) + LOCK + CONTROL + FRAME + 8
     }
 
     /// Copy the complete state (GRU state, RNG, accumulator, counters, roots, poses, settings,
-    /// foot lock, control and steering) into `out`, returning the bytes written
+    /// foot lock, control and steering, frame) into `out`, returning the bytes written
     /// ([`snapshot_len`](Self::snapshot_len)). Allocation-free.
     pub fn snapshot(&self, out: &mut [u8]) -> Result<usize, Error> {
         let n = self.snapshot_len();
@@ -258,6 +263,9 @@ impl Character {
             w.f32s(&[h.offset.x, h.offset.y]);
         }
         w.control(&self.control, &self.steering, self.track, &self.tracking);
+        for v in self.frame {
+            w.put(&v.to_le_bytes());
+        }
         let c = crate::model::checksum(&w.buf[..w.at]);
         w.put(&c.to_le_bytes());
         Ok(n)
@@ -304,7 +312,8 @@ impl Character {
         }
         // Check all floats are finite and the flags valid before touching the character.
         let start = r.at;
-        let control_at = n - 8 - CONTROL;
+        let frame_at = n - 8 - FRAME;
+        let control_at = frame_at - CONTROL;
         let lock_at = control_at - LOCK;
         let finite = |b: &[u8]| {
             b.chunks_exact(4)
@@ -353,6 +362,17 @@ impl Character {
                 "a control or steering this model does not take",
             ));
         }
+        let mut fr = Reader {
+            buf: bytes,
+            at: frame_at,
+        };
+        let frame = [f64::from_le_bytes(fr.take()), f64::from_le_bytes(fr.take())];
+        if !frame
+            .iter()
+            .all(|v| v.is_finite() && v.abs() <= MAX_WORLD_DISTANCE)
+        {
+            return Err(Error::Snapshot("frame not finite or too far"));
+        }
         let limits = spec.map_or([0.0; 2], |spec| limits(spec, control.style));
         let within = |x: f32, l: f32| x.abs() <= l;
         if !(within(tracking.velocity[0], limits[0])
@@ -381,6 +401,8 @@ impl Character {
         self.steering = steering;
         self.track = track;
         self.tracking = tracking;
+        self.frame = frame;
+        self.publish_world();
         self.encode_control();
         Ok(())
     }

@@ -468,6 +468,35 @@ fn snapshots_with_impossible_magnitudes_are_refused() {
         }
         assert_eq!(c.pose(), &before[..], "{what}: the character changed");
     }
+    // The three roots (next, current, previous: x, y, z, yaw from byte 72) one tick apart
+    // at most, and the joints near the current root; the world positions follow the previous
+    // pose.
+    let world = pose + 4 * 2 * 7 * joints;
+    for (what, bytes, why) in [
+        ("next root 3 m on", patched(72, 3.0), "roots further apart"),
+        (
+            "current yaw turned",
+            patched(88 + 12, 3.0),
+            "roots further apart",
+        ),
+        ("root lifted", patched(104 + 4, 0.5), "roots further apart"),
+        (
+            "a joint 50 m away",
+            patched(world + 12, 50.0),
+            "joint positions far",
+        ),
+        (
+            "a joint 20 m up",
+            patched(world + 4, 20.0),
+            "joint positions far",
+        ),
+    ] {
+        match c.restore(&bytes) {
+            Err(Error::Snapshot(s)) => assert!(s.starts_with(why), "{what}: {s}"),
+            other => panic!("{what}: {other:?}"),
+        }
+        assert_eq!(c.pose(), &before[..], "{what}: the character changed");
+    }
     // The snapshot as written restores and ticks on.
     c.restore(&snap).unwrap();
     c.tick();
@@ -475,5 +504,37 @@ fn snapshots_with_impossible_magnitudes_are_refused() {
         c.pose()
             .iter()
             .all(|t| t.rotation.iter().all(|v| v.is_finite()))
+    );
+}
+
+#[test]
+fn a_prefix_that_jumps_at_its_end_does_not_carry_the_jump_on() {
+    let m = Arc::new(Model::from_bytes(&good()).unwrap());
+    let j = m.joint_count();
+    let frames = 10;
+    let rotations = vec![[0.0, 0.0, 0.0, 1.0]; frames * j];
+    // Walking 4 cm a frame, then 30 m in the last frame.
+    let hips: Vec<[f32; 3]> = (0..frames)
+        .map(|i| {
+            [
+                0.0,
+                0.95,
+                if i + 1 == frames {
+                    30.0
+                } else {
+                    i as f32 * 0.04
+                },
+            ]
+        })
+        .collect();
+    let mut c = Character::new(m.clone(), &seeded(0, 1)).unwrap();
+    c.prime(&rotations, &hips, 3).unwrap();
+    let before = c.root_position();
+    c.tick();
+    let after = c.root_position();
+    let step = ((after[0] - before[0]).powi(2) + (after[2] - before[2]).powi(2)).sqrt();
+    assert!(
+        step <= 20.0 * c.tick_seconds(),
+        "the first tick moved {step} m"
     );
 }

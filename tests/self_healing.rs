@@ -83,3 +83,26 @@ fn a_corrupt_state_recovers_and_the_stream_goes_on() {
     }
     assert_eq!(common::bits(&c), common::bits(&d));
 }
+
+#[test]
+fn wild_sampling_never_moves_the_root_beyond_any_motion() {
+    // At the largest temperature the poses are wild, and the foot lock's fit of the root step
+    // to the feet can ask for more than any motion: the checked decoded step stands instead.
+    let model = common::bundled(dfn::model::Dtype::F32);
+    for seed in 0..4 {
+        let mut c = Character::new(model.clone(), &seeded(seed as usize % 2, seed)).unwrap();
+        c.set_temperature(10.0).unwrap();
+        let mut last = c.root_position();
+        for t in 0..4_000 {
+            c.tick();
+            let r = c.root_position();
+            let step = ((r[0] - last[0]).powi(2) + (r[2] - last[2]).powi(2)).sqrt();
+            assert!(
+                step <= 20.0 * c.tick_seconds() * 1.0001,
+                "seed {seed} tick {t}: {step} m"
+            );
+            assert!(finite_and_near(&c, 1e6));
+            last = r;
+        }
+    }
+}

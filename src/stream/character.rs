@@ -29,11 +29,17 @@ const ALPHA_MAX: f32 = 1.0 - f32::EPSILON / 2.0;
 /// the margin is for rounding) and a restore takes.
 pub(super) const MAX_STATE: f32 = 1.5;
 /// Largest root speed (m/s) a sound tick gives: a decoded step beyond it has exploded.
-const MAX_ROOT_SPEED: f32 = 20.0;
+pub(super) const MAX_ROOT_SPEED: f32 = 20.0;
 /// Largest root turn rate (rad/s) a sound tick gives.
-const MAX_TURN_RATE: f32 = 30.0;
+pub(super) const MAX_TURN_RATE: f32 = 30.0;
 /// Range of the hips' height (m) a sound tick gives.
 const HIPS_HEIGHT: [f32; 2] = [-1.0, 5.0];
+
+/// Whether a root step `(vx, vz, yaw rate)` of one tick of `dt` seconds is within any motion
+/// ([`MAX_ROOT_SPEED`], [`MAX_TURN_RATE`]; not when a value is NaN).
+fn sound_step(s: [f32; 3], dt: f32) -> bool {
+    (s[0] * s[0] + s[1] * s[1]).sqrt() <= MAX_ROOT_SPEED * dt && s[2].abs() <= MAX_TURN_RATE * dt
+}
 
 /// A temperature must be finite and within `0..=10`.
 fn check_temperature(t: f32) -> Result<(), Error> {
@@ -416,9 +422,8 @@ impl Character {
         }
         let mut r = self.sc.root;
         let dt = self.tick_dt as f32;
-        let sound = (r[0] * r[0] + r[1] * r[1]).sqrt() <= MAX_ROOT_SPEED * dt
-            && r[2].abs() <= MAX_TURN_RATE * dt
-            && (HIPS_HEIGHT[0]..=HIPS_HEIGHT[1]).contains(&r[3]);
+        let sound =
+            sound_step([r[0], r[1], r[2]], dt) && (HIPS_HEIGHT[0]..=HIPS_HEIGHT[1]).contains(&r[3]);
         if !sound {
             fault = true;
             r = [0.0, 0.0, 0.0, self.prev[0].translation[1]];
@@ -488,6 +493,13 @@ impl Character {
                 c.threshold,
                 self.lock.step,
             );
+            // A fit beyond any motion (wild poses, e.g. at a high temperature) is not used: the
+            // decoded step, which was checked, stands.
+            let s = if sound_step(s, self.tick_dt as f32) {
+                s
+            } else {
+                self.lock.step
+            };
             self.cur_root = self.prev_root;
             self.cur_root.integrate(s[0], s[1], s[2]);
         }
@@ -764,6 +776,12 @@ impl Character {
         let last = t_len - 1;
         let from = last.saturating_sub(1);
         let root_vel = self.prime_encode(last, (from, last), yaw);
+        // A prefix whose last frames jump would carry the jump into the next tick.
+        let root_vel = if sound_step(root_vel, self.tick_dt as f32) {
+            root_vel
+        } else {
+            [0.0; 3]
+        };
         while done < t_len {
             self.prime_posterior(done, t_len);
             done += 1;

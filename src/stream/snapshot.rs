@@ -13,7 +13,8 @@
 //! of absent groups are 0; command tracking: on flag `u32`, the velocity x, z and turn
 //! corrections `f32`), the character's frame in the world (x, z as `f64`,
 //! `stream::placement`), then an FNV-1a 64 checksum of everything before it. Restoring checks
-//! all of it (the GRU state within ±1.5, unit rotations, joint offsets within 1 km; the
+//! all of it (the GRU state within ±1.5, unit rotations, joint offsets within 1 km, the roots
+//! at most a tick's motion apart, the joint positions within 10 m of the current root; the
 //! control and steering as [`Character::set_control`] and
 //! [`Character::set_steering`] do, the corrections against the tracking limits, the frame within
 //! `MAX_WORLD_DISTANCE`) before changing the character. `DFNSNAP4` (before the frame),
@@ -45,11 +46,24 @@ const LOCK: usize = 8 + 4 * LOCK_F32S;
 const CONTROL: usize = 4 + 4 + 8 + 4 + 4 + 4 + 12 + 4 + 12;
 /// Frame bytes: x and z as `f64`.
 const FRAME: usize = 16;
-use super::character::MAX_STATE;
+use super::character::{MAX_ROOT_SPEED, MAX_STATE, MAX_TURN_RATE};
 /// Largest magnitude (m) of a joint's translation a restore takes.
 const MAX_OFFSET: f32 = 1000.0;
+/// Largest distance (m, per axis) of a joint from the current root a restore takes.
+const MAX_REACH: f32 = 10.0;
 /// The style `u32` of "no style".
 const NO_STYLE: u32 = u32::MAX;
+
+/// Whether root `b` is within one tick (`dt` s) of any motion from `a` (`character`'s
+/// limits of a sound step, with a margin for the foot lock's rounding).
+fn within_a_tick(a: &RootMotion, b: &RootMotion, dt: f32) -> bool {
+    let (dx, dz) = (b.position[0] - a.position[0], b.position[2] - a.position[2]);
+    let turn = crate::skeleton::wrap_angle(b.yaw - a.yaw);
+    (dx * dx + dz * dz).sqrt() <= 1.01 * MAX_ROOT_SPEED * dt
+        && turn.abs() <= 1.01 * MAX_TURN_RATE * dt
+        && a.position[1] == 0.0
+        && b.position[1] == 0.0
+}
 
 struct Writer<'a> {
     buf: &'a mut [u8],
@@ -340,6 +354,26 @@ impl Character {
             return Err(Error::Snapshot(
                 "GRU state, rotations or joint offsets out of range",
             ));
+        }
+        // The roots one tick apart at most, the joints near the current root: what a stream
+        // holds. Otherwise the next tick, or a read of the world positions, would jump.
+        let mut rr = Reader {
+            buf: bytes,
+            at: start,
+        };
+        let (next, cur, prev) = (rr.root(), rr.root(), rr.root());
+        let dt = self.tick_seconds() as f32;
+        if !(within_a_tick(&prev, &cur, dt) && within_a_tick(&cur, &next, dt)) {
+            return Err(Error::Snapshot("roots further apart than a tick's motion"));
+        }
+        let near = (0..self.world.len()).all(|_| {
+            let p = [v.f32(), v.f32(), v.f32()];
+            (p[0] - cur.position[0]).abs() <= MAX_REACH
+                && (p[2] - cur.position[2]).abs() <= MAX_REACH
+                && p[1].abs() <= MAX_REACH
+        });
+        if !near {
+            return Err(Error::Snapshot("joint positions far from the root"));
         }
         let lock = Reader {
             buf: bytes,

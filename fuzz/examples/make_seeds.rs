@@ -3,7 +3,8 @@
 //!
 //! - `model_bytes/`: tiny fixture models (with and without control), a cut header and a
 //!   file with a damaged header.
-//! - `snapshot_bytes/`: snapshots of characters of the bundled model.
+//! - `snapshot_bytes/`: snapshots of characters of the tiny controllable fixture model (the
+//!   one the target restores into).
 //! - `bvh_text/canonical.bvh`: two frames of the bundled model on its canonical skeleton.
 //! - `ffi_calls/`: a few pseudo-random programs and one op sweep.
 use dfn::fixture::{Hidden, control_model_bytes, model_bytes, tiny_dims};
@@ -40,9 +41,8 @@ fn main() {
     write("model_bytes", "garbled-header.dfn", &garbled);
 
     // snapshot_bytes: the character the target makes (seed 7, two ticks), then one that is
-    // controlled, steered and part-way between ticks.
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/models/dfn-control.dfn");
-    let model = Arc::new(Model::load(&path).expect("bundled model"));
+    // controlled, steered and part-way between ticks, then one far from the origin.
+    let model = Arc::new(dfn::fixture::tiny_control_model());
     let options = CharacterOptions {
         rng_seed: 7,
         ..Default::default()
@@ -70,8 +70,16 @@ fn main() {
     c.snapshot(&mut snap).expect("snapshot");
     write("snapshot_bytes", "steered.snap", &snap);
     write("snapshot_bytes", "cut.snap", &snap[..snap.len() / 2]);
+    let mut far = c.clone();
+    far.set_position(12_345.5, -6_789.25).expect("position");
+    far.tick();
+    far.snapshot(&mut snap).expect("snapshot");
+    write("snapshot_bytes", "far.snap", &snap);
 
     // bvh_text: the bundled model's canonical skeleton, two frames.
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/models/dfn-control.dfn");
+    let model = Arc::new(Model::load(&path).expect("bundled model"));
+    let mut c = Character::new(model.clone(), &options).expect("character");
     let mut frames = Vec::new();
     for _ in 0..2 {
         c.tick();

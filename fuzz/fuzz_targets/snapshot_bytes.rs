@@ -1,4 +1,7 @@
-//! `Character::restore` of arbitrary bytes into a character of the bundled model.
+//! `Character::restore` of arbitrary bytes into a character of the tiny controllable fixture
+//! model (`dfn::fixture::tiny_control_model`: control, foot contacts, the same snapshot layout
+//! as any model; a tick of the bundled model under coverage instrumentation and ASan took about
+//! 40 ms, which held this target to 24 executions a second).
 //!
 //! A rejected snapshot must leave the character streaming as before; an accepted one must
 //! stream finite poses. Bytes of the right length are also tried with their trailing
@@ -7,7 +10,7 @@
 
 mod common;
 
-use common::{bundled_model, check_character, tick_checked, with_checksum_fixed};
+use common::{check_character, tick_checked, tiny_control_model, with_checksum_fixed};
 use dfn::{Character, CharacterOptions};
 use libfuzzer_sys::fuzz_target;
 
@@ -16,7 +19,7 @@ fuzz_target!(|data: &[u8]| {
         rng_seed: 7,
         ..Default::default()
     };
-    let mut c = Character::new(bundled_model().clone(), &options).expect("bundled model streams");
+    let mut c = Character::new(tiny_control_model().clone(), &options).expect("the fixture streams");
     tick_checked(&mut c, 2, "before restore");
     restore(&mut c, data, "as given");
     if data.len() == c.snapshot_len()

@@ -20,6 +20,12 @@ pub fn bundled_model() -> &'static Arc<Model> {
     })
 }
 
+/// The tiny controllable fixture model, built once per process.
+pub fn tiny_control_model() -> &'static Arc<Model> {
+    static MODEL: OnceLock<Arc<Model>> = OnceLock::new();
+    MODEL.get_or_init(|| Arc::new(dfn::fixture::tiny_control_model()))
+}
+
 /// `bytes` with their trailing 8-byte FNV-1a checksum (the one model files and snapshots end
 /// with) recomputed, or `None` when it already matches or there is no room for one.
 pub fn with_checksum_fixed(bytes: &[u8]) -> Option<Vec<u8>> {

@@ -295,3 +295,20 @@ fn a_primitive_with_a_missing_accessor_is_an_error() {
         Ok(_) => panic!("accepted a primitive without its accessor"),
     }
 }
+
+/// Found by fuzzing (`fuzz/seeds/gltf_rig/regress-glb-short-length.glb`): a GLB header that
+/// declares fewer bytes than the header itself made the gltf crate's length arithmetic
+/// overflow (a panic in a build with overflow checks, as a game's debug build has).
+#[test]
+fn a_glb_shorter_than_its_header_is_an_error() {
+    for declared in [0u32, 2, 11] {
+        let mut glb = b"glTF".to_vec();
+        glb.extend_from_slice(&2u32.to_le_bytes());
+        glb.extend_from_slice(&declared.to_le_bytes());
+        glb.extend_from_slice(b"\x10\0\0\0JSON{\"asset\":{}}   ");
+        match dfn::retarget::GltfAsset::from_slice(&glb, None) {
+            Err(e) => assert!(e.to_string().contains("less than its own 12"), "{e}"),
+            Ok(_) => panic!("accepted a GLB declaring {declared} bytes"),
+        }
+    }
+}

@@ -140,6 +140,16 @@ impl GltfAsset {
     /// Parse a document from bytes (GLB or JSON). `base_dir` resolves external buffers.
     pub fn from_slice(bytes: &[u8], base_dir: Option<&Path>) -> Result<GltfAsset, BindError> {
         let (json_bytes, bin): (Vec<u8>, Option<Vec<u8>>) = if bytes.starts_with(b"glTF") {
+            // The gltf crate subtracts the 12-byte header from the declared length unchecked
+            // (an overflow panic in a build with overflow checks).
+            if let Some(l) = bytes.get(8..12) {
+                let declared = u32::from_le_bytes([l[0], l[1], l[2], l[3]]);
+                if declared < 12 {
+                    return Err(BindError::Gltf(format!(
+                        "GLB: the header declares {declared} bytes, less than its own 12"
+                    )));
+                }
+            }
             let glb =
                 gltf::Glb::from_slice(bytes).map_err(|e| BindError::Gltf(format!("GLB: {e}")))?;
             (glb.json.into_owned(), glb.bin.map(|b| b.into_owned()))

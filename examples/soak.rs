@@ -77,6 +77,9 @@ struct Report {
     corrupt_rejected: u64,
     corrupt_accepted: u64,
     corrupt_changed_state: u64,
+    /// The first explosion: the character's tick, whether its joints were near the root, its
+    /// root step (m), and ticks since the character last took a corrupted snapshot.
+    first_explosion: Option<(u64, bool, f64, u64)>,
     rss_kb: Vec<u64>,
 }
 
@@ -113,6 +116,8 @@ struct Soaked {
     snap2: Vec<u8>,
     snap3: Vec<u8>,
     world: Vec<[f32; 3]>,
+    /// Ticks since the last accepted corrupted snapshot (`u64::MAX`: none yet).
+    since_corrupt: u64,
 }
 
 /// Apply this tick's random events to `s` (deterministic in its script RNG). Returns whether
@@ -185,8 +190,11 @@ fn script(s: &mut Soaked, model: &Model, rep: &mut Report) -> bool {
 
 /// Tick `s` once and check what it hands out; fold it into `hash`.
 fn tick_checked(s: &mut Soaked, teleported: bool, hash: &mut u64, rep: &mut Report) {
+    let faults = s.c.fault_ticks();
     s.c.tick();
     rep.ticks += 1;
+    // (A restored snapshot brings its own counter: count what this tick added.)
+    rep.fault_ticks += s.c.fault_ticks().saturating_sub(faults);
     let r = s.c.root_position();
     s.c.world_positions_from(r, &mut s.world).unwrap();
     let finite = s.world.iter().flatten().all(|v| v.is_finite())
@@ -204,7 +212,10 @@ fn tick_checked(s: &mut Soaked, teleported: bool, hash: &mut u64, rep: &mut Repo
     let near = s.world.iter().all(|p| p.iter().all(|v| v.abs() < 5.0));
     if !near || (!teleported && step > 20.0 * s.c.tick_seconds()) {
         rep.explosions += 1;
+        rep.first_explosion
+            .get_or_insert((s.c.ticks(), near, step, s.since_corrupt));
     }
+    s.since_corrupt = s.since_corrupt.saturating_add(1);
     s.last_root = r;
     for p in s.c.world_positions() {
         for v in p {
@@ -260,7 +271,10 @@ fn corrupt_restore(s: &mut Soaked, rep: &mut Report) {
         s.snap2[n - 8..].copy_from_slice(&sum.to_le_bytes());
     }
     match s.c.restore(&s.snap2) {
-        Ok(()) => rep.corrupt_accepted += 1,
+        Ok(()) => {
+            rep.corrupt_accepted += 1;
+            s.since_corrupt = 0;
+        }
         Err(_) => {
             rep.corrupt_rejected += 1;
             s.c.snapshot(&mut s.snap3).unwrap();
@@ -291,6 +305,7 @@ fn soak(model: Arc<Model>, a: &Args, sample_rss: bool) -> Report {
                 snap2: vec![0; n],
                 snap3: vec![0; n],
                 world: vec![[0.0; 3]; model.joint_count()],
+                since_corrupt: u64::MAX,
                 c,
             }
         })
@@ -322,7 +337,6 @@ fn soak(model: Arc<Model>, a: &Args, sample_rss: bool) -> Report {
             rep.rss_kb.push(rss_kb());
         }
     }
-    rep.fault_ticks = chars.iter().map(|s| s.c.fault_ticks()).sum();
     rep.hash = hash;
     rep
 }
@@ -404,6 +418,15 @@ fn main() {
         r1.allocations + r2.allocations,
         rss.len()
     );
+    for (i, r) in [&r1, &r2].into_iter().enumerate() {
+        if let Some((tick, near, step, since)) = r.first_explosion {
+            println!(
+                "run {}: first explosion at a character's tick {tick}: joints near the root \
+                 {near}, root step {step:.3} m, {since} ticks after a corrupted snapshot",
+                i + 1
+            );
+        }
+    }
     println!(
         "stream hash: run 1 {:016x}, run 2 {:016x} ({})",
         r1.hash,

@@ -508,6 +508,47 @@ fn snapshots_with_impossible_magnitudes_are_refused() {
 }
 
 #[test]
+fn snapshots_with_a_foot_lock_beyond_its_limits_are_refused() {
+    let m = Arc::new(Model::from_bytes(&good()).unwrap());
+    let mut c = Character::new(m.clone(), &seeded(0, 1)).unwrap();
+    for _ in 0..30 {
+        c.tick();
+    }
+    let mut snap = vec![0u8; c.snapshot_len()];
+    c.snapshot(&mut snap).unwrap();
+    // The foot-lock block (src/stream/snapshot.rs): two flags, the last decoded root step,
+    // the previous contact points (4 feet x 2 points x 3), then per point of each foot: locked,
+    // target x, z, offset x, z. It ends before the control (56 bytes), the frame (16) and
+    // the checksum (8).
+    let n = snap.len();
+    let lock = n - 8 - 16 - 56 - (8 + 4 * (3 + 4 * 2 * 3 + 4 * 10));
+    let step = lock + 8;
+    let points = step + 12;
+    let offset = points + 4 * 24 + 12;
+    let patched = |at: usize, v: f32| {
+        let mut b = snap.clone();
+        b[at..at + 4].copy_from_slice(&v.to_le_bytes());
+        let sum = dfn::model::checksum(&b[..n - 8]);
+        b[n - 8..].copy_from_slice(&sum.to_le_bytes());
+        b
+    };
+    let before = c.pose().to_vec();
+    for (what, bytes) in [
+        ("a decoded step of 5 m", patched(step, 5.0)),
+        ("a decoded turn of 2 rad", patched(step + 8, 2.0)),
+        ("a contact point 40 m away", patched(points + 4, 40.0)),
+        ("an ankle offset of 3 m", patched(offset, 3.0)),
+    ] {
+        match c.restore(&bytes) {
+            Err(Error::Snapshot(s)) => assert!(s.starts_with("foot-lock state"), "{what}: {s}"),
+            other => panic!("{what}: {other:?}"),
+        }
+        assert_eq!(c.pose(), &before[..], "{what}: the character changed");
+    }
+    c.restore(&snap).unwrap();
+}
+
+#[test]
 fn a_prefix_that_jumps_at_its_end_does_not_carry_the_jump_on() {
     let m = Arc::new(Model::from_bytes(&good()).unwrap());
     let j = m.joint_count();

@@ -23,7 +23,7 @@
 
 use super::character::Character;
 use super::control::{Control, Steering, check_control, check_steering};
-use super::foot_lock::{FootLock, Hold, POINTS};
+use super::foot_lock::{self, FootLock, Hold, POINTS};
 use super::placement::MAX_WORLD_DISTANCE;
 use super::pose::Transform;
 use super::tracking::{Tracking, limits};
@@ -383,6 +383,28 @@ impl Character {
         .ok_or(Error::Snapshot("foot-lock flags out of range"))?;
         if lock.enabled && self.model.manifest().contacts.is_none() {
             return Err(Error::Snapshot("foot lock on for a model without contacts"));
+        }
+        // What the foot lock holds stays within its limits: the last decoded root step within
+        // a tick's motion (the root refit falls back on it), the contact points near the
+        // root, the pins' offsets within their reach.
+        let step_ok = within_a_tick(
+            &RootMotion::default(),
+            &RootMotion {
+                position: [lock.step[0], 0.0, lock.step[1]],
+                yaw: lock.step[2],
+            },
+            dt,
+        );
+        let points_ok = lock
+            .prev_points
+            .iter()
+            .all(|p| p.abs().max_element() <= MAX_REACH);
+        let reach_ok = lock.pins.iter().all(|p| {
+            p.ankle.offset.length() <= 1.01 * foot_lock::MAX_REACH
+                && p.toe.offset.length() <= 1.01 * foot_lock::MAX_TOE_REACH
+        });
+        if !(step_ok && points_ok && reach_ok) {
+            return Err(Error::Snapshot("foot-lock state out of range"));
         }
         let (control, steering, track, tracking) = Reader {
             buf: bytes,

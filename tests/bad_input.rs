@@ -459,6 +459,9 @@ fn snapshots_with_impossible_magnitudes_are_refused() {
             patched(joint(joints - 1, 5), -1.97e36),
         ),
         ("rotation of norm 2", patched(joint(1, 3), 2.0)),
+        // Finite and modest, but not the model's bone: it would stay in the pose for good.
+        ("a bone 6 m long", patched(joint(3, 5), 6.0)),
+        ("the hips beside the root", patched(joint(0, 4), 0.5)),
     ] {
         match c.restore(&bytes) {
             Err(Error::Snapshot(s)) => {

@@ -13,7 +13,8 @@
 //! of absent groups are 0; command tracking: on flag `u32`, the velocity x, z and turn
 //! corrections `f32`), the character's frame in the world (x, z as `f64`,
 //! `stream::placement`), then an FNV-1a 64 checksum of everything before it. Restoring checks
-//! all of it (the GRU state within ±1.5, unit rotations, joint offsets within 1 km, the roots
+//! all of it (the GRU state within ±1.5, unit rotations, the bone offsets of the model, the
+//! hips above the root within 1 km, the roots
 //! at most a tick's motion apart, the joint positions within 10 m of the current root; the
 //! control and steering as [`Character::set_control`] and
 //! [`Character::set_steering`] do, the corrections against the tracking limits, the frame within
@@ -337,18 +338,27 @@ impl Character {
             return Err(Error::Snapshot("holds non-finite values"));
         }
         // Magnitudes a stream can reach: the GRU state within ±1 (tanh outputs mixed by a
-        // convex gate; `MAX_STATE` leaves room for rounding), unit rotations, joint offsets
-        // within `MAX_OFFSET`. Anything else would tick into non-finite poses.
+        // convex gate; `MAX_STATE` leaves room for rounding), unit rotations, the model's bone
+        // offsets, the hips within `MAX_OFFSET` above the root. Anything else would tick into
+        // non-finite poses, or keep a joint far from the body for the rest of the stream.
         let mut v = Reader {
             buf: bytes,
             at: start + 3 * 16,
         };
         let state_ok = (0..self.h.len()).all(|_| v.f32().abs() <= MAX_STATE);
-        let poses_ok = (0..self.cur.len() + self.prev.len()).all(|_| {
+        // Every joint but the hips keeps its bone offset for the whole stream; the hips stand
+        // above the root.
+        let offsets = &self.model.skeleton().offsets;
+        let j = self.cur.len();
+        let poses_ok = (0..2 * j).all(|k| {
             let q = [v.f32(), v.f32(), v.f32(), v.f32()];
             let t = [v.f32(), v.f32(), v.f32()];
             let n2: f32 = q.iter().map(|x| x * x).sum();
-            (n2 - 1.0).abs() <= 1e-2 && t.iter().all(|x| x.abs() <= MAX_OFFSET)
+            let t_ok = match k % j {
+                0 => t[0] == 0.0 && t[2] == 0.0 && t[1].abs() <= MAX_OFFSET,
+                b => t.map(f32::to_bits) == offsets[b].map(f32::to_bits),
+            };
+            (n2 - 1.0).abs() <= 1e-2 && t_ok
         });
         if !(state_ok && poses_ok) {
             return Err(Error::Snapshot(

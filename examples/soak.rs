@@ -1,8 +1,8 @@
 //! Soak (docs/reliability.md, "Soak"): characters of the bundled model run for a long time
 //! under a random script of commands, steering, temperatures, foot-lock switches, teleports,
 //! rollbacks (snapshot, run, restore, run again: the same bits) and corrupted snapshots, and
-//! every tick is checked: finite, no explosion (joints within 5 m of the root, the root within
-//! 20 m/s), no allocation on the tick path, flat memory (resident set sampled). The whole soak
+//! every tick is checked: finite, no explosion (joints within 8 m of the root, the root within
+//! 20 m/s: the runtime's bounds), no allocation on the tick path, flat memory (resident set sampled). The whole soak
 //! runs twice at once on two threads from the same seeds; the two runs' stream hashes must be
 //! equal.
 //!
@@ -77,9 +77,9 @@ struct Report {
     corrupt_rejected: u64,
     corrupt_accepted: u64,
     corrupt_changed_state: u64,
-    /// The first explosion: the character's tick, whether its joints were near the root, its
-    /// root step (m), and ticks since the character last took a corrupted snapshot.
-    first_explosion: Option<(u64, bool, f64, u64)>,
+    /// The first explosion: the character's tick, its farthest joint from the root along an
+    /// axis (m), its root step (m), and ticks since it last took a corrupted snapshot.
+    first_explosion: Option<(u64, f32, f64, u64)>,
     rss_kb: Vec<u64>,
 }
 
@@ -209,11 +209,14 @@ fn tick_checked(s: &mut Soaked, teleported: bool, hash: &mut u64, rep: &mut Repo
         rep.bad_values += 1;
     }
     let step = ((r[0] - s.last_root[0]).powi(2) + (r[2] - s.last_root[2]).powi(2)).sqrt();
-    let near = s.world.iter().all(|p| p.iter().all(|v| v.abs() < 5.0));
+    // The runtime's bounds (docs/reliability.md, "Self-healing streams"): hips within -1..5 m
+    // of the ground, so every joint within 8 m of the root.
+    let reach = s.world.iter().flatten().fold(0.0f32, |m, v| m.max(v.abs()));
+    let near = reach < REACH;
     if !near || (!teleported && step > 20.0 * s.c.tick_seconds()) {
         rep.explosions += 1;
         rep.first_explosion
-            .get_or_insert((s.c.ticks(), near, step, s.since_corrupt));
+            .get_or_insert((s.c.ticks(), reach, step, s.since_corrupt));
     }
     s.since_corrupt = s.since_corrupt.saturating_add(1);
     s.last_root = r;
@@ -227,6 +230,9 @@ fn tick_checked(s: &mut Soaked, teleported: bool, hash: &mut u64, rep: &mut Repo
         fnv(hash, (v.to_bits() >> 32) as u32);
     }
 }
+
+/// How far (m, along an axis) a joint may be from the root.
+const REACH: f32 = 8.0;
 
 /// Ticks of a rollback's window.
 const WINDOW: u64 = 30;
@@ -419,10 +425,10 @@ fn main() {
         rss.len()
     );
     for (i, r) in [&r1, &r2].into_iter().enumerate() {
-        if let Some((tick, near, step, since)) = r.first_explosion {
+        if let Some((tick, reach, step, since)) = r.first_explosion {
             println!(
-                "run {}: first explosion at a character's tick {tick}: joints near the root \
-                 {near}, root step {step:.3} m, {since} ticks after a corrupted snapshot",
+                "run {}: first explosion at a character's tick {tick}: a joint {reach:.2} m \
+                 from the root, root step {step:.3} m, {since} ticks after a corrupted snapshot",
                 i + 1
             );
         }

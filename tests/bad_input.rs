@@ -424,31 +424,40 @@ fn bad_options_are_refused() {
     assert!(c.is_foot_lock_on());
 }
 
+/// A character of the good fixture after `ticks` ticks, and its snapshot.
+fn ticked_snapshot(ticks: usize) -> (Arc<Model>, Character, Vec<u8>) {
+    let m = Arc::new(Model::from_bytes(&good()).unwrap());
+    let mut c = Character::new(m.clone(), &seeded(0, 1)).unwrap();
+    for _ in 0..ticks {
+        c.tick();
+    }
+    let mut snap = vec![0u8; c.snapshot_len()];
+    c.snapshot(&mut snap).unwrap();
+    (m, c, snap)
+}
+
+/// `snap` with the `f32` at byte `at` set to `v` and its checksum recomputed.
+fn patched(snap: &[u8], at: usize, v: f32) -> Vec<u8> {
+    let mut b = snap.to_vec();
+    b[at..at + 4].copy_from_slice(&v.to_le_bytes());
+    let n = b.len();
+    let sum = dfn::model::checksum(&b[..n - 8]);
+    b[n - 8..].copy_from_slice(&sum.to_le_bytes());
+    b
+}
+
 /// Found by fuzzing (`fuzz/`, target `snapshot_bytes`): a snapshot with an intact checksum but
 /// a GRU state of 1e31, or a joint offset of 1e36, restored and then ticked into non-finite
 /// poses. Such values are refused, and the character is unchanged.
 #[test]
 fn snapshots_with_impossible_magnitudes_are_refused() {
-    let m = Arc::new(Model::from_bytes(&good()).unwrap());
-    let mut c = Character::new(m.clone(), &seeded(0, 1)).unwrap();
-    for _ in 0..3 {
-        c.tick();
-    }
-    let mut snap = vec![0u8; c.snapshot_len()];
-    c.snapshot(&mut snap).unwrap();
+    let (m, mut c, snap) = ticked_snapshot(3);
     let joints = m.skeleton().len();
     // Layout (src/stream/snapshot.rs): 120 fixed bytes, then the GRU state, then the current
     // pose (per joint a rotation x, y, z, w and a translation x, y, z).
     let state = 120;
     let pose = state + 4 * c.gru_state().len();
-    let patched = |at: usize, v: f32| {
-        let mut b = snap.clone();
-        b[at..at + 4].copy_from_slice(&v.to_le_bytes());
-        let n = b.len();
-        let sum = dfn::model::checksum(&b[..n - 8]);
-        b[n - 8..].copy_from_slice(&sum.to_le_bytes());
-        b
-    };
+    let patched = |at: usize, v: f32| patched(&snap, at, v);
     let joint = |j: usize, k: usize| pose + 4 * (7 * j + k);
     let before = c.pose().to_vec();
     for (what, bytes) in [
@@ -512,13 +521,7 @@ fn snapshots_with_impossible_magnitudes_are_refused() {
 
 #[test]
 fn snapshots_with_a_foot_lock_beyond_its_limits_are_refused() {
-    let m = Arc::new(Model::from_bytes(&good()).unwrap());
-    let mut c = Character::new(m.clone(), &seeded(0, 1)).unwrap();
-    for _ in 0..30 {
-        c.tick();
-    }
-    let mut snap = vec![0u8; c.snapshot_len()];
-    c.snapshot(&mut snap).unwrap();
+    let (_, mut c, snap) = ticked_snapshot(30);
     // The foot-lock block (src/stream/snapshot.rs): two flags, the last decoded root step,
     // the previous contact points (4 feet x 2 points x 3), then per point of each foot: locked,
     // target x, z, offset x, z. It ends before the control (56 bytes), the frame (16) and
@@ -528,13 +531,7 @@ fn snapshots_with_a_foot_lock_beyond_its_limits_are_refused() {
     let step = lock + 8;
     let points = step + 12;
     let offset = points + 4 * 24 + 12;
-    let patched = |at: usize, v: f32| {
-        let mut b = snap.clone();
-        b[at..at + 4].copy_from_slice(&v.to_le_bytes());
-        let sum = dfn::model::checksum(&b[..n - 8]);
-        b[n - 8..].copy_from_slice(&sum.to_le_bytes());
-        b
-    };
+    let patched = |at: usize, v: f32| patched(&snap, at, v);
     let before = c.pose().to_vec();
     for (what, bytes) in [
         ("a decoded step of 5 m", patched(step, 5.0)),

@@ -498,8 +498,8 @@ fn snapshots_with_impossible_magnitudes_are_refused() {
             "joint positions far",
         ),
         (
-            "a joint 20 m up",
-            patched(world + 4, 20.0),
+            "a joint 2 km up",
+            patched(world + 4, 2000.0),
             "joint positions far",
         ),
     ] {
@@ -536,7 +536,7 @@ fn snapshots_with_a_foot_lock_beyond_its_limits_are_refused() {
     for (what, bytes) in [
         ("a decoded step of 5 m", patched(step, 5.0)),
         ("a decoded turn of 2 rad", patched(step + 8, 2.0)),
-        ("a contact point 40 m away", patched(points + 4, 40.0)),
+        ("a contact point 40 m away", patched(points, 40.0)),
         ("an ankle offset of 3 m", patched(offset, 3.0)),
     ] {
         match c.restore(&bytes) {

@@ -15,7 +15,8 @@
 //! `stream::placement`), then an FNV-1a 64 checksum of everything before it. Restoring checks
 //! all of it (the GRU state within ±1.5, unit rotations, the bone offsets of the model, the
 //! hips above the root within 1 km, the roots
-//! at most a tick's motion apart, the joint positions within 10 m of the current root; the
+//! at most a tick's motion apart, the joint positions within 10 m of the current root along x
+//! and z, the foot lock's decoded step, contact points and pin offsets within their limits; the
 //! control and steering as [`Character::set_control`] and
 //! [`Character::set_steering`] do, the corrections against the tracking limits, the frame within
 //! `MAX_WORLD_DISTANCE`) before changing the character. `DFNSNAP4` (before the frame),
@@ -50,7 +51,8 @@ const FRAME: usize = 16;
 use super::character::{MAX_ROOT_SPEED, MAX_STATE, MAX_TURN_RATE};
 /// Largest magnitude (m) of a joint's translation a restore takes.
 const MAX_OFFSET: f32 = 1000.0;
-/// Largest distance (m, per axis) of a joint from the current root a restore takes.
+/// Largest distance (m, along x or z) of a joint from the current root a restore takes (and,
+/// added to [`MAX_OFFSET`], its largest height: the hips may stand that high).
 const MAX_REACH: f32 = 10.0;
 /// The style `u32` of "no style".
 const NO_STYLE: u32 = u32::MAX;
@@ -380,7 +382,7 @@ impl Character {
             let p = [v.f32(), v.f32(), v.f32()];
             (p[0] - cur.position[0]).abs() <= MAX_REACH
                 && (p[2] - cur.position[2]).abs() <= MAX_REACH
-                && p[1].abs() <= MAX_REACH
+                && p[1].abs() <= MAX_OFFSET + MAX_REACH
         });
         if !near {
             return Err(Error::Snapshot("joint positions far from the root"));
@@ -405,10 +407,9 @@ impl Character {
             },
             dt,
         );
-        let points_ok = lock
-            .prev_points
-            .iter()
-            .all(|p| p.abs().max_element() <= MAX_REACH);
+        let points_ok = lock.prev_points.iter().all(|p| {
+            p.x.abs() <= MAX_REACH && p.z.abs() <= MAX_REACH && p.y.abs() <= MAX_OFFSET + MAX_REACH
+        });
         let reach_ok = lock.pins.iter().all(|p| {
             p.ankle.offset.length() <= 1.01 * foot_lock::MAX_REACH
                 && p.toe.offset.length() <= 1.01 * foot_lock::MAX_TOE_REACH

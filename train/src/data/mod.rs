@@ -120,7 +120,7 @@ pub struct Dataset {
     pub unmapped: Vec<String>,
     /// The motion-derived rest poses ([`Rest::Motion`] families), one per calibration group.
     pub rests: Vec<RestGroup>,
-    /// Clips whose performer is off the floor ([`OFF_FLOOR`]), left out or moved down
+    /// Clips whose performer is off the floor ([`OFF_FLOOR`]), left out or flattened
     /// ([`DataOptions::off_floor`]).
     pub off_floor: Vec<OffFloor>,
 }
@@ -244,9 +244,10 @@ impl Default for DataOptions {
     }
 }
 
-/// Whether a clip's lowest joint at its median frame (`low`) is off the floor ([`OFF_FLOOR`]).
+/// Whether a clip's lowest joint at its median frame (`low`) is off the floor ([`OFF_FLOOR`];
+/// a NaN height counts as off the floor).
 fn is_off_floor(low: f32) -> bool {
-    low > GROUND_HEIGHT + OFF_FLOOR
+    low.is_nan() || low > GROUND_HEIGHT + OFF_FLOOR
 }
 
 /// The record of a clip off the floor whose lowest joint's median height is `low`.

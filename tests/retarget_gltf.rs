@@ -312,3 +312,16 @@ fn a_glb_shorter_than_its_header_is_an_error() {
         }
     }
 }
+
+/// Found by fuzzing (`fuzz/seeds/gltf_rig/regress-huge-skin.glb`): a rig whose inverse bind
+/// matrices or rest transforms hold values near `f32::MAX` bound, and its posed skinning
+/// matrices overflowed to infinity. Such a rig is refused when it is read.
+#[test]
+fn a_rig_with_huge_transforms_is_refused() {
+    let bytes = include_bytes!("../fuzz/seeds/gltf_rig/regress-huge-skin.glb");
+    let asset = dfn::retarget::GltfAsset::from_slice(bytes, None).expect("the file parses");
+    match asset.humanoid_rig(None) {
+        Err(e) => assert!(e.to_string().contains("beyond 1e12"), "{e}"),
+        Ok(_) => panic!("accepted a rig with huge transforms"),
+    }
+}

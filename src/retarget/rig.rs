@@ -7,6 +7,10 @@ use super::BindError;
 use bytemuck::{Pod, Zeroable};
 use glam::{Mat4, Quat, Vec3, Vec4};
 
+/// Largest magnitude of a rest world transform's or an inverse bind matrix's entry a rig may
+/// have: with poses anywhere within `MAX_WORLD_DISTANCE` of the origin, the skinning matrices'
+/// products stay far inside `f32` (a rig in metres or centimetres is below 1e5).
+const MAX_MAGNITUDE: f32 = 1.0e12;
 /// A joint's local transform as glTF stores it: translation, rotation `[x, y, z, w]`, scale
 /// (40 bytes, no padding).
 #[repr(C)]
@@ -275,6 +279,14 @@ impl Rig {
                 Mat4::from_cols_array(&joints[p].rest_world)
             });
             let world = parent * joints[j].pre * joints[j].rest.matrix();
+            let huge = |m: &[f32; 16]| m.iter().any(|v| !(v.abs() <= MAX_MAGNITUDE));
+            if huge(&world.to_cols_array()) || huge(&joints[j].inverse_bind) {
+                return Err(rig_err(format!(
+                    "joint {j} ({:?}): its rest world transform or inverse bind matrix holds a \
+                     value beyond {MAX_MAGNITUDE:e} (a posed skinning matrix would overflow)",
+                    name(j)
+                )));
+            }
             if !world.is_finite() {
                 return Err(rig_err(format!(
                     "joint {j} ({:?}): the rest world transform overflows",
@@ -289,6 +301,13 @@ impl Rig {
                     return Err(rig_err(format!(
                         "joint {j} ({:?}): the rest world transform is singular (zero scale?), \
                          so it has no inverse to bind with; give inverse bind matrices",
+                        name(j)
+                    )));
+                }
+                if huge(&inv.to_cols_array()) {
+                    return Err(rig_err(format!(
+                        "joint {j} ({:?}): the inverse of its rest world transform holds a value \
+                         beyond {MAX_MAGNITUDE:e} (a tiny scale?)",
                         name(j)
                     )));
                 }

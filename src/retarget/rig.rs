@@ -279,7 +279,7 @@ impl Rig {
                 Mat4::from_cols_array(&joints[p].rest_world)
             });
             let world = parent * joints[j].pre * joints[j].rest.matrix();
-            let huge = |m: &[f32; 16]| m.iter().any(|v| !(v.abs() <= MAX_MAGNITUDE));
+            let huge = |m: &[f32; 16]| m.iter().any(|v| v.is_nan() || v.abs() > MAX_MAGNITUDE);
             if huge(&world.to_cols_array()) || huge(&joints[j].inverse_bind) {
                 return Err(rig_err(format!(
                     "joint {j} ({:?}): its rest world transform or inverse bind matrix holds a \

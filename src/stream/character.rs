@@ -29,15 +29,15 @@ const ALPHA_MAX: f32 = 1.0 - f32::EPSILON / 2.0;
 /// the margin is for rounding) and a restore takes.
 pub(super) const MAX_STATE: f32 = 1.5;
 /// Largest root speed (m/s) a sound tick gives: a decoded step beyond it has exploded.
-pub(super) const MAX_ROOT_SPEED: f32 = 20.0;
+const MAX_ROOT_SPEED: f32 = 20.0;
 /// Largest root turn rate (rad/s) a sound tick gives.
-pub(super) const MAX_TURN_RATE: f32 = 30.0;
+const MAX_TURN_RATE: f32 = 30.0;
 /// Range of the hips' height (m) a sound tick gives.
 const HIPS_HEIGHT: [f32; 2] = [-1.0, 5.0];
 
 /// Whether a root step `(vx, vz, yaw rate)` of one tick of `dt` seconds is within any motion
 /// ([`MAX_ROOT_SPEED`], [`MAX_TURN_RATE`]; not when a value is NaN).
-fn sound_step(s: [f32; 3], dt: f32) -> bool {
+pub(super) fn sound_step(s: [f32; 3], dt: f32) -> bool {
     (s[0] * s[0] + s[1] * s[1]).sqrt() <= MAX_ROOT_SPEED * dt && s[2].abs() <= MAX_TURN_RATE * dt
 }
 

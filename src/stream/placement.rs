@@ -32,6 +32,12 @@ pub(super) const RECENTRE_STEP: f32 = 64.0;
 /// are `f32`, would not keep a metre of precision.
 pub const MAX_WORLD_DISTANCE: f64 = 1.0e9;
 
+/// Position `p` of a frame at `frame` (`[x, z]`) in the world, added in `f64` (exact: `y` is
+/// `p`'s).
+fn in_world(frame: [f64; 2], p: [f32; 3]) -> [f64; 3] {
+    [frame[0] + p[0] as f64, p[1] as f64, frame[1] + p[2] as f64]
+}
+
 impl Character {
     /// The current tick's root position in the world, exactly (`f64`; `y` is 0). Equal to
     /// [`root_transform`](Self::root_transform)'s translation before that is rounded to `f32`.
@@ -109,11 +115,7 @@ impl Character {
 
     /// A position of the character's frame in the world (`f64`).
     pub(super) fn to_world(&self, p: [f32; 3]) -> [f64; 3] {
-        [
-            self.frame[0] + p[0] as f64,
-            p[1] as f64,
-            self.frame[1] + p[2] as f64,
-        ]
+        in_world(self.frame, p)
     }
 
     /// A root of the character's frame in the world, rounded to `f32`.
@@ -128,11 +130,7 @@ impl Character {
     pub(super) fn publish_world(&mut self) {
         let f = self.frame;
         for (o, p) in self.world_out.iter_mut().zip(&self.world) {
-            *o = [
-                (f[0] + p[0] as f64) as f32,
-                p[1],
-                (f[1] + p[2] as f64) as f32,
-            ];
+            *o = in_world(f, *p).map(|v| v as f32);
         }
     }
 

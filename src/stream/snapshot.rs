@@ -48,7 +48,7 @@ const LOCK: usize = 8 + 4 * LOCK_F32S;
 const CONTROL: usize = 4 + 4 + 8 + 4 + 4 + 4 + 12 + 4 + 12;
 /// Frame bytes: x and z as `f64`.
 const FRAME: usize = 16;
-use super::character::{MAX_ROOT_SPEED, MAX_STATE, MAX_TURN_RATE};
+use super::character::{MAX_STATE, sound_step};
 /// Largest magnitude (m) of a joint's translation a restore takes.
 const MAX_OFFSET: f32 = 1000.0;
 /// Largest distance (m, along x or z) of a joint from the current root a restore takes (and,
@@ -62,10 +62,7 @@ const NO_STYLE: u32 = u32::MAX;
 fn within_a_tick(a: &RootMotion, b: &RootMotion, dt: f32) -> bool {
     let (dx, dz) = (b.position[0] - a.position[0], b.position[2] - a.position[2]);
     let turn = crate::skeleton::wrap_angle(b.yaw - a.yaw);
-    (dx * dx + dz * dz).sqrt() <= 1.01 * MAX_ROOT_SPEED * dt
-        && turn.abs() <= 1.01 * MAX_TURN_RATE * dt
-        && a.position[1] == 0.0
-        && b.position[1] == 0.0
+    sound_step([dx, dz, turn], 1.01 * dt) && a.position[1] == 0.0 && b.position[1] == 0.0
 }
 
 struct Writer<'a> {
@@ -399,14 +396,7 @@ impl Character {
         // What the foot lock holds stays within its limits: the last decoded root step within
         // a tick's motion (the root refit falls back on it), the contact points near the
         // root, the pins' offsets within their reach.
-        let step_ok = within_a_tick(
-            &RootMotion::default(),
-            &RootMotion {
-                position: [lock.step[0], 0.0, lock.step[1]],
-                yaw: lock.step[2],
-            },
-            dt,
-        );
+        let step_ok = sound_step(lock.step, 1.01 * dt);
         let points_ok = lock.prev_points.iter().all(|p| {
             p.x.abs() <= MAX_REACH && p.z.abs() <= MAX_REACH && p.y.abs() <= MAX_OFFSET + MAX_REACH
         });

@@ -3,6 +3,10 @@
 #
 #   scripts/fuzz.sh <target> [seconds]   one target (default 60 s)
 #   scripts/fuzz.sh all [seconds]        every target in turn, [seconds] each
+#   scripts/fuzz.sh ci                   every target, a fixed number of inputs from a fixed
+#                                        seed, from the committed seeds only (what CI runs:
+#                                        the same inputs on every machine, so a red run
+#                                        reproduces)
 #   scripts/fuzz.sh list                 the targets
 #
 # Targets: model_bytes snapshot_bytes bvh_text gltf_rig ffi_calls (fuzz/fuzz_targets/).
@@ -18,11 +22,14 @@ cd "$(dirname "$0")/.."
 ROOT=$PWD
 FUZZ="$ROOT/fuzz"
 TARGETS=(model_bytes snapshot_bytes bvh_text gltf_rig ffi_calls)
+# Inputs per target in `ci` mode: about 15 s each on the CI machine.
+declare -A CI_RUNS=([model_bytes]=12000 [snapshot_bytes]=30000 [bvh_text]=250000
+  [gltf_rig]=30000 [ffi_calls]=6000)
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$FUZZ/target}"
 NICE=(nice -n "${FUZZ_NICE:-0}")
 
 usage() {
-  sed -n '2,16p' "$0" | sed 's/^# \{0,1\}//'
+  sed -n '2,20p' "$0" | sed 's/^# \{0,1\}//'
   exit 2
 }
 
@@ -31,9 +38,14 @@ what=$1
 seconds=${2:-60}
 case "$seconds" in '' | *[!0-9]*) echo "seconds must be a whole number: $seconds" >&2; exit 2 ;; esac
 
+ci=0
 if [ "$what" = list ]; then
   printf '%s\n' "${TARGETS[@]}"
   exit 0
+elif [ "$what" = ci ]; then
+  ci=1
+  seconds=120 # a guard only: the run count bounds each target
+  run=("${TARGETS[@]}")
 elif [ "$what" = all ]; then
   run=("${TARGETS[@]}")
 else
@@ -65,14 +77,21 @@ for t in "${run[@]}"; do
   corpus="$FUZZ/corpus/$t"
   seeds="$FUZZ/seeds/$t"
   artifacts="$FUZZ/artifacts/$t"
+  # `ci` starts from the seeds alone, in a fresh directory.
+  [ $ci = 1 ] && corpus="$FUZZ/corpus/ci-$t" && rm -rf "$corpus"
   mkdir -p "$corpus" "$artifacts"
   # The seeds are also passed as a second (read-only) corpus dir; copying them in keeps the
   # working corpus complete on its own (for `cargo fuzz cmin` and `coverage`).
   [ -d "$seeds" ] && cp -n "$seeds"/* "$corpus"/ 2>/dev/null || true
   log="$FUZZ/artifacts/$t.log"
-  echo "== fuzzing $t for ${seconds}s (log: ${log#"$ROOT"/})"
   flags=(-max_total_time="$seconds" -rss_limit_mb="${FUZZ_RSS_MB:-2048}" -timeout=25
     -print_final_stats=1 -artifact_prefix="$artifacts/")
+  if [ $ci = 1 ]; then
+    echo "== fuzzing $t: ${CI_RUNS[$t]} inputs from seed 1 (log: ${log#"$ROOT"/})"
+    flags+=(-seed=1 -runs="${CI_RUNS[$t]}")
+  else
+    echo "== fuzzing $t for ${seconds}s (log: ${log#"$ROOT"/})"
+  fi
   # -jobs sends each job's output to fuzz-<n>.log in fuzz/ (appended to the log below).
   jobs=${FUZZ_JOBS:-1}
   [ "$jobs" -gt 1 ] && flags+=(-jobs="$jobs" -workers="$jobs")

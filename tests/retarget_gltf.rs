@@ -325,3 +325,94 @@ fn a_rig_with_huge_transforms_is_refused() {
         Ok(_) => panic!("accepted a rig with huge transforms"),
     }
 }
+
+/// Found by fuzzing: the gltf crate's accessor reader trusts the accessor, and an inverse bind
+/// matrix accessor of another type, of no elements, with a stride shorter than a matrix or with
+/// an empty sparse block tripped its assertions or overflowed its arithmetic. Each is refused
+/// with the reason; the untouched document still reads.
+#[test]
+fn malformed_inverse_bind_matrix_accessors_are_refused() {
+    let base = include_str!("../fuzz/seeds/gltf_rig/minimal-skin.gltf");
+    let accessor = "\"count\": 6,\n   \"type\": \"MAT4\"";
+    let view = "\"buffer\": 0,\n   \"byteLength\": 384";
+    assert!(base.contains(accessor) && base.contains(view));
+    let plain = GltfAsset::from_slice(base.as_bytes(), None).unwrap();
+    let ibm = inverse_binds(&plain);
+    for (edit, from, to, expect) in [
+        (
+            "VEC3",
+            accessor,
+            "\"count\": 6, \"type\": \"VEC3\"",
+            "MAT4 of FLOAT",
+        ),
+        (
+            "no matrices",
+            accessor,
+            "\"count\": 0, \"type\": \"MAT4\"",
+            "0 matrices for 6",
+        ),
+        (
+            "too few",
+            accessor,
+            "\"count\": 5, \"type\": \"MAT4\"",
+            "5 matrices for 6",
+        ),
+        (
+            "short stride",
+            view,
+            "\"buffer\": 0, \"byteLength\": 384, \"byteStride\": 16",
+            "byte stride 16",
+        ),
+        (
+            "offset past the view",
+            accessor,
+            "\"count\": 6, \"type\": \"MAT4\", \"byteOffset\": 4",
+            "exceed its buffer view",
+        ),
+        (
+            "empty sparse block",
+            accessor,
+            "\"count\": 6, \"type\": \"MAT4\", \"sparse\": {\"count\": 0, \
+             \"indices\": {\"bufferView\": 0, \"componentType\": 5121}, \
+             \"values\": {\"bufferView\": 0}}",
+            "0 sparse entries",
+        ),
+        (
+            "sparse indices out of order",
+            accessor,
+            "\"count\": 6, \"type\": \"MAT4\", \"sparse\": {\"count\": 2, \
+             \"indices\": {\"bufferView\": 0, \"componentType\": 5121}, \
+             \"values\": {\"bufferView\": 0}}",
+            "out of order",
+        ),
+    ] {
+        let doc = base.replacen(from, to, 1);
+        // The gltf crate's own validation may refuse some edits already; either way, an error.
+        let refused = match GltfAsset::from_slice(doc.as_bytes(), None) {
+            Err(e) => e.to_string(),
+            Ok(asset) => match asset.rig(SkinSelect::First) {
+                Err(e) => e.to_string(),
+                Ok(_) => panic!("{edit}: accepted"),
+            },
+        };
+        assert!(refused.contains(expect), "{edit}: {refused}");
+    }
+    // A valid sparse block: the first matrix replaced by the view's second one (its bytes
+    // start with 1.0f32 = 00 00 80 3f, so index byte 0 is 0x00).
+    let sparse = base.replacen(
+        accessor,
+        "\"count\": 6, \"type\": \"MAT4\", \"sparse\": {\"count\": 1, \
+         \"indices\": {\"bufferView\": 0, \"componentType\": 5121}, \
+         \"values\": {\"bufferView\": 0, \"byteOffset\": 64}}",
+        1,
+    );
+    let asset = GltfAsset::from_slice(sparse.as_bytes(), None).unwrap();
+    let got = inverse_binds(&asset);
+    assert_eq!(got[0], ibm[1]);
+    assert_eq!(got[1..], ibm[1..]);
+}
+
+fn inverse_binds(asset: &GltfAsset) -> Vec<[f32; 16]> {
+    let rig = asset.rig(SkinSelect::First).unwrap();
+    rig.rig().joints().iter().map(|j| j.inverse_bind).collect()
+}

@@ -53,6 +53,8 @@ struct Assets {
     tiny: &'static [u8],
     /// The bundled model, loaded once through the C ABI and never freed: slots may borrow it.
     shared: SharedModel,
+    /// The tiny model, likewise (most programs use it: its ticks cost microseconds).
+    shared_tiny: SharedModel,
 }
 
 struct SharedModel(*mut dfn_model);
@@ -68,15 +70,20 @@ fn assets() -> &'static Assets {
     A.get_or_init(|| {
         let model_bytes = std::fs::read(common::MODEL_PATH).expect("bundled model");
         let mannequin = std::fs::read(common::MANNEQUIN_PATH).expect("bundled mannequin");
-        let mut m = null_mut();
-        // SAFETY: `model_bytes` is valid for reads of its length; `m` for a write.
-        let s = unsafe { dfn_model_load_bytes(model_bytes.as_ptr(), model_bytes.len(), &mut m) };
-        assert_eq!(s, dfn_status::DFN_OK, "the bundled model loads");
+        let tiny: &'static [u8] = include_bytes!("../seeds/model_bytes/tiny-control.dfn");
+        let load = |bytes: &[u8]| {
+            let mut m = null_mut();
+            // SAFETY: `bytes` is valid for reads of its length; `m` for a write.
+            let s = unsafe { dfn_model_load_bytes(bytes.as_ptr(), bytes.len(), &mut m) };
+            assert_eq!(s, dfn_status::DFN_OK, "the shared models load");
+            SharedModel(m)
+        };
         Assets {
+            shared: load(&model_bytes),
+            shared_tiny: load(tiny),
             model_bytes,
             mannequin,
-            tiny: include_bytes!("../seeds/model_bytes/tiny-control.dfn"),
-            shared: SharedModel(m),
+            tiny,
         }
     })
 }
@@ -374,7 +381,7 @@ const TRS0: dfn_trs = dfn_trs {
 // Handle slots. An empty slot is a NULL handle, so picking one also passes NULLs.
 
 struct Slots {
-    /// Model handles; the flag is false for the shared bundled model (never freed).
+    /// Model handles; the flag is false for the shared models (never freed).
     models: [(*mut dfn_model, bool); 3],
     characters: [*mut dfn_character; 4],
     rigs: [*mut dfn_rig; 2],
@@ -601,10 +608,15 @@ impl Program<'_> {
                 assert!(!dfn_version().is_null());
             }
             _ => {
-                // Use the shared bundled model in a slot (no load).
+                // Use a shared model in a slot (no load): the tiny one, the bundled one in 8.
+                let m = if self.inp.one_in(8) {
+                    assets().shared.0
+                } else {
+                    assets().shared_tiny.0
+                };
                 let i = self.pick(3);
                 self.s.clear_model(i);
-                self.s.models[i] = (assets().shared.0, false);
+                self.s.models[i] = (m, false);
             }
         }
     }

@@ -7,6 +7,7 @@
 //! none of the extensions change nodes or skins.
 
 use super::BindError;
+use super::accessor::read_mat4s;
 use super::binding::RigBinding;
 use super::humanoid::{BoneMapFile, match_humanoid};
 use super::rig::{IDENTITY_MATRIX, Rig, Trs};
@@ -350,20 +351,11 @@ impl GltfRig {
             }
             joint_of_node[n] = Some(j);
         }
-        let ibm: Vec<[f32; 16]> = match skin
-            .reader(|b| asset.buffers.get(b.index()).map(|v| v.as_slice()))
-            .read_inverse_bind_matrices()
-        {
-            Some(it) => it.map(|m| mat(m).to_cols_array()).collect(),
+        let ibm: Vec<[f32; 16]> = match skin.inverse_bind_matrices() {
+            Some(a) => read_mat4s(&a, nj, &asset.buffers)?,
             // glTF: "When undefined, each matrix is a 4x4 identity matrix."
             None => vec![IDENTITY_MATRIX; nj],
         };
-        if ibm.len() != nj {
-            return Err(BindError::Skin(format!(
-                "{} inverse bind matrices for {nj} joints",
-                ibm.len()
-            )));
-        }
         let mut used = std::collections::HashSet::new();
         let mut names = Vec::with_capacity(nj);
         let mut parents = Vec::with_capacity(nj);

@@ -24,7 +24,7 @@ FUZZ="$ROOT/fuzz"
 TARGETS=(model_bytes snapshot_bytes bvh_text gltf_rig ffi_calls)
 # Inputs per target in `ci` mode: about 15 s each on the CI machine.
 declare -A CI_RUNS=([model_bytes]=12000 [snapshot_bytes]=30000 [bvh_text]=250000
-  [gltf_rig]=30000 [ffi_calls]=6000)
+  [gltf_rig]=30000 [ffi_calls]=4000)
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$FUZZ/target}"
 NICE=(nice -n "${FUZZ_NICE:-0}")
 

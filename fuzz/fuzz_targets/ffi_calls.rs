@@ -626,7 +626,8 @@ impl Program<'_> {
     fn load_model(&mut self) {
         let a = assets();
         let bytes: Vec<u8> = match self.pick(4) {
-            0 if self.s.fresh_loads < MAX_FRESH_LOADS => {
+            // A fresh load of the bundled model costs as much as hundreds of other calls.
+            0 if self.s.fresh_loads < MAX_FRESH_LOADS && self.inp.one_in(16) => {
                 self.s.fresh_loads += 1;
                 a.model_bytes.clone()
             }

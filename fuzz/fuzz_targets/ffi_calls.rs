@@ -26,6 +26,10 @@ use std::sync::OnceLock;
 const MAX_OPS: usize = 48;
 /// Most fresh loads of the bundled model (4 MB to validate) per input.
 const MAX_FRESH_LOADS: u32 = 1;
+/// Most model loads of any kind per input: parsing a model costs as much as hundreds of other
+/// calls, and the `model_bytes` target fuzzes the parser itself; further load ops only read
+/// their argument bytes.
+const MAX_LOADS: u32 = 2;
 
 fuzz_target!(|data: &[u8]| {
     let mut p = Program {
@@ -389,6 +393,7 @@ struct Slots {
     crowds: [*mut dfn_crowd; 2],
     snapshots: [Vec<u8>; 2],
     fresh_loads: u32,
+    loads: u32,
 }
 
 impl Default for Slots {
@@ -401,6 +406,7 @@ impl Default for Slots {
             crowds: [null_mut(); 2],
             snapshots: Default::default(),
             fresh_loads: 0,
+            loads: 0,
         }
     }
 }
@@ -625,6 +631,8 @@ impl Program<'_> {
 
     fn load_model(&mut self) {
         let a = assets();
+        self.s.loads += 1;
+        let skip = self.s.loads > MAX_LOADS;
         let bytes: Vec<u8> = match self.pick(4) {
             // A fresh load of the bundled model costs as much as hundreds of other calls.
             0 if self.s.fresh_loads < MAX_FRESH_LOADS && self.inp.one_in(16) => {
@@ -645,6 +653,9 @@ impl Program<'_> {
         } else {
             (bytes.as_ptr(), bytes.len())
         };
+        if skip {
+            return;
+        }
         // SAFETY: `p` is NULL or valid for reads of `len` bytes; the output is NULL, misaligned
         // in a large enough buffer, or valid for a write.
         let s = unsafe { dfn_model_load_bytes(p, len, out.ptr()) };

@@ -21,6 +21,7 @@
 //! and [`RigBinding::apply`] writes local TRS and skinning matrices in the rig's joint order
 //! per tick without allocating. See `docs/retarget.md`.
 
+#[cfg(feature = "gltf")]
 mod accessor;
 mod align;
 mod binding;

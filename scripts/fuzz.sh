@@ -5,8 +5,8 @@
 #   scripts/fuzz.sh all [seconds]        every target in turn, [seconds] each
 #   scripts/fuzz.sh ci                   every target, a fixed number of inputs from a fixed
 #                                        seed, from the committed seeds only (what CI runs:
-#                                        the same inputs on every machine, so a red run
-#                                        reproduces)
+#                                        the same inputs wherever the nightly toolchain is
+#                                        the same, so a red run reproduces)
 #   scripts/fuzz.sh list                 the targets
 #
 # Targets: model_bytes snapshot_bytes bvh_text gltf_rig ffi_calls (fuzz/fuzz_targets/).

@@ -109,6 +109,16 @@ pub(crate) fn sin_cos_f64(x: f64) -> (f64, f64) {
     // bits, so k HI is exact for |k| < 2^20 and r keeps its precision.
     const HI: f64 = f64::from_bits(0x3ff9_21fb_5440_0000); // 1.57079632673412561417
     const LO: f64 = f64::from_bits(0x3dd0_b461_1a62_6331); // 6.07710050650619224932e-11
+    // Beyond that the reduction would leave a huge r (and the series infinities): bring x
+    // within one turn first. The remainder is exact (IEEE fmod rounds nothing, so every libm
+    // gives its bits); it is a turn of f64's 2π, not of 2π itself, so such an x keeps no
+    // digits of its true sine, but the result is a sine and cosine of something, on every
+    // platform the same. Below the bound nothing changes.
+    let x = if x.abs() < 1.0e6 {
+        x
+    } else {
+        x % std::f64::consts::TAU
+    };
     let k = round_to_int(x / FRAC_PI_2);
     let r = (x - k as f64 * HI) - k as f64 * LO;
     let r2 = r * r;
@@ -144,8 +154,9 @@ pub(crate) fn sin_cos_f64(x: f64) -> (f64, f64) {
     }
 }
 
-/// `(sin x, cos x)`. NaN for a non-finite `x`. Accurate for `|x|` up to about `1e6`; beyond,
-/// the range reduction loses digits (still the same bits everywhere).
+/// `(sin x, cos x)`. NaN for a non-finite `x`. Accurate for `|x|` below `1e6`; beyond, `x` is
+/// first reduced modulo f64's 2π (exact, so still the same bits everywhere, but the digits of
+/// the true sine are lost): always within `[-1, 1]`.
 pub fn sin_cos(x: f32) -> (f32, f32) {
     if !x.is_finite() {
         return (f32::NAN, f32::NAN);
@@ -353,6 +364,45 @@ mod tests {
         assert_eq!(sin_cos(0.0), (0.0, 1.0));
         let (s, c) = sin_cos(f32::INFINITY);
         assert!(s.is_nan() && c.is_nan());
+    }
+
+    /// Found by fuzzing (a restored root yaw of about 1e38 turned into an infinite rotation):
+    /// a huge finite argument still gives a sine and a cosine, accurate up to 1.6e6.
+    #[test]
+    fn sin_cos_of_huge_arguments_stays_a_sine_and_cosine() {
+        for x in [
+            1.0e6f32,
+            -1.5e6,
+            1.0e7,
+            3.3e9,
+            -1.0e20,
+            1.0e38,
+            f32::MAX,
+            f32::MIN,
+        ] {
+            let (s, c) = sin_cos(x);
+            assert!(
+                s.abs() <= 1.0 && c.abs() <= 1.0,
+                "sin_cos({x}) = ({s}, {c})"
+            );
+            assert!(
+                (s * s + c * c - 1.0).abs() < 1e-6,
+                "sin_cos({x}) = ({s}, {c})"
+            );
+            let q = rotation_y(x);
+            assert!(
+                q.is_finite() && q.is_normalized(),
+                "rotation_y({x}) = {q:?}"
+            );
+        }
+        for x in sweep(1.0e6, 1.6e6, 10_000) {
+            let (s, c) = sin_cos(x);
+            let (ws, wc) = (x as f64).sin_cos();
+            assert!(
+                (s as f64 - ws).abs() < 1e-6 && (c as f64 - wc).abs() < 1e-6,
+                "{x}"
+            );
+        }
     }
 
     #[test]

@@ -519,6 +519,38 @@ fn snapshots_with_impossible_magnitudes_are_refused() {
     );
 }
 
+/// Found by fuzzing (`snapshot_bytes`): the three roots with the same yaw of about 1e38 are
+/// a tick apart (no turn between them), and the root's rotation came out infinite. Yaws
+/// beyond ±π (every tick wraps them) and roots beyond their frame (which follows the root) are
+/// refused; the character is unchanged.
+#[test]
+fn snapshots_with_a_root_no_stream_holds_are_refused() {
+    let (_, mut c, snap) = ticked_snapshot(3);
+    let before = c.pose().to_vec();
+    let root = c.root_transform();
+    // The three roots (next, current, previous: x, y, z, yaw) from byte 72.
+    let all = |k: usize, v: f32| {
+        let mut b = snap.clone();
+        for r in 0..3 {
+            b = patched(&b, 72 + 16 * r + 4 * k, v);
+        }
+        b
+    };
+    for (what, bytes) in [
+        ("yaws of 1e38", all(3, 1.0e38)),
+        ("yaws of 4 rad", all(3, 4.0)),
+        ("roots 1e30 m away", all(0, 1.0e30)),
+        ("roots 400 m away", all(2, -400.0)),
+    ] {
+        match c.restore(&bytes) {
+            Err(Error::Snapshot(s)) => assert!(s.starts_with("a root's yaw"), "{what}: {s}"),
+            other => panic!("{what}: {other:?}"),
+        }
+        assert_eq!(c.pose(), &before[..], "{what}: the character changed");
+        assert_eq!(c.root_transform(), root, "{what}: the root changed");
+    }
+}
+
 #[test]
 fn snapshots_with_a_foot_lock_beyond_its_limits_are_refused() {
     let (_, mut c, snap) = ticked_snapshot(30);

@@ -1,6 +1,6 @@
 //! Snapshot and restore of a character's complete state into caller bytes.
 //!
-//! Layout (little-endian): magic `DFNSNAP3`, the model fingerprint (`u64`), joint count and GRU
+//! Layout (little-endian): magic `DFNSNAP5`, the model fingerprint (`u64`), joint count and GRU
 //! state size (`u32` each), RNG state and stream (`u64`), tick and fault counters (`u64`),
 //! accumulator (`f64`), temperature (`f32`), tick cap (`u32`), three root transforms (next,
 //! current, previous: x, y, z, yaw as `f32`), the GRU state, the current and previous poses
@@ -15,7 +15,8 @@
 //! `stream::placement`), then an FNV-1a 64 checksum of everything before it. Restoring checks
 //! all of it (the GRU state within ±1.5, unit rotations, the bone offsets of the model, the
 //! hips above the root within 1 km, the roots
-//! at most a tick's motion apart, the joint positions within 10 m of the current root along x
+//! at most a tick's motion apart, their yaws within ±π and their positions near the frame's
+//! origin, the joint positions within 10 m of the current root along x
 //! and z, the foot lock's decoded step, contact points and pin offsets within their limits; the
 //! control and steering as [`Character::set_control`] and
 //! [`Character::set_steering`] do, the corrections against the tracking limits, the frame within
@@ -26,7 +27,7 @@
 use super::character::Character;
 use super::control::{Control, Steering, check_control, check_steering};
 use super::foot_lock::{self, FootLock, Hold, POINTS};
-use super::placement::MAX_WORLD_DISTANCE;
+use super::placement::{MAX_WORLD_DISTANCE, RECENTRE_DISTANCE, RECENTRE_STEP};
 use super::pose::Transform;
 use super::tracking::{Tracking, limits};
 use crate::Error;
@@ -63,6 +64,14 @@ fn within_a_tick(a: &RootMotion, b: &RootMotion, dt: f32) -> bool {
     let (dx, dz) = (b.position[0] - a.position[0], b.position[2] - a.position[2]);
     let turn = crate::skeleton::wrap_angle(b.yaw - a.yaw);
     sound_step([dx, dz, turn], 1.01 * dt) && a.position[1] == 0.0 && b.position[1] == 0.0
+}
+
+/// Whether root `r` is one a stream holds: its yaw wrapped to `[-π, π]` (every tick wraps
+/// it) and its position near its frame's origin (the frame follows the root,
+/// `stream::placement`; a step of the frame's grid of margin).
+fn in_frame(r: &RootMotion) -> bool {
+    let near = |v: f32| v.abs() <= RECENTRE_DISTANCE + RECENTRE_STEP;
+    r.yaw.abs() <= std::f32::consts::PI && near(r.position[0]) && near(r.position[2])
 }
 
 struct Writer<'a> {
@@ -374,6 +383,11 @@ impl Character {
         let dt = self.tick_seconds() as f32;
         if !(within_a_tick(&prev, &cur, dt) && within_a_tick(&cur, &next, dt)) {
             return Err(Error::Snapshot("roots further apart than a tick's motion"));
+        }
+        if ![next, cur, prev].iter().all(in_frame) {
+            return Err(Error::Snapshot(
+                "a root's yaw beyond ±π or its position beyond its frame",
+            ));
         }
         let near = (0..self.world.len()).all(|_| {
             let p = [v.f32(), v.f32(), v.f32()];

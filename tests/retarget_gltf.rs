@@ -338,6 +338,15 @@ fn malformed_inverse_bind_matrix_accessors_are_refused() {
     assert!(base.contains(accessor) && base.contains(view));
     let plain = GltfAsset::from_slice(base.as_bytes(), None).unwrap();
     let ibm = inverse_binds(&plain);
+    // The accessor with a sparse block of `n` u8 indices read from the start of buffer view 0
+    // and values read from byte `values_at` of it.
+    let sparse = |n: usize, values_at: usize| {
+        format!(
+            "\"count\": 6, \"type\": \"MAT4\", \"sparse\": {{\"count\": {n}, \
+             \"indices\": {{\"bufferView\": 0, \"componentType\": 5121}}, \
+             \"values\": {{\"bufferView\": 0, \"byteOffset\": {values_at}}}}}"
+        )
+    };
     for (edit, from, to, expect) in [
         (
             "VEC3",
@@ -372,17 +381,14 @@ fn malformed_inverse_bind_matrix_accessors_are_refused() {
         (
             "empty sparse block",
             accessor,
-            "\"count\": 6, \"type\": \"MAT4\", \"sparse\": {\"count\": 0, \
-             \"indices\": {\"bufferView\": 0, \"componentType\": 5121}, \
-             \"values\": {\"bufferView\": 0}}",
+            &sparse(0, 0),
             "0 sparse entries",
         ),
+        // Both u8 indices read 0 (the view starts with 1.0f32 = 00 00 80 3f).
         (
             "sparse indices out of order",
             accessor,
-            "\"count\": 6, \"type\": \"MAT4\", \"sparse\": {\"count\": 2, \
-             \"indices\": {\"bufferView\": 0, \"componentType\": 5121}, \
-             \"values\": {\"bufferView\": 0}}",
+            &sparse(2, 0),
             "out of order",
         ),
     ] {
@@ -399,14 +405,8 @@ fn malformed_inverse_bind_matrix_accessors_are_refused() {
     }
     // A valid sparse block: the first matrix replaced by the view's second one (its bytes
     // start with 1.0f32 = 00 00 80 3f, so index byte 0 is 0x00).
-    let sparse = base.replacen(
-        accessor,
-        "\"count\": 6, \"type\": \"MAT4\", \"sparse\": {\"count\": 1, \
-         \"indices\": {\"bufferView\": 0, \"componentType\": 5121}, \
-         \"values\": {\"bufferView\": 0, \"byteOffset\": 64}}",
-        1,
-    );
-    let asset = GltfAsset::from_slice(sparse.as_bytes(), None).unwrap();
+    let doc = base.replacen(accessor, &sparse(1, 64), 1);
+    let asset = GltfAsset::from_slice(doc.as_bytes(), None).unwrap();
     let got = inverse_binds(&asset);
     assert_eq!(got[0], ibm[1]);
     assert_eq!(got[1..], ibm[1..]);

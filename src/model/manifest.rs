@@ -255,11 +255,12 @@ impl Default for Sampling {
 pub struct StyleInfo {
     /// Name (e.g. `walk`).
     pub name: String,
-    /// Speed range `[lo, hi]` in m/s of the data's mean root speed over the horizon (2nd and
-    /// 98th percentile): commands above `hi` are scaled down to it.
+    /// Speed range `[lo, hi]` in m/s: the 2nd and 98th percentiles of the data's mean root
+    /// speed over windows of the horizon or longer (`docs/control.md`); commands above `hi`
+    /// are scaled down to it.
     pub speed: [f32; 2],
-    /// Turn-rate range `[lo, hi]` in rad/s (signed, + = left; 2nd and 98th percentile):
-    /// commands are clamped to it.
+    /// Turn-rate range `[lo, hi]` in rad/s (signed, + = left; the same percentiles of the same
+    /// windows): commands are clamped to it.
     pub turn: [f32; 2],
     /// Minutes of training data of this style.
     pub minutes: f32,

@@ -248,6 +248,24 @@ pub struct ControlConfig {
     /// absent: the model's `sampling` in every case).
     #[serde(default)]
     pub free_sampling: Option<dfn::model::Sampling>,
+    /// Seconds of the windows the per-style speed and turn ranges of the model file are
+    /// measured over (2nd and 98th percentiles of each window's mean): what a style sustains
+    /// for that long (absent: the horizon). Commands are clamped to these ranges in training
+    /// and at run time.
+    #[serde(default)]
+    pub range_window_s: Option<f32>,
+}
+
+impl ControlConfig {
+    /// Refuse a range window outside 0.1..=10 s.
+    pub fn validate(&self) -> Result<(), String> {
+        match self.range_window_s {
+            Some(s) if !(0.1..=10.0).contains(&s) => Err(format!(
+                "control.range_window_s: {s} must be within 0.1..=10 seconds"
+            )),
+            _ => Ok(()),
+        }
+    }
 }
 
 /// Time-scale augmentation: every training clip of the listed classes is also trained on

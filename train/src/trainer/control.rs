@@ -16,6 +16,11 @@ use rand_pcg::Pcg32;
 pub struct ControlData {
     /// Styles and ranges (written into the model file).
     pub spec: ControlSpec,
+    /// The spec the training targets are encoded with: [`spec`](Self::spec) with the ranges
+    /// of the horizon's motion, whatever window the file's ranges are measured over (a
+    /// target is clamped only to what the data does over the horizon; every command the
+    /// runtime clamps to the file's narrower ranges encodes the same under both).
+    encode_spec: ControlSpec,
     /// Style (class index) per frame.
     pub style: Vec<usize>,
     /// Mean velocity over the next H frames in the frame's facing frame (m/s), or `None` near
@@ -58,6 +63,29 @@ pub fn future_motion(root: &[[f32; 3]], horizon: usize, rate: f32) -> Vec<Option
         .collect()
 }
 
+/// The mean facing-frame speed (m/s) and turn rate (rad/s) of every window of
+/// [`future_motion`] over `window` frames; with `full`, only of the windows of all `window`
+/// frames (what the clip sustains for that long).
+pub fn window_motion(root: &[[f32; 3]], window: usize, rate: f32, full: bool) -> Vec<(f32, f32)> {
+    let window = window.max(1);
+    let full_windows = root.len().saturating_sub(window);
+    future_motion(root, window, rate)
+        .into_iter()
+        .enumerate()
+        .filter(|&(t, _)| !full || t < full_windows)
+        .filter_map(|(_, f)| f)
+        .map(|(v, w)| ((v[0] * v[0] + v[1] * v[1]).sqrt(), w))
+        .collect()
+}
+
+/// The root values (`vx, vz, yaw rate` per frame) of a clip's features for `j` joints.
+fn root_values(features: &[f32], j: usize) -> Vec<[f32; 3]> {
+    features
+        .chunks_exact(3 * j + 4)
+        .map(|x| [x[3 * j], x[3 * j + 1], x[3 * j + 2]])
+        .collect()
+}
+
 /// The `q`-quantile of `v` (sorted copy, nearest rank; 0 for an empty slice).
 fn quantile(v: &[f32], q: f64) -> f32 {
     if v.is_empty() {
@@ -68,61 +96,74 @@ fn quantile(v: &[f32], q: f64) -> f32 {
     s[((s.len() - 1) as f64 * q).round() as usize]
 }
 
+/// Every style's ranges and minutes: the 2nd and 98th percentiles over the recorded training
+/// clips of `p` (not their time-scaled copies) of every frame's future motion over the
+/// `horizon`, or, with `window`, of what the style sustains over every full window of that
+/// many frames. The minutes count the recorded frames.
+fn style_ranges(p: &Prepared, horizon: usize, window: Option<usize>, rate: f32) -> Vec<StyleInfo> {
+    let j = p.data.skeleton.len();
+    let classes = p.classes.len();
+    let mut frames = vec![0usize; classes];
+    let mut speeds = vec![Vec::new(); classes];
+    let mut turns = vec![Vec::new(); classes];
+    for (clip, &(_, len, class)) in p.data.training_clips().zip(&p.clips) {
+        let root = root_values(&clip.features, j);
+        frames[class] += len;
+        let motion = match window {
+            Some(w) => window_motion(&root, w, rate, true),
+            None => window_motion(&root, horizon, rate, false),
+        };
+        for (v, w) in motion {
+            speeds[class].push(v);
+            turns[class].push(w);
+        }
+    }
+    p.classes
+        .iter()
+        .enumerate()
+        .map(|(ci, name)| StyleInfo {
+            name: name.clone(),
+            speed: [quantile(&speeds[ci], 0.02), quantile(&speeds[ci], 0.98)],
+            turn: [quantile(&turns[ci], 0.02), quantile(&turns[ci], 0.98)],
+            minutes: frames[ci] as f32 / rate / 60.0,
+        })
+        .collect()
+}
+
 impl ControlData {
     /// Control targets of every training frame of `p`, with the model's horizon and rate.
     pub fn new(p: &Prepared, horizon: usize, rate: f32, cfg: &ControlConfig) -> ControlData {
         let j = p.data.skeleton.len();
-        let fd = 3 * j + 4;
         let mut style = vec![0; p.frames()];
         let mut future = vec![None; p.frames()];
         for (clip, &(start, len, class)) in p.laid_out().zip(&p.clips) {
-            let root: Vec<[f32; 3]> = clip
-                .features
-                .chunks_exact(fd)
-                .map(|x| [x[3 * j], x[3 * j + 1], x[3 * j + 2]])
-                .collect();
+            let root = root_values(&clip.features, j);
             for (t, fm) in future_motion(&root, horizon, rate).into_iter().enumerate() {
                 style[start + t] = class;
                 future[start + t] = fm;
             }
             debug_assert_eq!(root.len(), len);
         }
-        let styles = p
-            .classes
-            .iter()
-            .enumerate()
-            .map(|(ci, name)| {
-                let (mut speeds, mut turns) = (Vec::new(), Vec::new());
-                let mut frames = 0usize;
-                // The ranges and minutes are the recorded data's, not its time-scaled copies'.
-                let recorded = style.iter().zip(&future).take(p.recorded_frames);
-                for (s, f) in recorded {
-                    if *s != ci {
-                        continue;
-                    }
-                    frames += 1;
-                    if let Some((v, w)) = f {
-                        speeds.push((v[0] * v[0] + v[1] * v[1]).sqrt());
-                        turns.push(*w);
-                    }
-                }
-                StyleInfo {
-                    name: name.clone(),
-                    speed: [quantile(&speeds, 0.02), quantile(&speeds, 0.98)],
-                    turn: [quantile(&turns, 0.02), quantile(&turns, 0.98)],
-                    minutes: frames as f32 / rate / 60.0,
-                }
-            })
-            .collect();
-        ControlData {
-            spec: ControlSpec {
-                styles,
-                velocity_scale: cfg.velocity_scale,
-                turn_scale: cfg.turn_scale,
-                dropout: cfg.dropout,
-                style_guidance: cfg.style_guidance.unwrap_or(0.0),
-                free_sampling: cfg.free_sampling,
+        let window = cfg.range_window_s.map(|s| (s * rate).round() as usize);
+        let styles = |window| style_ranges(p, horizon, window, rate);
+        let spec = ControlSpec {
+            styles: styles(window),
+            velocity_scale: cfg.velocity_scale,
+            turn_scale: cfg.turn_scale,
+            dropout: cfg.dropout,
+            style_guidance: cfg.style_guidance.unwrap_or(0.0),
+            free_sampling: cfg.free_sampling,
+        };
+        let encode_spec = match window {
+            Some(_) => ControlSpec {
+                styles: styles(None),
+                ..spec.clone()
             },
+            None => spec.clone(),
+        };
+        ControlData {
+            spec,
+            encode_spec,
             style,
             future,
             dropout_all: cfg.dropout_all,
@@ -162,7 +203,7 @@ impl ControlData {
         let fut = self.future[frame];
         let velocity = fut.filter(|_| keep[1]).map(|f| f.0);
         let turn = fut.filter(|_| keep[2]).map(|f| f.1);
-        encode(&self.spec, style, velocity, turn, out);
+        encode(&self.encode_spec, style, velocity, turn, out);
     }
 }
 
@@ -189,5 +230,42 @@ mod tests {
         let (v, _) = future_motion(&root, 16, 30.0)[0].unwrap();
         assert!(v[1] > 0.8, "{v:?}");
         assert!(v[0].abs() > 0.1, "{v:?}");
+    }
+
+    #[test]
+    fn window_motion_keeps_only_full_windows_when_asked() {
+        // 1 m/s forward for 30 frames, then standing for 30.
+        let mut root = vec![[0.0, 1.0 / 30.0, 0.0]; 30];
+        root.extend(vec![[0.0; 3]; 30]);
+        let full = window_motion(&root, 30, 30.0, true);
+        // Windows starting at frames 0..30 have 30 frames after them.
+        assert_eq!(full.len(), 30);
+        // The first is all walk (the motion of frames 1..=30: 29 steps of the walk, 1 stand).
+        assert!((full[0].0 - 29.0 / 30.0).abs() < 1e-4, "{:?}", full[0]);
+        // The last sustains no speed.
+        assert!(full[29].0.abs() < 1e-6, "{:?}", full[29]);
+        // Without `full`, the shorter windows near the end count too (at least a quarter of
+        // the window left: frames 0..=52).
+        let all = window_motion(&root, 30, 30.0, false);
+        assert_eq!(all.len(), 53);
+        assert!(all[30..].iter().all(|m| m.0.abs() < 1e-6));
+    }
+
+    #[test]
+    fn range_windows_beyond_ten_seconds_are_refused() {
+        let cfg = |w| ControlConfig {
+            dropout: 0.25,
+            dropout_all: 0.2,
+            velocity_scale: 2.0,
+            turn_scale: 1.5,
+            style_guidance: None,
+            free_sampling: None,
+            range_window_s: w,
+        };
+        assert!(cfg(None).validate().is_ok());
+        assert!(cfg(Some(2.0)).validate().is_ok());
+        for w in [0.0, 0.05, 10.5, f32::NAN, f32::INFINITY] {
+            assert!(cfg(Some(w)).validate().is_err(), "{w}");
+        }
     }
 }

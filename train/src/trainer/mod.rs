@@ -206,6 +206,9 @@ pub fn train(c: &TrainConfig, command: &str, resume: bool) -> Result<PathBuf, St
     if let Some(sel) = &c.dynamics.select {
         sel.validate()?;
     }
+    if let Some(k) = &c.control {
+        k.validate()?;
+    }
     let data_dir = data::data_dir();
     let t0 = Instant::now();
     let ds = data::load(&data_dir, &opt)?;

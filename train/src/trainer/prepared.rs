@@ -267,12 +267,17 @@ mod tests {
 
     /// A clip of `n` frames walking forward (+z) at `speed` m/s at the model rate.
     fn walk(name: &str, n: usize, speed: f32, held_out: bool) -> Clip {
+        let z = (0..n).map(|f| f as f32 * speed / RATE_HZ as f32).collect();
+        clip_along(name, z, held_out)
+    }
+
+    /// A clip whose hips move along +z through `z` (one value per frame).
+    fn clip_along(name: &str, z: Vec<f32>, held_out: bool) -> Clip {
         let skel = dfn::skeleton::canonical::skeleton();
         let j = skel.len();
+        let n = z.len();
         let rotations = vec![[0.0, 0.0, 0.0, 1.0]; n * j];
-        let hips: Vec<[f32; 3]> = (0..n)
-            .map(|f| [0.0, 0.95, f as f32 * speed / RATE_HZ as f32])
-            .collect();
+        let hips: Vec<[f32; 3]> = z.iter().map(|&z| [0.0, 0.95, z]).collect();
         let (features, quats, world) = clip_features(&skel, &rotations, &hips);
         Clip {
             family: "test".into(),
@@ -308,6 +313,38 @@ mod tests {
     }
 
     #[test]
+    fn sustained_ranges_go_into_the_file_and_targets_keep_the_horizon_ranges() {
+        // Walking 1.5 m/s for 2 s, then standing for 2 s.
+        let z = (0..121)
+            .map(|f| (f.min(60) as f32) * 1.5 / RATE_HZ as f32)
+            .collect();
+        let p = Prepared::new(dataset(vec![clip_along("a", z, false)]), None);
+        let cfg = |w| ControlConfig {
+            dropout: 0.25,
+            dropout_all: 0.2,
+            velocity_scale: 2.0,
+            turn_scale: 1.5,
+            style_guidance: None,
+            free_sampling: None,
+            range_window_s: w,
+        };
+        let horizon = ControlData::new(&p, 16, RATE_HZ as f32, &cfg(None));
+        let sustained = ControlData::new(&p, 16, RATE_HZ as f32, &cfg(Some(2.0)));
+        // Over the horizon the walk reaches its speed; over 2-s windows (61 of them, from the
+        // walk's start to its stop) only the first sustains it.
+        let (h, s) = (horizon.spec.styles[0].speed, sustained.spec.styles[0].speed);
+        assert!((h[1] - 1.5).abs() < 1e-3, "{h:?}");
+        assert!(s[1] < 1.47 && s[1] > 1.3, "{s:?}");
+        assert!(s[0] < 0.05, "{s:?}");
+        // The training targets are encoded alike: clamped to the horizon's ranges only.
+        let (mut a, mut b) = (vec![0.0; horizon.len()], vec![0.0; sustained.len()]);
+        horizon.encode(0, [true; 3], &mut a);
+        sustained.encode(0, [true; 3], &mut b);
+        assert_eq!(a, b);
+        assert!((a[3] - 1.5 / 2.0).abs() < 1e-3, "{a:?}");
+    }
+
+    #[test]
     fn time_scaled_copies_move_faster_and_leave_the_recorded_ranges_alone() {
         let data = dataset(vec![walk("a", 121, 1.0, false), walk("b", 61, 1.0, true)]);
         let augment = AugmentConfig {
@@ -328,6 +365,7 @@ mod tests {
             turn_scale: 1.5,
             style_guidance: None,
             free_sampling: None,
+            range_window_s: None,
         };
         let ctl = ControlData::new(&p, 16, RATE_HZ as f32, &cfg);
         let (v, _) = ctl.future[0].unwrap();

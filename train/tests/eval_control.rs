@@ -100,6 +100,16 @@ fn quick_eval_of_the_control_fixture_measures_every_control_figure() {
         assert!(s["data_class"].is_string(), "{s}");
         finite(&s["share"], "style share");
         assert!(s["windows"].as_u64().unwrap() >= 2);
+        // The classifier's share of the held-out data's own windows of the style's class
+        // (both styles have held-out clips in the data).
+        let d = s["data_share"].as_f64().unwrap_or(f64::NAN);
+        assert!((0.0..=1.0).contains(&d), "{s}");
+        let w = &v["data"]["nn_held_out_windows"][s["style"].as_str().unwrap()];
+        let (n, hit) = (w[0].as_u64().unwrap(), w[1].as_u64().unwrap());
+        assert!(
+            n > 0 && hit <= n && (hit as f64 / n as f64 - d).abs() < 1e-12,
+            "{w}"
+        );
     }
     // Quick: each style changed into once.
     assert_eq!(sa["changes"].as_array().unwrap().len(), 2);

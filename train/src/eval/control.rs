@@ -830,6 +830,11 @@ pub(super) fn evaluate(
                     .map(|&c| c as f64 / windows.max(1) as f64)
                     .collect(),
                 classes: classes.clone(),
+                data_share: stats
+                    .nn_held_out_windows
+                    .get(&s.name)
+                    .filter(|w| w[0] > 0)
+                    .map(|w| w[1] as f64 / w[0] as f64),
             }
         })
         .collect();

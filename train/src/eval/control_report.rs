@@ -244,6 +244,9 @@ pub struct StyleShare {
     pub occupancy: Vec<f64>,
     /// Class names of `occupancy`.
     pub classes: Vec<String>,
+    /// The same share of the held-out data's own windows of the style's class (what the
+    /// classifier grants real motion of the style; `None` without held-out data of it).
+    pub data_share: Option<f64>,
 }
 
 /// One style change.
@@ -395,7 +398,15 @@ pub fn control_targets(c: &ControlReport) -> Vec<TargetRow> {
         row(
             format!("{}: style share", s.style),
             match s.data_class {
-                Some(_) => format!("{:.0} % of {}", 100.0 * s.share, s.windows),
+                Some(_) => format!(
+                    "{:.0} % of {}{}",
+                    100.0 * s.share,
+                    s.windows,
+                    s.data_share.map_or(String::new(), |d| format!(
+                        " (held-out data: {:.0} %)",
+                        100.0 * d
+                    ))
+                ),
                 None => "no data class".into(),
             },
             format!(">= {:.0} %", 100.0 * TARGET_STYLE_SHARE),

@@ -3,10 +3,12 @@
 //! skating, explosion limits, the Fréchet feature space and per-class Gaussians, and the
 //! nearest-neighbour class labeller.
 
+use super::LABEL_HZ;
+use super::control::STYLE_WINDOW_S;
 use super::linalg::{GaussAcc, Gaussian, Pca};
 use super::metrics::{
     ExplosionLimits, FootSkate, FootSkateResult, NearestClass, max_joint_speed, mean_joint_accel,
-    mean_joint_speed, pose_distance, quantile,
+    mean_joint_speed, pose_distance, quantile, window_labels,
 };
 use crate::data::Dataset;
 use dfn::generator::features::{facing_yaw, frame_features};
@@ -183,6 +185,10 @@ pub struct DataStats {
     pub nn: NearestClass,
     /// Fraction of held-out frames (sampled) the labeller assigns their own class.
     pub nn_held_out_accuracy: f64,
+    /// Per class: `[windows, windows of the class]` of the held-out clips' own motion,
+    /// labelled as the evaluation labels a stream's style (at [`LABEL_HZ`], windows of
+    /// [`STYLE_WINDOW_S`], the majority label): what the style-share target can reach.
+    pub nn_held_out_windows: BTreeMap<String, [usize; 2]>,
 }
 
 impl DataStats {
@@ -395,6 +401,22 @@ pub fn compute(data: &Dataset, facing: FacingJoints, rate_hz: f64) -> Result<Dat
             }
         }
     }
+    // The same on 2-s windows of labels at the evaluation's label rate.
+    let label_every = (rate_hz / LABEL_HZ).round().max(1.0) as usize;
+    let window = ((STYLE_WINDOW_S * rate_hz / label_every as f64).round() as usize).max(1);
+    let mut nn_held_out_windows: BTreeMap<String, [usize; 2]> = BTreeMap::new();
+    for v in views.iter().filter(|v| v.held_out) {
+        let lab = names.iter().position(|n| *n == v.class).unwrap_or(0) as u16;
+        let labels: Vec<u16> = (0..v.rel.len() / r)
+            .step_by(label_every)
+            .map(|f| nn.label(&v.rel[f * r..(f + 1) * r]).unwrap_or(u16::MAX))
+            .collect();
+        let e = nn_held_out_windows.entry(v.class.clone()).or_default();
+        for l in window_labels(&labels, window) {
+            e[0] += 1;
+            e[1] += (l == lab) as usize;
+        }
+    }
     Ok(DataStats {
         joints: j,
         rate_hz,
@@ -413,6 +435,7 @@ pub fn compute(data: &Dataset, facing: FacingJoints, rate_hz: f64) -> Result<Dat
         } else {
             f64::NAN
         },
+        nn_held_out_windows,
     })
 }
 

@@ -184,6 +184,9 @@ pub struct DataInfo {
     pub nn_references: usize,
     /// Labeller accuracy on held-out frames.
     pub nn_held_out_accuracy: f64,
+    /// Per class, `[windows, of the class]` of the held-out clips' own 2-s windows
+    /// labelled like a stream's style (`DataStats::nn_held_out_windows`).
+    pub nn_held_out_windows: BTreeMap<String, [usize; 2]>,
 }
 
 /// One class of the data.
@@ -248,6 +251,7 @@ impl DataInfo {
             fd_explained_variance: s.fd.pca.explained,
             nn_references: s.nn.len(),
             nn_held_out_accuracy: s.nn_held_out_accuracy,
+            nn_held_out_windows: s.nn_held_out_windows.clone(),
         }
     }
 }

@@ -9,7 +9,7 @@
 
 use dfn::model::ModelFile;
 use dfn_train::config::TrainConfig;
-use dfn_train::data::{self, DataOptions, OffFloorPolicy};
+use dfn_train::data;
 use dfn_train::trainer::{Prepared, control::ControlData};
 use std::path::PathBuf;
 
@@ -30,20 +30,7 @@ fn main() -> Result<(), String> {
         ));
     };
     control.validate()?;
-    let opt = DataOptions {
-        families: c.families.clone(),
-        classes: c.classes.clone(),
-        hold_out_every: c.hold_out_every,
-        max_clips: c.max_clips,
-        off_floor: match (c.keep_off_floor, c.flatten_off_floor) {
-            (false, false) => OffFloorPolicy::Leave,
-            (true, false) => OffFloorPolicy::Keep,
-            (false, true) => OffFloorPolicy::Flatten,
-            (true, true) => {
-                return Err("keep_off_floor and flatten_off_floor exclude each other".into());
-            }
-        },
-    };
+    let opt = c.data_options()?;
     let p = Prepared::new(data::load(&data::data_dir(), &opt)?, c.augment.as_ref());
     let ctl = ControlData::new(&p, c.dims.horizon, data::RATE_HZ as f32, control);
     let f = ModelFile::load(&path).map_err(|e| format!("{}: {e}", path.display()))?;

@@ -9,7 +9,7 @@
 
 use dfn::model::{Dtype, ModelFile, ModelWriter};
 use dfn_train::config::TrainConfig;
-use dfn_train::data::{self, DataOptions, OffFloorPolicy};
+use dfn_train::data;
 use std::path::PathBuf;
 use std::sync::Arc;
 
@@ -23,20 +23,7 @@ fn main() -> Result<(), String> {
     let (name, clip_name) = (&args[2], &args[3]);
     let out = args.get(4).map_or_else(|| path.clone(), PathBuf::from);
     let c = TrainConfig::load(&config)?;
-    let opt = DataOptions {
-        families: c.families.clone(),
-        classes: c.classes.clone(),
-        hold_out_every: c.hold_out_every,
-        max_clips: c.max_clips,
-        off_floor: match (c.keep_off_floor, c.flatten_off_floor) {
-            (false, false) => OffFloorPolicy::Leave,
-            (true, false) => OffFloorPolicy::Keep,
-            (false, true) => OffFloorPolicy::Flatten,
-            (true, true) => {
-                return Err("keep_off_floor and flatten_off_floor exclude each other".into());
-            }
-        },
-    };
+    let opt = c.data_options()?;
     let f = ModelFile::load(&path).map_err(|e| format!("{}: {e}", path.display()))?;
     let mut man = f.manifest.clone();
     let Some(at) = man.seed_states.iter().position(|s| &s.name == name) else {

@@ -10,7 +10,7 @@
 //! (the config's data options: families, classes, held-out split, clips off the floor).
 
 use dfn_train::config::TrainConfig;
-use dfn_train::data::{self, DataOptions, OffFloorPolicy};
+use dfn_train::data;
 use dfn_train::trainer::control::future_motion;
 use std::collections::BTreeMap;
 
@@ -23,20 +23,7 @@ fn main() -> Result<(), String> {
         return Err("usage: style_motion CONFIG.ron".into());
     };
     let c = TrainConfig::load(std::path::Path::new(config))?;
-    let opt = DataOptions {
-        families: c.families.clone(),
-        classes: c.classes.clone(),
-        hold_out_every: c.hold_out_every,
-        max_clips: c.max_clips,
-        off_floor: match (c.keep_off_floor, c.flatten_off_floor) {
-            (false, false) => OffFloorPolicy::Leave,
-            (true, false) => OffFloorPolicy::Keep,
-            (false, true) => OffFloorPolicy::Flatten,
-            (true, true) => {
-                return Err("keep_off_floor and flatten_off_floor exclude each other".into());
-            }
-        },
-    };
+    let opt = c.data_options()?;
     let ds = data::load(&data::data_dir(), &opt)?;
     let j = ds.skeleton.len();
     let rate = data::RATE_HZ as f32;

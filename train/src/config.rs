@@ -1,5 +1,6 @@
 //! Training configuration (RON).
 
+use crate::data::{DataOptions, OffFloorPolicy};
 use crate::eval::EvalSizes;
 use serde::{Deserialize, Serialize};
 
@@ -257,6 +258,21 @@ pub struct ControlConfig {
 }
 
 impl ControlConfig {
+    /// The bundled recipe's dropout and scales, nothing written for inference, ranges over
+    /// `range_window_s` (tests).
+    #[cfg(test)]
+    pub(crate) fn for_tests(range_window_s: Option<f32>) -> ControlConfig {
+        ControlConfig {
+            dropout: 0.25,
+            dropout_all: 0.2,
+            velocity_scale: 2.0,
+            turn_scale: 1.5,
+            style_guidance: None,
+            free_sampling: None,
+            range_window_s,
+        }
+    }
+
     /// Refuse a range window outside 0.1..=10 s.
     pub fn validate(&self) -> Result<(), String> {
         match self.range_window_s {
@@ -377,5 +393,24 @@ impl TrainConfig {
     pub fn load(path: &std::path::Path) -> Result<TrainConfig, String> {
         let t = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
         Self::from_ron(&t).map_err(|e| format!("{}: {e}", path.display()))
+    }
+
+    /// The data options of the run (families, classes, held-out split, clips off the floor);
+    /// refuses `keep_off_floor` together with `flatten_off_floor`.
+    pub fn data_options(&self) -> Result<DataOptions, String> {
+        Ok(DataOptions {
+            families: self.families.clone(),
+            classes: self.classes.clone(),
+            hold_out_every: self.hold_out_every,
+            max_clips: self.max_clips,
+            off_floor: match (self.keep_off_floor, self.flatten_off_floor) {
+                (false, false) => OffFloorPolicy::Leave,
+                (true, false) => OffFloorPolicy::Keep,
+                (false, true) => OffFloorPolicy::Flatten,
+                (true, true) => {
+                    return Err("keep_off_floor and flatten_off_floor exclude each other".into());
+                }
+            },
+        })
     }
 }

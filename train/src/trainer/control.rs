@@ -253,15 +253,7 @@ mod tests {
 
     #[test]
     fn range_windows_beyond_ten_seconds_are_refused() {
-        let cfg = |w| ControlConfig {
-            dropout: 0.25,
-            dropout_all: 0.2,
-            velocity_scale: 2.0,
-            turn_scale: 1.5,
-            style_guidance: None,
-            free_sampling: None,
-            range_window_s: w,
-        };
+        let cfg = ControlConfig::for_tests;
         assert!(cfg(None).validate().is_ok());
         assert!(cfg(Some(2.0)).validate().is_ok());
         for w in [0.0, 0.05, 10.5, f32::NAN, f32::INFINITY] {

@@ -25,7 +25,7 @@ pub use prepared::Prepared;
 pub use stats::{delta_std, moments};
 
 use crate::config::TrainConfig;
-use crate::data::{self, DataOptions, OffFloorPolicy};
+use crate::data;
 use crate::export;
 use crate::nets::{Tensors, tensor2};
 use crate::stages::{DataConsts, PoseAe, Traj};
@@ -186,20 +186,7 @@ pub fn train(c: &TrainConfig, command: &str, resume: bool) -> Result<PathBuf, St
         dir: PathBuf::from(&c.work_dir),
     };
     std::fs::create_dir_all(&run.dir).map_err(|e| format!("{}: {e}", run.dir.display()))?;
-    let opt = DataOptions {
-        families: c.families.clone(),
-        classes: c.classes.clone(),
-        hold_out_every: c.hold_out_every,
-        max_clips: c.max_clips,
-        off_floor: match (c.keep_off_floor, c.flatten_off_floor) {
-            (false, false) => OffFloorPolicy::Leave,
-            (true, false) => OffFloorPolicy::Keep,
-            (false, true) => OffFloorPolicy::Flatten,
-            (true, true) => {
-                return Err("keep_off_floor and flatten_off_floor exclude each other".into());
-            }
-        },
-    };
+    let opt = c.data_options()?;
     if let Some(a) = &c.augment {
         a.validate()?;
     }

@@ -319,15 +319,7 @@ mod tests {
             .map(|f| (f.min(60) as f32) * 1.5 / RATE_HZ as f32)
             .collect();
         let p = Prepared::new(dataset(vec![clip_along("a", z, false)]), None);
-        let cfg = |w| ControlConfig {
-            dropout: 0.25,
-            dropout_all: 0.2,
-            velocity_scale: 2.0,
-            turn_scale: 1.5,
-            style_guidance: None,
-            free_sampling: None,
-            range_window_s: w,
-        };
+        let cfg = ControlConfig::for_tests;
         let horizon = ControlData::new(&p, 16, RATE_HZ as f32, &cfg(None));
         let sustained = ControlData::new(&p, 16, RATE_HZ as f32, &cfg(Some(2.0)));
         // Over the horizon the walk reaches its speed; over 2-s windows (61 of them, from the
@@ -358,15 +350,7 @@ mod tests {
         assert_eq!(p.recorded_frames, 121);
         // 120 frame intervals played 1.25 times as fast: 96 intervals.
         assert_eq!(p.clips, vec![(0, 121, 0), (121, 97, 0)]);
-        let cfg = ControlConfig {
-            dropout: 0.25,
-            dropout_all: 0.2,
-            velocity_scale: 2.0,
-            turn_scale: 1.5,
-            style_guidance: None,
-            free_sampling: None,
-            range_window_s: None,
-        };
+        let cfg = ControlConfig::for_tests(None);
         let ctl = ControlData::new(&p, 16, RATE_HZ as f32, &cfg);
         let (v, _) = ctl.future[0].unwrap();
         assert!((v[1] - 1.0).abs() < 1e-3, "{v:?}");

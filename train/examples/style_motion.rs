@@ -11,7 +11,7 @@
 
 use dfn_train::config::TrainConfig;
 use dfn_train::data;
-use dfn_train::trainer::control::future_motion;
+use dfn_train::trainer::control::{future_motion, root_values};
 use std::collections::BTreeMap;
 
 /// Mean velocity (facing frame, m/s) of every full window of `w` frames of every clip.
@@ -30,11 +30,7 @@ fn main() -> Result<(), String> {
     let lengths = [c.dims.horizon, (2.0 * rate) as usize, (8.0 * rate) as usize];
     let mut per: BTreeMap<String, [Windows; 3]> = BTreeMap::new();
     for clip in ds.training_clips() {
-        let root: Vec<[f32; 3]> = clip
-            .features
-            .chunks_exact(3 * j + 4)
-            .map(|x| [x[3 * j], x[3 * j + 1], x[3 * j + 2]])
-            .collect();
+        let root = root_values(&clip.features, j);
         let e = per.entry(clip.class.clone()).or_default();
         for (k, &w) in lengths.iter().enumerate() {
             let full = root.len().saturating_sub(w);

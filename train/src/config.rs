@@ -251,8 +251,8 @@ pub struct ControlConfig {
     pub free_sampling: Option<dfn::model::Sampling>,
     /// Seconds of the windows the per-style speed and turn ranges of the model file are
     /// measured over (2nd and 98th percentiles of each window's mean): what a style sustains
-    /// for that long (absent: the horizon). Commands are clamped to these ranges in training
-    /// and at run time.
+    /// for that long (absent: the horizon). The runtime clamps commands to them; training
+    /// targets stay clamped to the horizon's ranges (docs/training.md, "Control").
     #[serde(default)]
     pub range_window_s: Option<f32>,
 }

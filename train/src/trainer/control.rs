@@ -79,7 +79,7 @@ pub fn window_motion(root: &[[f32; 3]], window: usize, rate: f32, full: bool) ->
 }
 
 /// The root values (`vx, vz, yaw rate` per frame) of a clip's features for `j` joints.
-fn root_values(features: &[f32], j: usize) -> Vec<[f32; 3]> {
+pub fn root_values(features: &[f32], j: usize) -> Vec<[f32; 3]> {
     features
         .chunks_exact(3 * j + 4)
         .map(|x| [x[3 * j], x[3 * j + 1], x[3 * j + 2]])

@@ -11,7 +11,7 @@
 
 use dfn_train::config::TrainConfig;
 use dfn_train::data;
-use dfn_train::trainer::control::{future_motion, root_values};
+use dfn_train::trainer::control::{root_values, speed, window_motion};
 use std::collections::BTreeMap;
 
 /// Mean velocity (facing frame, m/s) of every full window of `w` frames of every clip.
@@ -33,17 +33,9 @@ fn main() -> Result<(), String> {
         let root = root_values(&clip.features, j);
         let e = per.entry(clip.class.clone()).or_default();
         for (k, &w) in lengths.iter().enumerate() {
-            let full = root.len().saturating_sub(w);
-            e[k].extend(
-                future_motion(&root, w, rate)
-                    .into_iter()
-                    .take(full)
-                    .flatten()
-                    .map(|f| f.0),
-            );
+            e[k].extend(window_motion(&root, w, rate, true).into_iter().map(|f| f.0));
         }
     }
-    let speed = |v: &[f32; 2]| (v[0] * v[0] + v[1] * v[1]).sqrt();
     println!(
         "style    window windows   p50   p90   p98  >0.3  >0.6   >1.0 m/s | forward backward sideways"
     );
@@ -53,7 +45,7 @@ fn main() -> Result<(), String> {
                 continue;
             }
             let n = v.len() as f32;
-            let mut s: Vec<f32> = v.iter().map(speed).collect();
+            let mut s: Vec<f32> = v.iter().map(|x| speed(*x)).collect();
             s.sort_by(f32::total_cmp);
             let q = |p: f32| s[((s.len() - 1) as f32 * p).round() as usize];
             let share = |f: &dyn Fn(&[f32; 2]) -> bool| {
@@ -76,9 +68,9 @@ fn main() -> Result<(), String> {
                 q(0.5),
                 q(0.9),
                 q(0.98),
-                share(&|x| speed(x) > 0.3),
-                share(&|x| speed(x) > 0.6),
-                share(&|x| speed(x) > 1.0),
+                share(&|x| speed(*x) > 0.3),
+                share(&|x| speed(*x) > 0.6),
+                share(&|x| speed(*x) > 1.0),
             );
         }
     }

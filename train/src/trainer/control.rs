@@ -63,10 +63,15 @@ pub fn future_motion(root: &[[f32; 3]], horizon: usize, rate: f32) -> Vec<Option
         .collect()
 }
 
-/// The mean facing-frame speed (m/s) and turn rate (rad/s) of every window of
+/// The mean facing-frame velocity (m/s) and turn rate (rad/s) of every window of
 /// [`future_motion`] over `window` frames; with `full`, only of the windows of all `window`
 /// frames (what the clip sustains for that long).
-pub fn window_motion(root: &[[f32; 3]], window: usize, rate: f32, full: bool) -> Vec<(f32, f32)> {
+pub fn window_motion(
+    root: &[[f32; 3]],
+    window: usize,
+    rate: f32,
+    full: bool,
+) -> Vec<([f32; 2], f32)> {
     let window = window.max(1);
     let full_windows = root.len().saturating_sub(window);
     future_motion(root, window, rate)
@@ -74,8 +79,12 @@ pub fn window_motion(root: &[[f32; 3]], window: usize, rate: f32, full: bool) ->
         .enumerate()
         .filter(|&(t, _)| !full || t < full_windows)
         .filter_map(|(_, f)| f)
-        .map(|(v, w)| ((v[0] * v[0] + v[1] * v[1]).sqrt(), w))
         .collect()
+}
+
+/// The length of a facing-frame velocity (m/s).
+pub fn speed(v: [f32; 2]) -> f32 {
+    (v[0] * v[0] + v[1] * v[1]).sqrt()
 }
 
 /// The root values (`vx, vz, yaw rate` per frame) of a clip's features for `j` joints.
@@ -114,7 +123,7 @@ fn style_ranges(p: &Prepared, horizon: usize, window: Option<usize>, rate: f32) 
             None => window_motion(&root, horizon, rate, false),
         };
         for (v, w) in motion {
-            speeds[class].push(v);
+            speeds[class].push(speed(v));
             turns[class].push(w);
         }
     }
@@ -241,14 +250,18 @@ mod tests {
         // Windows starting at frames 0..30 have 30 frames after them.
         assert_eq!(full.len(), 30);
         // The first is all walk (the motion of frames 1..=30: 29 steps of the walk, 1 stand).
-        assert!((full[0].0 - 29.0 / 30.0).abs() < 1e-4, "{:?}", full[0]);
+        assert!(
+            (speed(full[0].0) - 29.0 / 30.0).abs() < 1e-4,
+            "{:?}",
+            full[0]
+        );
         // The last sustains no speed.
-        assert!(full[29].0.abs() < 1e-6, "{:?}", full[29]);
+        assert!(speed(full[29].0).abs() < 1e-6, "{:?}", full[29]);
         // Without `full`, the shorter windows near the end count too (at least a quarter of
         // the window left: frames 0..=52).
         let all = window_motion(&root, 30, 30.0, false);
         assert_eq!(all.len(), 53);
-        assert!(all[30..].iter().all(|m| m.0.abs() < 1e-6));
+        assert!(all[30..].iter().all(|m| speed(m.0).abs() < 1e-6));
     }
 
     #[test]
